@@ -1,0 +1,55 @@
+"""Design methods: each takes a Plant and returns a frozen :class:`Design`."""
+from __future__ import annotations
+
+from ..errors import PlantError, Problem
+from ..plant.model import Plant
+from .result import Claim, Design, Gain, ProofPlan  # noqa: F401
+
+
+def _registry():
+    from . import strict_feedback
+    reg = {
+        "backstepping": strict_feedback.backstepping,
+        "adaptive_backstepping": strict_feedback.adaptive_backstepping,
+        "tuning_functions": strict_feedback.tuning_functions,
+    }
+    import importlib
+    for method, (module, func) in _OPTIONAL.items():
+        try:
+            mod = importlib.import_module(f".{module}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{module}":
+                raise
+            continue
+        reg[method] = getattr(mod, func)
+    return reg
+
+
+# methods whose modules land separately: method -> (module, function)
+_OPTIONAL = {
+    "lqr": ("linear", "lqr"),
+    "mrac": ("mrac", "mrac"),
+    "lyapunov_redesign": ("redesign", "lyapunov_redesign"),
+    "sontag": ("sontag", "sontag"),
+    "robot_pd": ("robot", "robot_pd"),
+    "robot_adaptive": ("robot", "robot_adaptive"),
+    "integral_adaptive": ("integral", "integral_adaptive"),
+}
+
+
+def design(plant: Plant) -> Design:
+    """Run the method named in the plant file.
+
+    Raises
+    ------
+    PlantError
+        If the method is not implemented yet or the plant does not fit it.
+    """
+    reg = _registry()
+    func = reg.get(plant.method)
+    if func is None:
+        node = plant.design_node.get("method")
+        raise PlantError(Problem(plant.file, "design.method", node.line if node else None,
+                                 f"method '{plant.method}' is not implemented in this version of "
+                                 f"lyapgen; implemented: {', '.join(sorted(reg))}"))
+    return func(plant)

@@ -1,0 +1,121 @@
+"""The frozen result every design method returns."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Optional
+
+import sympy as sp
+
+from ..plant.model import Plant
+from .graph import Graph
+
+
+@dataclass(frozen=True)
+class Gain:
+    """One entry of ``GAINS``: its name, its symbol in the law, its default value."""
+
+    name: str
+    symbol: sp.Symbol
+    default: sp.Rational
+
+
+@dataclass(frozen=True)
+class Claim:
+    """What the design says about V' along the closed loop.
+
+    ``V' = V_dot + Σ slack`` holds identically; each slack term is ≤ 0 for the
+    reason given next to it. With no slack the claim is the equality
+    ``V' = V_dot``; with slack it is ``V' ≤ V_dot``.
+    """
+
+    V_dot: sp.Expr
+    text: str
+    slack: tuple = ()              # ((expr, reason), ...)
+    assumptions: tuple = ()        # human-readable conditions the proof relies on
+    proof_subs: Mapping = field(default_factory=dict)   # e.g. symmetric Γ: {G_2_1: G_1_2}
+
+    @property
+    def relation(self) -> str:
+        return "<=" if self.slack else "=="
+
+
+@dataclass(frozen=True)
+class ProofPlan:
+    """How to prove the claim exactly without expanding the law.
+
+    ``rates`` gives the closed-loop time derivative of each base variable in
+    terms of opaque intermediates. Every intermediate is substituted by its
+    definition except the ones in ``keep`` and the partial derivatives of the
+    quantities in ``keep_derivatives_of``; then ``subs`` rewrites the residual
+    (e.g. ``x_{k+1} -> z_{k+1} + y_r^(k) + α_k``, a true identity). The residual
+    must then expand to 0 as a polynomial in the remaining symbols, which
+    proves the claim for every value of them, the actual ones included.
+    """
+
+    rates: Mapping
+    subs: Mapping
+    keep: tuple
+    keep_derivatives_of: tuple
+    description: str
+
+
+@dataclass(frozen=True)
+class Design:
+    """A derived controller with its Lyapunov function and claim.
+
+    All expressions may refer to the named intermediates of ``graph``; the
+    base variables are ``states``, ``inputs`` (only in ``plant_rhs``),
+    ``controller_states``, ``reference``, ``parameters`` and the gain symbols.
+
+    Attributes
+    ----------
+    control : tuple of Expr
+        u, in ``inputs`` order, as functions of x, ξ, r and the gains.
+    xi_dot : tuple of Expr
+        ξ', in ``controller_states`` order.
+    lyapunov : Expr
+        V(x, ξ, r, θ) with θ the true values of ``parameters``.
+    plant_rhs : tuple of Expr
+        The true dynamics x' = f(x, u, θ), in ``states`` order (``inputs`` as symbols).
+    reference_rates : tuple of Expr
+        The time derivative of each entry of ``reference`` (the next derivative's
+        symbol; an extra symbol where the reference vector stops).
+    quantities : mapping
+        The textbook objects by name (``z``, ``alpha``, ``w``, ``tau``, ...), each a tuple.
+    """
+
+    method: str
+    plant: Plant
+    states: tuple
+    inputs: tuple
+    controller_states: tuple
+    xi0: tuple
+    reference: tuple
+    reference_rates: tuple
+    parameters: tuple
+    gains: tuple
+    graph: Graph
+    control: tuple
+    xi_dot: tuple
+    lyapunov: sp.Expr
+    claim: Claim
+    plant_rhs: tuple
+    quantities: Mapping = field(default_factory=dict)
+    proof_plan: Optional[ProofPlan] = None
+    summary: tuple = ()            # extra lines for the `design` summary
+    uncertain: tuple = ()          # symbols in plant_rhs that stand for unknown signals (δ)
+    discontinuous: bool = False    # the law has sign(): integrate with a fixed step
+    ultimate_bound: Optional[sp.Expr] = None   # for ultimately bounded designs: ball radius in V
+
+    @property
+    def gain_symbols(self) -> tuple:
+        return tuple(g.symbol for g in self.gains)
+
+    @property
+    def gain_defaults(self) -> dict:
+        return {g.symbol: g.default for g in self.gains}
+
+    @property
+    def steps(self) -> int:
+        z = self.quantities.get("z")
+        return len(z) if z else 1
