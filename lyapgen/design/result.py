@@ -80,6 +80,11 @@ class Design:
     reference_rates : tuple of Expr
         The time derivative of each entry of ``reference`` (the next derivative's
         symbol; an extra symbol where the reference vector stops).
+    reference_map : tuple of (int, int)
+        For each entry of ``reference``: (which reference signal, which time
+        derivative of it). The signals are ``plant.simulation.reference`` (one
+        expression, or one per coordinate for mechanical plants); e.g. ``yr_d2``
+        is (0, 2) and ``q2_d_d1`` is (1, 1).
     quantities : mapping
         The textbook objects by name (``z``, ``alpha``, ``w``, ``tau``, ...), each a tuple.
     """
@@ -100,6 +105,7 @@ class Design:
     lyapunov: sp.Expr
     claim: Claim
     plant_rhs: tuple
+    reference_map: tuple = ()
     quantities: Mapping = field(default_factory=dict)
     proof_plan: Optional[ProofPlan] = None
     summary: tuple = ()            # extra lines for the `design` summary

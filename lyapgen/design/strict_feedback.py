@@ -175,7 +175,8 @@ def _finish(s: _Setup, method, control, xi, xi_dot, V, claim, plan, quantities,
     return Design(
         method=method, plant=plant, states=s.x, inputs=plant.inputs,
         controller_states=tuple(xi), xi0=tuple(xi0), reference=s.reference,
-        reference_rates=s.reference_rates, parameters=theta, gains=tuple(s.gains),
+        reference_rates=s.reference_rates, reference_map=tuple((0, k) for k in range(len(s.reference))),
+        parameters=theta, gains=tuple(s.gains),
         graph=s.graph, control=tuple(control), xi_dot=tuple(xi_dot), lyapunov=V,
         claim=claim, plant_rhs=plant.dynamics, quantities=quantities, proof_plan=plan,
         summary=tuple(summary))

@@ -72,6 +72,13 @@ def base_rates(design: Design, *, proof: bool = False) -> dict:
     return rates
 
 
+def exact(expr):
+    """Replace floating-point numbers by the rationals their repr prints as."""
+    expr = sp.sympify(expr)
+    floats = expr.atoms(sp.Float)
+    return expr.xreplace({f: sp.Rational(repr(float(f))) for f in floats}) if floats else expr
+
+
 def _target(design: Design) -> sp.Expr:
     return design.claim.V_dot + sp.Add(*[s for s, _ in design.claim.slack])
 
@@ -115,7 +122,7 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
                          "(the randomised test below decides)", time.perf_counter() - t0)
         variables = list(base_rates(design).keys())
         R = sp.Add(*[sp.diff(V, v) * r for v, r in zip(variables, rhs)]) - target
-        R = sp.expand(R.xreplace(subs))
+        R = sp.expand(exact(R.xreplace(subs)))
         if R != 0:
             R = sp.simplify(R)
         how = "exact symbolic identity, fully expanded"

@@ -258,6 +258,14 @@ def evaluate(expr, env: dict, dom, cache: dict):
     elif expr.is_Pow:
         base = evaluate(expr.base, env, dom, cache)
         val = dom.pow(base, expr.exp)
+    elif isinstance(expr, sp.Piecewise):
+        val = None
+        for e, c in expr.args:
+            if _condition(c, env, dom, cache):
+                val = evaluate(e, env, dom, cache)
+                break
+        if val is None:
+            raise Singular()
     elif isinstance(expr, sp.Function):
         args = [evaluate(a, env, dom, cache) for a in expr.args]
         val = dom.func(type(expr).__name__, args)
@@ -265,3 +273,25 @@ def evaluate(expr, env: dict, dom, cache: dict):
         raise NotRational(type(expr).__name__)
     cache[expr] = val
     return val
+
+
+def _condition(c, env, dom, cache) -> bool:
+    if c is sp.true or c == True:  # noqa: E712
+        return True
+    if c is sp.false or c == False:  # noqa: E712
+        return False
+    if not isinstance(dom, HighPrecision):
+        raise NotRational()
+    if isinstance(c, sp.And):
+        return all(_condition(a, env, dom, cache) for a in c.args)
+    if isinstance(c, sp.Or):
+        return any(_condition(a, env, dom, cache) for a in c.args)
+    if isinstance(c, sp.Not):
+        return not _condition(c.args[0], env, dom, cache)
+    if isinstance(c, sp.core.relational.Relational):
+        a = evaluate(c.lhs, env, dom, cache)[0]
+        b = evaluate(c.rhs, env, dom, cache)[0]
+        op = c.rel_op
+        return {"==": a == b, "!=": a != b, "<": a < b, "<=": a <= b, ">": a > b,
+                ">=": a >= b}[op]
+    raise NotRational(type(c).__name__)

@@ -1,0 +1,99 @@
+"""The ``lyapgen`` command (SPEC §5): thin — parse arguments, call the API, map errors.
+
+Exit status: 0 success, 1 a verification or simulation claim failed, 2 bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import __version__
+from .errors import ClaimError, LyapgenError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lyapgen", description="Symbolic Lyapunov design: derive, "
+                                "prove and generate controllers from a plant file.")
+    p.add_argument("--version", action="version", version=f"lyapgen {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    d = sub.add_parser("design", help="derive the controller and write generated code")
+    d.add_argument("plant", help="plant file (YAML)")
+    d.add_argument("-o", "--output", default="generated", metavar="DIR",
+                   help="output directory (default: generated/)")
+    d.add_argument("--target", choices=("numpy", "c", "all"), default="all",
+                   help="what to emit (default: all)")
+    d.add_argument("--check", action="store_true",
+                   help="write nothing; exit 1 if regenerating would change DIR")
+
+    v = sub.add_parser("verify", help="prove V' along the closed loop (and simulate if the plant "
+                                      "has a simulation block)")
+    v.add_argument("plant")
+    v.add_argument("--points", type=int, default=4, help="random points of the identity test")
+    v.add_argument("--no-simulate", action="store_true", help="skip the simulation checks")
+
+    s = sub.add_parser("simulate", help="run the generated controller against the true plant")
+    s.add_argument("plant")
+    s.add_argument("--plot", metavar="PNG", help="write a figure")
+    s.add_argument("--csv", metavar="CSV", help="write the trajectory, one column per signal")
+    s.add_argument("--batch", type=int, default=0, metavar="N",
+                   help="also run N random initial conditions around x0")
+    s.add_argument("--seed", type=int, default=0, help="seed of the batch's random draws")
+    s.add_argument("--controller", choices=("numpy", "c"), default="numpy",
+                   help="which generated controller to run (default: numpy)")
+    return p
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except LyapgenError as exc:
+        print(f"lyapgen: error: {exc}", file=sys.stderr)
+        return 2
+    except ClaimError as exc:
+        print(f"lyapgen: claim failed: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # pragma: no cover
+        return 130
+
+
+def _run(args) -> int:
+    from .plant import load_plant
+    plant = load_plant(args.plant)
+    from .design import design
+    if args.command == "design":
+        from .codegen import generate
+        from .summary import design_summary
+        d = design(plant)
+        result = generate(d, args.output, target=args.target, check=args.check)
+        print(design_summary(d, result))
+        if args.check and result.changed:
+            print(f"lyapgen: {args.output} is out of date: " + ", ".join(result.changed),
+                  file=sys.stderr)
+            return 1
+        return 0
+    if args.command == "verify":
+        from .verify import verify
+        d = design(plant)
+        report = verify(d, points=args.points)
+        print(f"verify {plant.name} ({plant.method}): claim {d.claim.text}")
+        for line in report.lines():
+            print("  " + line)
+        ok = report.passed
+        if plant.simulation is not None and not args.no_simulate:
+            from .sim import run_checks
+            sim_ok = run_checks(d, stream=sys.stdout)
+            ok = ok and sim_ok
+        if not ok:
+            raise ClaimError(f"{plant.name}: the claim did not hold (see the failed checks above)")
+        return 0
+    if args.command == "simulate":
+        from .sim import simulate_command
+        d = design(plant)
+        ok = simulate_command(d, plot=args.plot, csv=args.csv, batch=args.batch, seed=args.seed,
+                              controller=args.controller, stream=sys.stdout)
+        if not ok:
+            raise ClaimError(f"{plant.name}: a simulation check failed (see above)")
+        return 0
+    raise AssertionError(args.command)  # pragma: no cover
