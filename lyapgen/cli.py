@@ -65,9 +65,14 @@ def _run(args) -> int:
     if args.command == "design":
         from .codegen import generate
         from .summary import design_summary
+        from .verify import verify
         d = design(plant)
+        report = verify(d)
+        if not report.passed:
+            print("\n".join(report.lines()), file=sys.stderr)
+            raise ClaimError(f"{plant.name}: the derived law failed its proof; nothing was written")
         result = generate(d, args.output, target=args.target, check=args.check)
-        print(design_summary(d, result))
+        print(design_summary(d, result, report))
         if args.check and result.changed:
             print(f"lyapgen: {args.output} is out of date: " + ", ".join(result.changed),
                   file=sys.stderr)

@@ -1,0 +1,143 @@
+"""Compile a generated C controller and call it from Python through ctypes.
+
+Used by the tests and by the simulation harness (``--controller c``). The C
+functions are wrapped so they accept the same arrays as the NumPy module
+(leading batch dimensions, ``gains`` as a mapping of overrides).
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared"]
+
+
+class CompileError(RuntimeError):
+    pass
+
+
+def compile_shared(c_path, h_path=None, *, flags=None, outdir=None) -> Path:
+    """Compile ``c_path`` (its header beside it) into a shared library; return its path."""
+    c_path = Path(c_path)
+    outdir = Path(outdir or tempfile.mkdtemp(prefix="lyapgen_c_"))
+    if h_path is not None and Path(h_path).parent != c_path.parent:
+        shutil.copy(h_path, outdir / Path(h_path).name)
+        shutil.copy(c_path, outdir / c_path.name)
+        c_path = outdir / c_path.name
+    lib = outdir / f"lib{c_path.stem}.so"
+    cmd = ["gcc", *(flags or CFLAGS), str(c_path), "-o", str(lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stderr}")
+    return lib
+
+
+class CController:
+    """The C controller with the NumPy module's calling convention."""
+
+    def __init__(self, lib_path, name: str, sizes: dict, gain_names: tuple, default_gains):
+        self.lib = ctypes.CDLL(str(lib_path))
+        self.name = name
+        self.n = sizes
+        self.GAINS = dict(zip(gain_names, default_gains))
+        self._gain_index = {g: i for i, g in enumerate(gain_names)}
+        dp = ctypes.POINTER(ctypes.c_double)
+        for fn in ("control", "xi_dot"):
+            f = getattr(self.lib, f"{name}_{fn}")
+            f.argtypes = [dp, dp, dp, dp, dp]
+            f.restype = None
+        f = getattr(self.lib, f"{name}_control_batch")
+        f.argtypes = [ctypes.c_size_t, dp, dp, dp, dp, dp]
+        f.restype = None
+        f = getattr(self.lib, f"{name}_lyapunov")
+        f.argtypes = [dp, dp, dp, dp, dp]
+        f.restype = ctypes.c_double
+
+    def _gains(self, gains):
+        if gains is None:
+            return None
+        g = np.array(list(self.GAINS.values()), dtype=float)
+        for k, v in gains.items():
+            if k not in self._gain_index:
+                raise KeyError(f"unknown gain {k!r}")
+            g[self._gain_index[k]] = float(v)
+        return g
+
+    @staticmethod
+    def _ptr(a):
+        if a is None:
+            return None
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def _prepare(self, arrays, sizes):
+        arrs = []
+        for a, n in zip(arrays, sizes):
+            a = np.asarray(a, dtype=float)
+            if n == 0:
+                a = np.zeros(a.shape[:-1] + (0,)) if a.ndim >= 1 and a.shape[-1:] == (0,) else np.zeros((0,))
+            arrs.append(a)
+        shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrs))
+        count = int(np.prod(shape, dtype=np.int64))
+        flat = [np.ascontiguousarray(np.broadcast_to(a, shape + (n,)).reshape(count, n))
+                for a, n in zip(arrs, sizes)]
+        return shape, count, flat
+
+    def control(self, x, xi, r, gains=None):
+        n = self.n
+        shape, count, (X, XI, R) = self._prepare((x, xi, r), (n["x"], n["xi"], n["r"]))
+        out = np.empty((count, n["u"]))
+        g = self._gains(gains)
+        getattr(self.lib, f"{self.name}_control_batch")(count, self._ptr(X), self._ptr(XI), self._ptr(R),
+                                                self._ptr(g), self._ptr(out))
+        return out.reshape(shape + (n["u"],))
+
+    def _rowwise(self, fn, arrays, sizes, nout, gains, scalar=False):
+        shape, count, flat = self._prepare(arrays, sizes)
+        g = self._gains(gains)
+        f = getattr(self.lib, f"{self.name}_{fn}")
+        if scalar:
+            out = np.empty(count)
+            for i in range(count):
+                out[i] = f(*(self._ptr(a[i]) for a in flat), self._ptr(g))
+            return out.reshape(shape)
+        out = np.empty((count, nout))
+        for i in range(count):
+            f(*(self._ptr(a[i]) for a in flat), self._ptr(g), self._ptr(out[i]))
+        return out.reshape(shape + (nout,))
+
+    def xi_dot(self, x, xi, r, gains=None):
+        n = self.n
+        return self._rowwise("xi_dot", (x, xi, r), (n["x"], n["xi"], n["r"]), n["xi"], gains)
+
+    def lyapunov(self, x, xi, r, theta, gains=None):
+        n = self.n
+        return self._rowwise("lyapunov", (x, xi, r, theta), (n["x"], n["xi"], n["r"], n["theta"]),
+                             1, gains, scalar=True)
+
+
+def load_c(c_path, h_path=None, *, flags=None) -> CController:
+    """Compile the generated C pair and return a :class:`CController`."""
+    c_path = Path(c_path)
+    h_path = Path(h_path) if h_path else c_path.with_suffix(".h")
+    header = h_path.read_text()
+    name = c_path.stem
+    P = name.upper()
+
+    def define(key):
+        m = re.search(rf"#define {P}_{key} (\d+)", header)
+        return int(m.group(1))
+    sizes = dict(x=define("N_STATES"), u=define("N_INPUTS"), xi=define("N_CONTROLLER_STATES"),
+                 r=define("N_REFERENCE"), theta=define("N_PARAMETERS"))
+    src = c_path.read_text()
+    m = re.search(r"gains \(in this order; NULL = defaults\): (.*)", header)
+    names = tuple(s.strip() for s in m.group(1).split(",")) if m and "(none)" not in m.group(1) else ()
+    dm = re.search(rf"{name}_default_gains\[\d+\] = {{ (.*) }};", src)
+    defaults = [float(v) for v in dm.group(1).split(",")][: len(names)] if dm else []
+    lib = compile_shared(c_path, h_path, flags=flags)
+    return CController(lib, name, sizes, names, defaults)
