@@ -29,6 +29,8 @@ MAX_LENGTH = 20_000
 MAX_DEPTH = 60
 MAX_EXPONENT = 1000
 MAX_LITERAL_DIGITS = 300
+MAX_NUMBER_DIGITS = 1000     # of any exact number built from literals (10**300 * 10**300 ...)
+MAX_EXPANDED_TERMS = 20_000  # terms of the expression once multiplied out (design expands)
 
 _NODE_NAMES = {
     ast.Attribute: "attribute access", ast.Subscript: "subscripts", ast.Lambda: "lambdas",
@@ -44,8 +46,14 @@ class ExprError(Exception):
     """Raised inside the parser; converted to PlantError with a location."""
 
 
+class _Undeclared(ExprError):
+    def __init__(self, name):
+        super().__init__(f"name '{name}' is not declared")
+        self.name = name
+
+
 def parse_expression(text, names: Mapping[str, sp.Symbol], *, file=None, path="", line=None,
-                     allowed_hint: str = "") -> sp.Expr:
+                     allowed_hint: str = "", unavailable: Mapping[str, str] | None = None) -> sp.Expr:
     """Parse ``text`` (a string or a YAML number) into a SymPy expression.
 
     Parameters
@@ -56,6 +64,11 @@ def parse_expression(text, names: Mapping[str, sp.Symbol], *, file=None, path=""
         The names this expression may use, mapped to their SymPy symbols.
     file, path, line :
         Where the text comes from, for error messages.
+    allowed_hint : str
+        Appended to the message for an undeclared name.
+    unavailable : mapping, optional
+        Names that exist in the plant file but may not be used here, mapped to
+        the reason (e.g. ``{"t": "t may appear only in simulation.reference ..."}``).
 
     Raises
     ------
@@ -64,17 +77,26 @@ def parse_expression(text, names: Mapping[str, sp.Symbol], *, file=None, path=""
     """
     try:
         return _parse(text, names)
-    except ExprError as exc:
-        msg = str(exc)
-        if allowed_hint and "is not declared" in msg:
-            msg += f" ({allowed_hint})"
+    except _Undeclared as exc:
+        if unavailable and exc.name in unavailable:
+            msg = f"name '{exc.name}' cannot be used here: {unavailable[exc.name]}"
+        else:
+            msg = str(exc)
+            if allowed_hint:
+                msg += f" ({allowed_hint})"
         raise PlantError(Problem(file, path, line, msg)) from None
+    except ExprError as exc:
+        raise PlantError(Problem(file, path, line, str(exc))) from None
 
 
 def _parse(text, names) -> sp.Expr:
-    if isinstance(text, bool) or text is None:
-        raise ExprError(f"expected an expression, got {text!r}")
+    if isinstance(text, bool):
+        raise ExprError(f"expected an expression or a number, got the boolean {str(text).lower()}")
+    if text is None:
+        raise ExprError("expected an expression or a number, got nothing (null)")
     if isinstance(text, int):
+        if len(str(abs(text))) > MAX_LITERAL_DIGITS:
+            raise ExprError(f"integer with more than {MAX_LITERAL_DIGITS} digits")
         return sp.Integer(text)
     if isinstance(text, float):
         return _float(text)
@@ -96,9 +118,73 @@ def _parse(text, names) -> sp.Expr:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExprError(f"cannot parse {text!r}: {exc.msg}") from None
-    except (RecursionError, MemoryError, ValueError):
+    except (RecursionError, MemoryError):
         raise ExprError("expression too deeply nested") from None
-    return _Builder(names).build(tree.body, 0)
+    except ValueError as exc:   # e.g. Python's limit on digits of int literals
+        raise ExprError(f"cannot parse {text!r}: {exc}") from None
+    try:
+        expr = _Builder(names).build(tree.body, 0)
+    except RecursionError:
+        raise ExprError("expression too deeply nested") from None
+    _check_result(expr)
+    return expr
+
+
+def _check_result(expr) -> None:
+    """Refuse results that are not finite real expressions, or absurdly large."""
+    bad = {sp.zoo: "is infinite (e.g. log(0) or tan(pi/2))", sp.oo: "is infinite",
+           -sp.oo: "is infinite", sp.nan: "is undefined (nan)"}
+    for node in sp.preorder_traversal(expr):
+        if node in bad:
+            raise ExprError(f"the expression {bad[node]}")
+        if node is sp.I:
+            raise ExprError("the expression is complex (e.g. sqrt(-1), log(-1) or acos(2)); "
+                            "only real expressions are allowed")
+        if node.is_Pow and node.exp.is_number and node.exp.is_real:
+            if abs(node.exp) > MAX_EXPONENT:
+                raise ExprError(f"exponent {_short(node.exp)} is too large (limit {MAX_EXPONENT})")
+        if node.is_Rational:
+            if _digits(node.p) + _digits(node.q) > MAX_NUMBER_DIGITS:
+                raise ExprError(f"a number in the expression has more than {MAX_NUMBER_DIGITS} digits")
+    for node in sp.preorder_traversal(expr):
+        if node.is_number and not node.is_Atom and node.is_real is False:
+            raise ExprError(f"the expression is complex ({node} is not real); "
+                            "only real expressions are allowed")
+    if _expanded_terms(expr) > MAX_EXPANDED_TERMS:
+        raise ExprError(f"the expression would have more than {MAX_EXPANDED_TERMS} terms once "
+                        "multiplied out; simplify it or lower the exponents")
+
+
+def _digits(n: int) -> int:
+    return max(1, (abs(int(n)).bit_length() * 30103) // 100000 + 1)
+
+
+def _short(value) -> str:
+    text = str(value)
+    return text if len(text) <= 30 else text[:12] + "..." + f" ({_digits(value.p)} digits)"
+
+
+def _expanded_terms(expr, cap=10 ** 9) -> int:
+    """An upper bound on the number of terms of ``sp.expand(expr)`` (capped)."""
+    from math import comb
+    if expr.is_Add:
+        return min(cap, sum(_expanded_terms(a, cap) for a in expr.args))
+    if expr.is_Mul:
+        out = 1
+        for a in expr.args:
+            out = min(cap, out * _expanded_terms(a, cap))
+        return out
+    if expr.is_Pow and expr.exp.is_Integer and expr.exp > 1:
+        k = _expanded_terms(expr.base, cap)
+        n = int(expr.exp)
+        if k <= 1:
+            return 1
+        if n > 10_000:
+            return cap
+        return min(cap, comb(n + k - 1, k - 1))
+    if expr.is_Function:
+        return 1 if all(_expanded_terms(a, cap) <= MAX_EXPANDED_TERMS for a in expr.args) else cap
+    return 1
 
 
 def _float(value: float) -> sp.Expr:
@@ -132,7 +218,7 @@ class _Builder:
                 return CONSTANTS[node.id]
             if node.id in FUNCTIONS:
                 raise ExprError(f"'{node.id}' is a function; call it as {node.id}(...)")
-            raise ExprError(f"name '{node.id}' is not declared")
+            raise _Undeclared(node.id)
         if isinstance(node, ast.UnaryOp):
             operand = self.build(node.operand, d)
             if isinstance(node.op, ast.USub):
@@ -140,6 +226,8 @@ class _Builder:
             if isinstance(node.op, ast.UAdd):
                 return operand
             raise ExprError(f"operator '{type(node.op).__name__}' is not allowed")
+        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
+            return self.chain(node, depth)
         if isinstance(node, ast.BinOp):
             left = self.build(node.left, d)
             right = self.build(node.right, d)
@@ -178,16 +266,45 @@ class _Builder:
         kind = _NODE_NAMES.get(type(node), type(node).__name__)
         raise ExprError(f"not allowed in expressions: {kind}")
 
+    def chain(self, node, depth):
+        """``a + b - c + ...`` or ``a * b / c ...``: a long chain is long, not deep.
+
+        Python parses them as left-nested BinOps; walk the left spine iteratively so that a
+        sum of many terms is not refused as "nested", and build one Add/Mul at the end.
+        """
+        additive = isinstance(node.op, (ast.Add, ast.Sub))
+        ops = (ast.Add, ast.Sub) if additive else (ast.Mult, ast.Div)
+        rights = []
+        while isinstance(node, ast.BinOp) and isinstance(node.op, ops):
+            rights.append((node.op, node.right))
+            node = node.left
+        first = self.build(node, depth + 1)
+        terms = [first]
+        for op, rnode in reversed(rights):
+            right = self.build(rnode, depth + 1)
+            if isinstance(op, ast.Add) or isinstance(op, ast.Mult):
+                terms.append(right)
+            elif isinstance(op, ast.Sub):
+                terms.append(-right)
+            else:
+                if right == 0:
+                    raise ExprError("division by zero")
+                terms.append(1 / right)
+        return sp.Add(*terms) if additive else sp.Mul(*terms)
+
     @staticmethod
     def power(base, exponent):
         if exponent.is_number:
             if not exponent.is_real:
                 raise ExprError("complex exponents are not allowed")
-            if abs(float(exponent)) > MAX_EXPONENT:
-                raise ExprError(f"exponent {exponent} is too large (limit {MAX_EXPONENT})")
+            if abs(exponent) > MAX_EXPONENT:
+                raise ExprError(f"exponent {_short(exponent)} is too large (limit {MAX_EXPONENT})")
             if base.is_number and base != 0:
                 import math
-                mag = abs(float(exponent)) * abs(math.log10(abs(float(sp.N(base, 15))) or 1.0))
+                b = abs(sp.N(base, 15))
+                if b.is_infinite or b > sp.Float("1e300") or b < sp.Float("1e-300"):
+                    raise ExprError("numeric power too large")
+                mag = abs(float(exponent)) * abs(math.log10(float(b)))
                 if mag > 300:
                     raise ExprError("numeric power too large")
         if base == 0 and exponent.is_number and exponent.is_negative:

@@ -1,9 +1,11 @@
 """Read and validate a plant file (SPEC §1)."""
 from __future__ import annotations
 
+import difflib
 import hashlib
 import keyword
 import re
+import sys
 from pathlib import Path
 
 import sympy as sp
@@ -12,7 +14,7 @@ from ..errors import PlantError, Problem
 from .expr import RESERVED, parse_expression
 from .methods import METHODS
 from .model import Parameter, Plant, SimulationSpec
-from .yamlsrc import YNode, load_yaml
+from .yamlsrc import MAX_BYTES, YNode, describe, load_yaml
 
 TOP_KEYS = ("name", "description", "states", "inputs", "parameters", "dynamics", "output",
             "design", "simulation", "coordinates", "kinetic_energy", "potential_energy",
@@ -30,6 +32,15 @@ C_KEYWORDS = {
 # Names the generated code uses for its own arguments and modules.
 GENERATOR_NAMES = {"t", "np", "math"}
 NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+MAX_NAME = 64
+MAX_T_FINAL = 10 ** 6
+# A plant name becomes the module generated/<name>.py: it must not shadow a module that the
+# generated code (or NumPy, which it imports) needs.
+SHADOWED_MODULES = set(getattr(sys, "stdlib_module_names", ())) | {"numpy", "np", "lyapgen",
+                                                                   "scipy", "sympy"}
+YAML_WORDS = {True: "yes/no/on/off/true/false", False: "yes/no/on/off/true/false",
+              None: "null/~ or nothing"}
+T_ONLY = "t may appear only in simulation.reference and simulation.disturbance"
 
 
 def load_plant(path) -> Plant:
@@ -43,6 +54,12 @@ def load_plant(path) -> Plant:
     path = Path(path)
     file = str(path)
     try:
+        if path.is_dir():
+            raise PlantError(Problem(file, "", None, "is a directory, not a plant file"))
+        size = path.stat().st_size
+        if size > MAX_BYTES:
+            raise PlantError(Problem(file, "", None, f"the file is {size} bytes long; a plant "
+                                     f"file may have at most {MAX_BYTES}"))
         data = path.read_bytes()
     except OSError as exc:
         raise PlantError(Problem(file, "", None, f"cannot read the plant file: {exc.strerror}")) from None
@@ -64,6 +81,7 @@ class _Reader:
     def __init__(self, root: YNode, file: str, sha: str):
         self.root, self.file, self.sha = root, file, sha
         self.declared: dict = {}          # name -> path where declared
+        self.method, self.kind, self.gain_names = None, None, ()
 
     # -- basic values ----------------------------------------------------------
     def err(self, node: YNode, msg: str) -> PlantError:
@@ -80,6 +98,10 @@ class _Reader:
 
     def identifier(self, node: YNode, what: str) -> str:
         v = node.value
+        if isinstance(v, bool) or v is None:
+            raise self.err(node, f"{what} names must be identifiers; YAML read this one as "
+                                 f"{describe(v)} ({YAML_WORDS[v]} are not names in YAML): "
+                                 "choose another name or quote it")
         if not isinstance(v, str) or not NAME_RE.match(v):
             raise self.err(node, f"{what} names must be identifiers (letters, digits, '_', "
                                  f"starting with a letter); got {v!r}")
@@ -88,25 +110,49 @@ class _Reader:
                                  "reserved for lyapgen's intermediate quantities")
         if keyword.iskeyword(v) or v in C_KEYWORDS:
             raise self.err(node, f"name '{v}' is a Python or C keyword")
+        if len(v) > MAX_NAME:
+            raise self.err(node, f"name '{v[:20]}...' is {len(v)} characters long "
+                                 f"(limit {MAX_NAME})")
         if v in RESERVED or v in GENERATOR_NAMES:
             raise self.err(node, f"name '{v}' is reserved (a function, a constant, or a name the "
                                  "generated code uses)")
+        clash = self.generated_clash(v)
+        if clash:
+            raise self.err(node, f"name '{v}' is reserved: {clash}; rename it")
         if v in self.declared:
             raise self.err(node, f"name '{v}' is declared twice (also at {self.declared[v]})")
         self.declared[v] = node.path
         return v
 
+    def generated_clash(self, v: str):
+        """Why ``v`` would collide with a name lyapgen generates, or None."""
+        if re.fullmatch(r"yr(_d\d+)?", v):
+            return "the generated code names the reference y_r and its derivatives yr, yr_d1, ..."
+        if re.fullmatch(r".+_hat\d*", v):
+            return "names ending in '_hat' name the parameter estimates"
+        if self.kind == "mechanical" and re.fullmatch(r".+_d(_d\d+)?", v):
+            return "names ending in '_d' or '_d_d<k>' name the reference of a coordinate"
+        for g in self.gain_names:
+            if re.fullmatch(re.escape(g) + r"(\d+|_\d+_\d+)?", v):
+                return (f"method {self.method} has a gain '{g}' (generated names {g}, {g}1, "
+                        f"{g}_1_1, ...)")
+        return None
+
     def number(self, node: YNode, what: str = "a number") -> sp.Rational:
-        expr = parse_expression(node.value, {}, file=self.file, path=node.path, line=node.line)
+        v = node.value
+        if isinstance(v, bool) or v is None or node.is_map or node.is_seq:
+            raise self.err(node, f"expected {what}, got {describe(v)}")
+        expr = parse_expression(v, {}, file=self.file, path=node.path, line=node.line)
         if not expr.is_number or not expr.is_real:
-            raise self.err(node, f"expected {what}, got {node.value!r}")
+            raise self.err(node, f"expected {what}, got {v!r}")
         return expr
 
-    def expr(self, node: YNode, names: dict, hint: str = "") -> sp.Expr:
+    def expr(self, node: YNode, names: dict, hint: str = "", unavailable=None) -> sp.Expr:
         if node.is_map or node.is_seq:
-            raise self.err(node, "expected an expression (a string or a number)")
+            raise self.err(node, f"expected an expression (a string or a number), got "
+                                 f"{describe(node.value)}")
         return parse_expression(node.value, names, file=self.file, path=node.path,
-                                line=node.line, allowed_hint=hint)
+                                line=node.line, allowed_hint=hint, unavailable=unavailable)
 
     # -- the plant -------------------------------------------------------------
     def plant(self) -> Plant:
@@ -118,11 +164,17 @@ class _Reader:
         if not isinstance(name, str) or not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name) \
                 or keyword.iskeyword(name):
             raise self.err(name_node, f"the plant name must be a Python identifier (it names "
-                                      f"<name>.py and <name>.c); got {name!r}")
+                                      f"<name>.py and <name>.c); got {describe(name)}")
+        if len(name) > MAX_NAME:
+            raise self.err(name_node, f"the plant name is {len(name)} characters long "
+                                      f"(limit {MAX_NAME})")
+        if name in SHADOWED_MODULES:
+            raise self.err(name_node, f"the plant name '{name}' would generate {name}.py, which "
+                                      f"shadows the Python module '{name}'; choose another name")
         desc_node = root.get("description")
-        description = "" if desc_node is None else desc_node.value
-        if desc_node is not None and not isinstance(description, str):
-            raise self.err(desc_node, "description must be text")
+        description = "" if desc_node is None or desc_node.value is None else desc_node.value
+        if not isinstance(description, str):
+            raise self.err(desc_node, f"description must be text, got {describe(description)}")
 
         design = root.get("design")
         design.require_map("a mapping with at least 'method'")
@@ -130,24 +182,34 @@ class _Reader:
             raise design.missing("method")
         mnode = design.get("method")
         method = mnode.value
+        if not isinstance(method, str):
+            raise self.err(mnode, f"method must be one of {', '.join(METHODS)}; got "
+                                  f"{describe(method)}")
         if method not in METHODS:
-            import difflib
             hint = difflib.get_close_matches(str(method), METHODS, n=1)
             raise self.err(mnode, f"unknown method {method!r}" +
                            (f"; did you mean '{hint[0]}'?" if hint else
                             f"; one of: {', '.join(METHODS)}"))
         info = METHODS[method]
+        self.method, self.kind, self.gain_names = method, info.kind, info.gains
         design.check_keys(info.keys)
         gnode = design.get("gains")
         if gnode is not None:
+            if gnode.value is None:
+                gnode.value = {}
             gnode.require_map("a mapping of gain names to values")
+            if not info.gains and gnode.value:
+                raise self.err(gnode, f"method {method} takes no gains under design.gains")
             gnode.check_keys(info.gains)
+            for gname, gval in gnode.value.items():
+                self.gain(gval, gname)
         canc_node = design.get("cancellation")
         cancellation = "full"
         if canc_node is not None:
             cancellation = canc_node.value
             if cancellation not in ("full", "selective"):
-                raise self.err(canc_node, f"cancellation must be 'full' or 'selective', got {cancellation!r}")
+                raise self.err(canc_node, f"cancellation must be 'full' or 'selective', got "
+                                          f"{describe(cancellation)}")
 
         mechanical = info.kind == "mechanical"
         has_coords = root.get("coordinates") is not None
@@ -196,6 +258,7 @@ class _Reader:
         names = {s.name: s for s in states + inputs}
         names.update({p.name: p.symbol for p in parameters})
         hint = "declare it under states, inputs or parameters"
+        no_t = {"t": T_ONLY}
 
         dynamics = None
         kinetic = potential = inertia = None
@@ -206,7 +269,7 @@ class _Reader:
             dyn = []
             for s in states:
                 node = dnode.get(s.name)
-                e = self.expr(node, names, hint)
+                e = self.expr(node, names, hint, no_t)
                 dyn.append(e.xreplace(known))
             dynamics = tuple(dyn)
         else:
@@ -221,8 +284,14 @@ class _Reader:
             if pe is None:
                 raise root.missing("potential_energy")
             no_u = {k: v for k, v in q_names.items() if v not in inputs}
+            why = dict(no_t)
+            why.update({s.name: "the energies and the inertia matrix cannot depend on the inputs"
+                        for s in inputs})
+            why_pos = dict(why)
+            why_pos.update({s.name: "this expression depends on the coordinates (and parameters) "
+                                    "only, not on the velocities" for s in velocities})
             if ke is not None:
-                kinetic = self.expr(ke, no_u, hint).xreplace(known)
+                kinetic = self.expr(ke, no_u, hint, why).xreplace(known)
             if im is not None:
                 rows = im.require_seq("a list of rows")
                 n = len(coordinates)
@@ -234,10 +303,17 @@ class _Reader:
                     cells = row.require_seq("a row (a list of expressions)")
                     if len(cells) != n:
                         raise self.err(row, f"each row needs {n} entries, got {len(cells)}")
-                    mat.append([self.expr(c, no_vel, hint).xreplace(known) for c in cells])
+                    mat.append([self.expr(c, no_vel, hint, why_pos).xreplace(known) for c in cells])
                 inertia = sp.Matrix(mat)
+                for i in range(n):
+                    for j in range(i + 1, n):
+                        if sp.expand(inertia[i, j] - inertia[j, i]) != 0:
+                            raise self.err(rows[i].value[j], f"the inertia matrix must be "
+                                           f"symmetric: entry [{i + 1}][{j + 1}] = {inertia[i, j]} "
+                                           f"differs from entry [{j + 1}][{i + 1}] = "
+                                           f"{inertia[j, i]}")
             no_vel = {k: v for k, v in no_u.items() if v not in velocities}
-            potential = self.expr(pe, no_vel, hint).xreplace(known)
+            potential = self.expr(pe, no_vel, hint, why_pos).xreplace(known)
 
         output = None
         onode = root.get("output")
@@ -245,9 +321,10 @@ class _Reader:
             if mechanical:
                 raise self.err(onode, "mechanical plants track every coordinate; give the reference "
                                       "per coordinate under simulation.reference instead of 'output'")
-            if onode.value not in [s.name for s in states]:
+            if not isinstance(onode.value, str) or onode.value not in [s.name for s in states]:
                 raise self.err(onode, f"output must be one of the states "
-                                      f"({', '.join(s.name for s in states)}), got {onode.value!r}")
+                                      f"({', '.join(s.name for s in states)}), got "
+                                      f"{describe(onode.value)}")
             output = names[onode.value]
 
         plant_kw = dict(
@@ -261,25 +338,68 @@ class _Reader:
             plant_kw["simulation"] = self.simulation(snode, states, parameters, coordinates, names)
         return Plant(**plant_kw)
 
+    def gain(self, node: YNode, name: str) -> None:
+        """Shape and sign of a gain: a number, a list of numbers or a square list of rows.
+
+        The design module reads the values (lyapgen.design.gains); this refuses what no
+        method accepts, so that the message comes before any design work.
+        """
+        def positive(item):
+            v = self.number(item, f"gain {name}: a number")
+            if not v > 0:
+                raise self.err(item, f"gain {name} must be positive, got {v}")
+
+        if node.is_map:
+            raise self.err(node, f"gain {name} must be a number or a list, got a mapping")
+        if not node.is_seq:
+            positive(node)
+            return
+        items = node.value
+        if not items:
+            raise self.err(node, f"gain {name} is an empty list")
+        rows = [i for i in items if i.is_seq]
+        if not rows:
+            for item in items:
+                positive(item)
+            return
+        if name == "c":
+            raise self.err(node, "gain c is one value per step: a number or a list of numbers")
+        if len(rows) != len(items):
+            raise self.err(node, f"gain {name} mixes numbers and rows; give a list of numbers "
+                                 "(a diagonal) or a list of rows (a matrix)")
+        for i, row in enumerate(items):
+            if len(row.value) != len(items):
+                raise self.err(row, f"gain {name} must be a square matrix: {len(items)} rows, "
+                                    f"but row {i + 1} has {len(row.value)} entries")
+            for cell in row.value:
+                self.number(cell, f"gain {name}: a number in each entry")
+            if not self.number(row.value[i]) > 0:
+                raise self.err(row.value[i], f"gain {name} must be positive definite, but its "
+                                             f"diagonal entry [{i + 1}][{i + 1}] is not positive")
+
     def parameters(self, node) -> tuple:
         if node is None:
             return ()
         params = []
+        if node.value is None:
+            return ()
         for pname, pnode in node.require_map("a mapping of parameter names").items():
             key = YNode(pname, node.key_lines.get(pname), pnode.path, self.file)
             self.identifier(key, "parameter")
             if pnode.is_map:
                 pnode.check_keys(PARAM_KEYS)
                 unode = pnode.get("unknown")
-                unknown = True if unode is None else unode.value
+                # {value: 2} is a known constant; any other mapping describes an unknown one
+                unknown = (pnode.get("value") is None) if unode is None else unode.value
                 if not isinstance(unknown, bool):
-                    raise self.err(unode, "unknown must be true or false")
+                    raise self.err(unode, f"unknown must be true or false, got {describe(unknown)}")
                 sign = None
                 snode = pnode.get("sign")
                 if snode is not None:
                     sign = snode.value
-                    if sign not in ("positive", "negative"):
-                        raise self.err(snode, f"sign must be 'positive' or 'negative', got {sign!r}")
+                    if not isinstance(sign, str) or sign not in ("positive", "negative"):
+                        raise self.err(snode, f"sign must be 'positive' or 'negative', got "
+                                              f"{describe(sign)}")
                 bounds = None
                 bnode = pnode.get("bounds")
                 if bnode is not None:
@@ -289,6 +409,8 @@ class _Reader:
                     lo, hi = (self.number(i) for i in items)
                     if not lo < hi:
                         raise self.err(bnode, f"bounds must satisfy lower < upper, got [{lo}, {hi}]")
+                    if sign == "positive" and hi <= 0 or sign == "negative" and lo >= 0:
+                        raise self.err(bnode, f"bounds [{lo}, {hi}] contradict sign: {sign}")
                     bounds = (lo, hi)
                 nnode = pnode.get("nominal")
                 nominal = sp.Integer(0) if nnode is None else self.number(nnode)
@@ -319,8 +441,8 @@ class _Reader:
                 sym = sp.Symbol(pname, **assumptions)
                 params.append(Parameter(pname, sym, unknown, value, nominal, sign, bounds))
             else:
-                value = self.number(pnode, "a number (a known parameter) or a mapping "
-                                           "(unknown: true, nominal: ...)")
+                value = self.number(pnode, f"parameter {pname}: a number (a known constant) or a "
+                                           "mapping (unknown: true, nominal: ...)")
                 params.append(Parameter(pname, sp.Symbol(pname, real=True), False, value))
         return tuple(params)
 
@@ -331,14 +453,26 @@ class _Reader:
         pnode = node.get("parameters")
         unknown = {p.name: p for p in parameters if p.unknown}
         if pnode is not None:
+            if pnode.value is None:
+                pnode.value = {}
             pnode.require_map("a mapping of unknown parameter names to true values")
+            known = {p.name for p in parameters if not p.unknown}
+            for k, v in pnode.value.items():
+                if k in known:
+                    raise PlantError(Problem(self.file, v.path, pnode.key_lines.get(k, v.line),
+                                             f"'{k}' is a known parameter (its value is given "
+                                             "under parameters); simulation.parameters holds "
+                                             "the true values of the unknown ones"))
             pnode.check_keys(list(unknown))
             for k, v in pnode.value.items():
-                true[unknown[k].symbol] = self.number(v)
+                true[unknown[k].symbol] = self.number(v, f"the true value of {k} (a number)")
                 p = unknown[k]
                 if p.sign == "positive" and true[p.symbol] <= 0 or \
                         p.sign == "negative" and true[p.symbol] >= 0:
                     raise self.err(v, f"true value contradicts the declared sign of {k}")
+                if p.bounds and not (p.bounds[0] <= true[p.symbol] <= p.bounds[1]):
+                    raise self.err(v, f"true value {true[p.symbol]} of {k} lies outside its "
+                                      f"declared bounds [{p.bounds[0]}, {p.bounds[1]}]")
         for k, p in unknown.items():
             if p.symbol not in true:
                 true[p.symbol] = p.nominal
@@ -356,6 +490,8 @@ class _Reader:
         t_final = self.number(tfn)
         if t_final <= 0:
             raise self.err(tfn, "t_final must be positive")
+        if t_final > MAX_T_FINAL:
+            raise self.err(tfn, f"t_final = {t_final} is absurdly long (limit {MAX_T_FINAL})")
         t = sp.Symbol("t", real=True)
         reference = None
         rnode = node.get("reference")
@@ -366,6 +502,9 @@ class _Reader:
                 reference = tuple(self.expr(rnode.get(c.name), {"t": t}, "a reference may use only t")
                                   for c in coordinates)
             else:
+                if rnode.is_map:
+                    raise self.err(rnode, "expected one expression in t (a mapping per coordinate "
+                                          "is for mechanical plants)")
                 reference = self.expr(rnode, {"t": t}, "a reference may use only t")
         disturbance = None
         dnode = node.get("disturbance")

@@ -15,7 +15,15 @@ import yaml
 
 from ..errors import PlantError, Problem
 
-MAX_NODES = 200_000
+MAX_NODES = 50_000          # YAML values after alias expansion (a plant has a few hundred)
+MAX_DEPTH = 40              # nesting of mappings/lists (a plant needs about 5)
+MAX_BYTES = 1_000_000       # size of a plant file (a plant is a few kB)
+
+_STANDARD_TAGS = {
+    "tag:yaml.org,2002:map", "tag:yaml.org,2002:seq", "tag:yaml.org,2002:str",
+    "tag:yaml.org,2002:int", "tag:yaml.org,2002:float", "tag:yaml.org,2002:bool",
+    "tag:yaml.org,2002:null",
+}
 
 
 @dataclass(eq=False)
@@ -107,7 +115,16 @@ def describe(value: Any) -> str:
 
 
 def load_yaml(text: str, file: Optional[str]) -> YNode:
-    """Parse YAML text into a :class:`YNode` tree; raise :class:`PlantError` with a line."""
+    """Parse YAML text into a :class:`YNode` tree; raise :class:`PlantError` with a line.
+
+    Refuses, quickly and with a message: files over ``MAX_BYTES``, nesting deeper
+    than ``MAX_DEPTH``, more than ``MAX_NODES`` values after alias expansion
+    ("billion laughs"), recursive aliases, merge keys and non-standard tags.
+    """
+    if len(text) > MAX_BYTES:
+        raise PlantError(Problem(file, "", None, f"the file is {len(text)} characters long; "
+                                 f"a plant file may have at most {MAX_BYTES}"))
+    _check_flow_depth(text, file)
     loader = yaml.SafeLoader(text)
     try:
         try:
@@ -119,22 +136,60 @@ def load_yaml(text: str, file: Optional[str]) -> YNode:
             raise PlantError(Problem(file, "", line, f"not valid YAML: {msg}")) from None
         except yaml.YAMLError as exc:
             raise PlantError(Problem(file, "", None, f"not valid YAML: {exc}")) from None
+        except RecursionError:
+            raise PlantError(Problem(file, "", None, "not valid YAML: nested too deeply "
+                                     f"(limit {MAX_DEPTH} levels)")) from None
         if node is None:
             raise PlantError(Problem(file, "", 1, "the file is empty"))
         counter = [0]
-        return _convert(node, loader, "", file, counter)
+        return _convert(node, loader, "", file, counter, ())
     finally:
         loader.dispose()
 
 
-def _convert(node, loader, path, file, counter) -> YNode:
+def _check_flow_depth(text: str, file) -> None:
+    """Refuse deep ``[[[...]]]`` / ``{{...}}`` nesting before PyYAML recurses into it.
+
+    Brackets inside quoted scalars or comments may be counted too; that only
+    matters past ``MAX_DEPTH`` unmatched levels, which no plant file reaches.
+    """
+    depth = 0
+    line = 1
+    for ch in text:
+        if ch == "\n":
+            line += 1
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise PlantError(Problem(file, "", line, f"the YAML is nested more than "
+                                         f"{MAX_DEPTH} levels deep; refusing to read it"))
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+
+
+def _tag_error(node, file, path):
+    return PlantError(Problem(file, path, node.start_mark.line + 1,
+                              f"YAML tag '{node.tag}' is not allowed in a plant file "
+                              "(only plain mappings, lists, text and numbers)"))
+
+
+def _convert(node, loader, path, file, counter, ancestors) -> YNode:
     counter[0] += 1
+    line = node.start_mark.line + 1
     if counter[0] > MAX_NODES:
-        raise PlantError(Problem(file, path, node.start_mark.line + 1,
+        raise PlantError(Problem(file, path, line,
                                  f"the file has more than {MAX_NODES} YAML values "
                                  "(alias expansion?); refusing to read it"))
-    line = node.start_mark.line + 1
+    if len(ancestors) > MAX_DEPTH:
+        raise PlantError(Problem(file, path, line, f"the YAML is nested more than {MAX_DEPTH} "
+                                 "levels deep; refusing to read it"))
+    if any(a is node for a in ancestors):
+        raise PlantError(Problem(file, path, line, "a YAML alias refers to a value that contains "
+                                 "it (a recursive alias); refusing to read it"))
+    inner = ancestors + (node,)
     if isinstance(node, yaml.MappingNode):
+        if node.tag != "tag:yaml.org,2002:map":
+            raise _tag_error(node, file, path)
         out: dict = {}
         key_lines: dict = {}
         for knode, vnode in node.value:
@@ -144,23 +199,33 @@ def _convert(node, loader, path, file, counter) -> YNode:
             if knode.tag == "tag:yaml.org,2002:merge":
                 raise PlantError(Problem(file, path, knode.start_mark.line + 1,
                                          "YAML merge keys ('<<') are not supported"))
-            key = loader.construct_object(knode)
-            key = key if isinstance(key, str) else str(key)
+            if knode.tag not in _STANDARD_TAGS:
+                raise _tag_error(knode, file, path)
+            # Keys are names: take the text as written, so that `on:`, `1:` or `null:`
+            # stay the names the user typed instead of True, 1 or None.
+            key = str(knode.value)
             kline = knode.start_mark.line + 1
             child = f"{path}.{key}" if path else key
             if key in out:
                 raise PlantError(Problem(file, child, kline,
                                          f"duplicate key '{key}' (first given on line {key_lines[key]})"))
-            out[key] = _convert(vnode, loader, child, file, counter)
+            out[key] = _convert(vnode, loader, child, file, counter, inner)
             key_lines[key] = kline
         return YNode(out, line, path, file, key_lines)
     if isinstance(node, yaml.SequenceNode):
-        items = [_convert(v, loader, f"{path}[{i}]", file, counter) for i, v in enumerate(node.value)]
+        if node.tag != "tag:yaml.org,2002:seq":
+            raise _tag_error(node, file, path)
+        items = [_convert(v, loader, f"{path}[{i}]", file, counter, inner)
+                 for i, v in enumerate(node.value)]
         return YNode(items, line, path, file)
+    if node.tag not in _STANDARD_TAGS:
+        raise _tag_error(node, file, path)
     try:
         value = loader.construct_object(node)
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError, OverflowError) as exc:
         raise PlantError(Problem(file, path, line, f"cannot read this value: {exc}")) from None
     if not isinstance(value, (str, int, float, bool, type(None))):
         value = str(node.value)
+    if isinstance(value, int) and not isinstance(value, bool) and len(node.value) > 300:
+        raise PlantError(Problem(file, path, line, "integer with more than 300 digits"))
     return YNode(value, line, path, file)
