@@ -59,11 +59,15 @@ def check_linear_in(plant: Plant, key: str, expr, theta, what: str):
                                    "adaptive designs need dynamics linear in the unknown parameters")
 
 
-def nonvanishing(plant: Plant, key: str, gain, what: str, variables) -> None:
-    """Refuse an input gain that is zero somewhere we can find (or identically)."""
+def nonvanishing(plant: Plant, key: str, gain, what: str, variables, *, equation=None) -> None:
+    """Refuse an input gain that is zero somewhere we can find (or identically).
+
+    ``equation`` (e.g. ``"x2' = x1*u"``) prefixes the message when given.
+    """
     gain = sp.sympify(gain)
+    lead = f"{equation}: " if equation else ""
     if gain == 0:
-        raise _err(plant, key, f"{what} is identically zero")
+        raise _err(plant, key, f"{lead}{what} is identically zero")
     if gain.is_number:
         return
     if gain.is_positive or gain.is_negative:
@@ -72,20 +76,31 @@ def nonvanishing(plant: Plant, key: str, gain, what: str, variables) -> None:
     at0 = gain.subs({v: 0 for v in variables})
     if at0 == 0:
         zero = ", ".join(f"{v.name} = 0" for v in variables)
-        raise _err(plant, key, f"{what} = {gain} vanishes at {zero}; the design divides by it")
+        raise _err(plant, key, f"{lead}{what} = {gain} vanishes at {zero}; the design divides by it")
+    if len(variables) == 1 and gain.is_polynomial(variables[0]):
+        try:
+            roots = sp.Poly(gain, variables[0]).real_roots()
+        except (sp.PolynomialError, NotImplementedError, ValueError):
+            roots = []
+        if roots:
+            raise _err(plant, key, f"{lead}{what} = {gain} vanishes at {variables[0].name} = "
+                                   f"{roots[0]}; the design divides by it")
     # look for a sign change on random points (seeded: messages are deterministic)
     rng = random.Random(0)
-    f = sp.lambdify(variables, gain, "math")
+    try:
+        f = sp.lambdify(variables, gain, "math")
+    except Exception:  # noqa: BLE001 - a printer gap must not crash the check
+        return
     ref = None
     for _ in range(200):
         pt = [rng.uniform(-5, 5) for _ in variables]
         try:
             val = float(f(*pt))
-        except (ValueError, ZeroDivisionError, OverflowError):
+        except Exception:  # noqa: BLE001 - math domain errors, functions math lacks
             continue
         if val == 0 or (ref is not None and (val > 0) != ref):
             where = ", ".join(f"{v.name} = {p:.3g}" for v, p in zip(variables, pt))
-            raise _err(plant, key, f"{what} = {gain} changes sign (e.g. near {where}); "
+            raise _err(plant, key, f"{lead}{what} = {gain} changes sign (e.g. near {where}); "
                                    "the design needs it bounded away from 0")
         ref = val > 0 if ref is None else ref
 
@@ -105,7 +120,7 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
     u = plant.inputs[0]
     theta = plant.unknowns
     if theta and not adaptive:
-        raise _err(plant, "parameters", f"unknown parameter {theta[0].name} with method {method}: "
+        raise _err(plant, f"parameters.{theta[0].name}", f"unknown parameter {theta[0].name} with method {method}: "
                                         "use adaptive_backstepping or tuning_functions")
     if adaptive and not theta:
         raise _err(plant, "parameters", f"method {method} estimates unknown parameters, but none "
@@ -134,7 +149,7 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
             raise _err(plant, key, f"an unknown parameter enters the gain of {nxt.name} in "
                                    f"{xi.name}' ({gi}); the input gains must be known")
         what = f"the {'input' if last else 'virtual-control'} gain of {xi.name}' (coefficient of {nxt.name})"
-        nonvanishing(plant, key, gi, what, x)
+        nonvanishing(plant, key, gi, what, x, equation=f"{xi.name}' = {e}")
         if adaptive and not last and gi != 1:
             raise _err(plant, key, f"{xi.name}' = ... + ({gi})*{nxt.name}: adaptive designs here "
                                    f"need the form {xi.name}' = {nxt.name} + φᵀθ + f0 (unit gain)")
