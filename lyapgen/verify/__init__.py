@@ -122,13 +122,95 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
                          "(the randomised test below decides)", time.perf_counter() - t0)
         variables = list(base_rates(design).keys())
         R = sp.Add(*[sp.diff(V, v) * r for v, r in zip(variables, rhs)]) - target
-        R = sp.expand(exact(R.xreplace(subs)))
-        if R != 0:
-            R = sp.simplify(R)
+        R = exact(R.xreplace(subs))
         how = "exact symbolic identity, fully expanded"
+        if R.has(sp.Piecewise) or _has_roots(R):
+            R, extra = _vanishes_branchwise(R)
+            how += extra
+        else:
+            R = sp.expand(R)
+            if R != 0:
+                R = sp.simplify(R)
     ok = R == 0
     detail = f"{how}: V' − claim ≡ 0" if ok else f"{how}: residual {_short(R)} ≠ 0"
     return Check("V' identity", ok, "exact symbolic", detail, time.perf_counter() - t0)
+
+
+def _has_roots(e) -> bool:
+    return any(p.exp.is_Rational and not p.exp.is_Integer and p.exp.q == 2
+               for p in sp.sympify(e).atoms(sp.Pow))
+
+
+def _vanishes_branchwise(R):
+    """Prove R ≡ 0 on every feasible branch of its Piecewise parts.
+
+    Each Piecewise (ordered: branch k holds where cond_k is true and every
+    earlier condition false) is replaced by one branch at a time; combinations
+    whose conditions contradict each other (SymPy reduces their conjunction to
+    False) are skipped. Each remaining branch residual must vanish as an
+    algebraic identity (:func:`_vanishes`). Returns (0 or the first nonzero
+    residual, a note for the report).
+    """
+    branches = [(sp.true, R)]
+    done = []
+    count = 0
+    while branches:
+        cond, e = branches.pop()
+        pieces = sorted(e.atoms(sp.Piecewise), key=sp.default_sort_key)
+        if not pieces:
+            count += 1
+            if not _vanishes(e):
+                return e, f" (branch where {cond})"
+            done.append(cond)
+            continue
+        pw = pieces[0]
+        earlier = []
+        for expr_k, c_k in pw.args:
+            c = sp.And(cond, c_k, *[sp.Not(ce) for ce in earlier])
+            earlier.append(c_k)
+            if c == sp.false:
+                continue
+            branches.append((c, e.xreplace({pw: expr_k})))
+            if c_k == sp.true:
+                break
+        if count > 256:  # pragma: no cover - absurd branching
+            return e, " (too many Piecewise branches)"
+    note = ""
+    if count > 1:
+        note = f"; {count} Piecewise branches, each an identity"
+    if _has_roots(R):
+        note += "; square roots s = √E reduced with s² = E"
+    return sp.Integer(0), note
+
+
+def _vanishes(e) -> bool:
+    """e ≡ 0 as an algebraic function: expand; else clear denominators and reduce
+    every square root s = √E of the numerator with s² = E (exact, no numerics)."""
+    e = sp.expand(e)
+    if e == 0:
+        return True
+    num = sp.expand(sp.numer(sp.together(e)))
+    if num == 0:
+        return True
+    roots = {}
+    for p in num.atoms(sp.Pow):
+        if p.exp.is_Rational and p.exp.q == 2:
+            roots.setdefault(p.base, sp.Dummy("s"))
+    if not roots:
+        return sp.simplify(num) == 0
+    rep = {}
+    for p in num.atoms(sp.Pow):
+        if p.base in roots and p.exp.is_Rational and p.exp.q == 2:
+            rep[p] = roots[p.base] ** int(p.exp * 2)
+    num = sp.expand(num.xreplace(rep))
+    try:
+        for base, s in sorted(roots.items(), key=lambda kv: sp.default_sort_key(kv[0])):
+            num = sp.expand(sp.rem(num, s ** 2 - base, s)) if num.has(s) else num
+    except (sp.PolynomialError, sp.GeneratorsNeeded):
+        num = sp.expand(num.xreplace({s: sp.sqrt(b) for b, s in roots.items()}))
+    if num == 0:
+        return True
+    return sp.expand(sp.simplify(num)) == 0
 
 
 def _short(e, n=160):
@@ -137,7 +219,17 @@ def _short(e, n=160):
 
 
 def randomized_identity(design: Design, *, points: int = 4, seed: int = 0) -> Check:
-    """Dual-number evaluation of V' − claim at random points (exact mod p when rational)."""
+    """Dual-number evaluation of V' − claim at random points (exact mod p when rational).
+
+    The high-precision domain computes with mpmath's global context, so the
+    whole evaluation runs at 70 significant digits (60 are claimed).
+    """
+    import mpmath
+    with mpmath.workdps(70):
+        return _randomized_identity(design, points=points, seed=seed)
+
+
+def _randomized_identity(design: Design, *, points: int, seed: int) -> Check:
     t0 = time.perf_counter()
     G = design.graph
     rates = base_rates(design)
@@ -170,7 +262,7 @@ def randomized_identity(design: Design, *, points: int = 4, seed: int = 0) -> Ch
                 env[s] = evaluate(e, env, dom, cache)
             rate_vals = {v: evaluate(r, env, dom, cache)[0] for v, r in rates.items()}
             # second pass: tangents seeded by the closed-loop rates
-            env2 = {s: (val[0], rate_vals.get(s, 0 if rational else dom.const(0)[0]))
+            env2 = {s: (val[0], rate_vals.get(s, 0 if rational else dom.const(sp.Integer(0))[0]))
                     for s, val in point.items()}
             cache2: dict = {}
             needed = G.assignments([design.lyapunov])
