@@ -57,6 +57,12 @@ class ProofPlan:
     keep: tuple
     keep_derivatives_of: tuple
     description: str
+    # Implicitly given rates, e.g. a mechanical plant's accelerations: entries
+    # (a, M, b, lam) say the rates ``a`` (symbols used in ``rates``) solve
+    # M a = b (b may contain the inputs). The proof checks that the plant's rates
+    # solve it, that the residual is affine in ``a`` with ∂R/∂a = Mᵀ lam, and
+    # replaces (∂R/∂a)·a by lamᵀ b — no M⁻¹ is ever formed.
+    implicit: tuple = ()
 
 
 @dataclass(frozen=True)

@@ -93,12 +93,19 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
         # the proof's dynamics must be the plant's
         lhs = G.inline([plan.rates[x] for x in design.states])
         rhs = list(design.plant_rhs)
+        implicit_rates = {a for entry in plan.implicit for a in entry[0]}
         for a, b, x in zip(lhs, rhs, design.states):
+            if a in implicit_rates:
+                continue
             if sp.expand(a - b) != 0:
                 return Check("V' identity", False, "exact symbolic",
                              f"the proof plan's {x}' differs from the plant", time.perf_counter() - t0)
         rates = base_rates(design, proof=True)
         R = sp.Add(*[G.diff(design.lyapunov, v) * r for v, r in rates.items()]) - _target(design)
+        if plan.implicit:
+            R, problem = _eliminate_implicit(design, R, subs)
+            if problem:
+                return Check("V' identity", False, "exact symbolic", problem, time.perf_counter() - t0)
         keep = set(plan.keep)
         stems = set(plan.keep_derivatives_of)
 
@@ -211,6 +218,37 @@ def _vanishes(e) -> bool:
     if num == 0:
         return True
     return sp.expand(sp.simplify(num)) == 0
+
+
+def _eliminate_implicit(design: Design, R, subs):
+    """Use the plan's implicit rates M a = b: see :class:`~lyapgen.design.result.ProofPlan`.
+
+    Returns (R with (∂R/∂a)·a replaced by lamᵀb, None) or (None, reason).
+    """
+    G = design.graph
+    plan = design.proof_plan
+    usub = dict(zip(design.inputs, design.control))
+    rate_of = {r: x for x, r in plan.rates.items()}
+    for avars, M, b, lam in plan.implicit:
+        M = sp.Matrix(M)
+        # the plant's rates solve M a = b
+        f = sp.Matrix([design.plant_rhs[design.states.index(rate_of[a])] for a in avars])
+        for i, res in enumerate(G.inline(list(M * f - sp.Matrix(b)))):
+            res = sp.expand(res)
+            if res != 0 and sp.expand(sp.numer(sp.together(res))) != 0:
+                return None, f"the plant's rate of {rate_of[avars[i]]} does not solve row {i + 1} of " \
+                             "the proof plan's implicit equations"
+        coeff = [sp.diff(R, a) for a in avars]
+        if any(c.has(*avars) for c in coeff):
+            return None, "V' is not affine in the implicitly given rates"
+        lam = sp.Matrix(lam)
+        for i, (c, m) in enumerate(zip(coeff, M.T * lam)):
+            d = sp.expand(G.inline([c - m])[0].xreplace(subs))
+            if d != 0:
+                return None, f"∂V'/∂{avars[i]} is not (Mᵀλ)_{i + 1}: residual {_short(d)}"
+        R = R.xreplace({a: 0 for a in avars}) + \
+            sp.Add(*[li * sp.sympify(bi).xreplace(usub) for li, bi in zip(lam, b)])
+    return R, None
 
 
 def _short(e, n=160):

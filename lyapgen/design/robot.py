@@ -1,0 +1,300 @@
+"""Robot manipulators: PD + gravity compensation and Slotine–Li adaptive tracking (THEORY §7).
+
+The plant D(q) q'' + C(q, q') q' + G(q) = u comes from :mod:`lyapgen.plant.mechanics`
+(energies or an inertia matrix; C from the Christoffel symbols, so Ḋ − 2C is skew).
+
+* ``robot_pd`` (eq. 105–112): u = −K_D q' − K_P (q − q_d) + G(q) for a set point q_d,
+  V = ½(q'ᵀ D q' + ẽᵀ K_P ẽ), V' = −q'ᵀ K_D q' (LaSalle).
+* ``robot_adaptive`` (eq. 113–124, corrected signs): e = q − q_d, q_r' = q_d' − Λe,
+  s = q' − q_r', Y θ = D q_r'' + C q_r' + G, u = Y θ̂ − K s, θ̂' = −Γ Yᵀ s,
+  V = ½(sᵀ D s + θ̃ᵀ Γ⁻¹ θ̃), V' = −sᵀ K s.
+
+The proofs use the plant's accelerations only through D q'' = u − C q' − G (the
+:class:`~lyapgen.design.result.ProofPlan`'s ``implicit`` equations): ∂V/∂q' = D λ
+with λ = q' (PD) or s (Slotine–Li), so V' never needs D⁻¹ and is a polynomial
+identity in sin/cos of the coordinates.
+
+References
+----------
+J.-J. E. Slotine, W. Li, "On the adaptive control of robot manipulators",
+Int. J. Robotics Research 6(3), 1987. M. Takegaki, S. Arimoto, "A new feedback
+method for dynamic control of manipulators", J. Dyn. Sys. Meas. Control 103, 1981.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from ..errors import DesignError, Problem
+from ..plant.mechanics import Mechanics, mechanics, regressor
+from ..plant.model import Plant
+from .gains import matrix_gain
+from .graph import Graph
+from .result import Claim, Design, ProofPlan
+
+DEFAULT_KP = 20
+DEFAULT_KD = 10
+DEFAULT_LAMBDA = 5
+DEFAULT_K = 10
+DEFAULT_GAMMA = 1
+
+
+def _err(plant: Plant, key: str, message: str) -> DesignError:
+    return DesignError(Problem(plant.file, key, plant.line(key), message))
+
+
+def _sym(plant: Plant, name: str, key: str) -> sp.Symbol:
+    if name in plant.names() or name in {v.name for v in plant.velocities}:
+        raise _err(plant, key, f"the design needs the name '{name}', which the plant file already "
+                               "declares; rename that parameter or input")
+    return sp.Symbol(name, real=True)
+
+
+def _plant_rhs(mech: Mechanics, inputs) -> tuple:
+    """q' = q_dot, q'' = adj(D)(u − C q' − G)/det D: the true plant, no symbolic solve."""
+    n = mech.n
+    b = sp.Matrix(inputs) - mech.C * sp.Matrix(mech.qd) - mech.G
+    if n == 1:
+        acc = [b[0] / mech.D[0, 0]]
+    else:
+        adj = mech.D.adjugate()
+        det = sp.factor_terms(sp.expand(mech.D.det(method="berkowitz")))
+        acc = [sp.Add(*[adj[i, j] * b[j] for j in range(n)]) / det for i in range(n)]
+    return tuple(mech.qd) + tuple(acc)
+
+
+def _accelerations(plant: Plant, mech: Mechanics):
+    return tuple(sp.Symbol(f"lg_{qk.name}_ddot", real=True) for qk in mech.q)
+
+
+def _quad(a, M, b):
+    return (sp.Matrix(a).T * M * sp.Matrix(b))[0]
+
+
+def _matrix_text(M) -> str:
+    if M.is_diagonal() and len(set(M.diagonal())) == 1:
+        return f"{M[0, 0]}·I"
+    return str(M.tolist())
+
+
+# -- robot_pd -------------------------------------------------------------------
+def robot_pd(plant: Plant) -> Design:
+    """PD control plus gravity compensation to a set point (THEORY §7, eq. 105–112).
+
+    Parameters
+    ----------
+    plant : Plant
+        A mechanical plant with every parameter known. The set point is the
+        design key ``setpoint`` (a list, one number per coordinate: no
+        REFERENCE) or, without it, the constant references ``q1_d, q2_d, ...``
+        (REFERENCE), taken by the harness from a constant ``simulation.reference``.
+
+    Returns
+    -------
+    Design
+        u = −K_D q' − K_P (q − q_d) + G(q); V = ½(q'ᵀ D q' + ẽᵀ K_P ẽ);
+        V' = −q'ᵀ K_D q'.
+
+    Raises
+    ------
+    DesignError
+        Unknown parameters, a time-varying reference, a malformed set point,
+        or a plant refused by :func:`~lyapgen.plant.mechanics.mechanics`.
+    """
+    if plant.unknowns:
+        names = ", ".join(p.name for p in plant.unknown_parameters)
+        raise _err(plant, "parameters", f"robot_pd compensates gravity with the true G(q), so every "
+                                        f"parameter must be known; {names} "
+                                        f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
+                                        "unknown (give values, or use robot_adaptive)")
+    mech = mechanics(plant)
+    n, q, qd = mech.n, mech.q, mech.qd
+    reference, rates, rmap, qdes = _setpoint(plant, mech)
+    Kp, gp, sub_p = matrix_gain(plant, "Kp", n, DEFAULT_KP)
+    Kd, gd, sub_d = matrix_gain(plant, "Kd", n, DEFAULT_KD)
+    graph = Graph(list(q) + list(qd) + list(reference))
+    e = [graph.define(f"e{k + 1}", q[k] - qdes[k]) for k in range(n)]
+    Gq = [graph.define(f"G{k + 1}", mech.G[k]) for k in range(n)]
+    E, QD = sp.Matrix(e), sp.Matrix(qd)
+    u = [graph.define(f"u{k + 1}", (-(Kd * QD) - Kp * E)[k] + Gq[k]) for k in range(n)]
+    Dsym = _define_D(graph, mech.D)
+    V = sp.Rational(1, 2) * _quad(qd, Dsym, qd) + sp.Rational(1, 2) * _quad(e, Kp, e)
+    V_dot = -_quad(qd, Kd, qd)
+    subs = dict(sub_p)
+    subs.update(sub_d)
+    claim = Claim(V_dot, "V' = -q'ᵀ K_D q' ≤ 0", assumptions=(
+        "K_P = K_Pᵀ ≻ 0, K_D = K_Dᵀ ≻ 0", "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
+        "the parameters are known exactly (G(q) cancelled)"), proof_subs=subs)
+    plan = _plan(plant, mech, list(qd), "the PD law")
+    lasalle = (
+        "LaSalle: V' = -q'ᵀK_Dq' ≤ 0 vanishes only where q' = 0; an invariant motion "
+        "with q' ≡ 0 has q'' ≡ 0, so D q'' = -K_P(q - q_d) gives q = q_d. V is radially "
+        "unbounded in (q - q_d, q') when D ≽ d_0 I, so (q_d, 0) is globally asymptotically "
+        "stable (K_D ≻ 0 damps every joint).")
+    summary = [f"mechanics: D(q) from {mech.source}, C(q, q') from the Christoffel symbols, "
+               "G = ∂P/∂q; Ḋ - 2C skew (proven symbolically)",
+               f"set point: {'design.setpoint ' + str(list(qdes)) if not reference else 'REFERENCE ' + ', '.join(r.name for r in reference)}",
+               lasalle]
+    return Design(
+        method="robot_pd", plant=plant, states=tuple(q) + tuple(qd), inputs=plant.inputs,
+        controller_states=(), xi0=(), reference=reference, reference_rates=rates,
+        reference_map=rmap, parameters=(), gains=tuple(gp + gd), graph=graph,
+        control=tuple(u), xi_dot=(), lyapunov=V, claim=claim,
+        plant_rhs=_plant_rhs(mech, plant.inputs), quantities=dict(e=tuple(e), G=tuple(Gq)),
+        proof_plan=plan, summary=tuple(summary))
+
+
+def _setpoint(plant: Plant, mech: Mechanics):
+    node = plant.design_node.get("setpoint")
+    n = mech.n
+    if node is not None:
+        items = node.require_seq(f"a list of {n} numbers, one per coordinate")
+        if len(items) != n:
+            raise node.error(f"setpoint needs {n} values (one per coordinate "
+                             f"{', '.join(c.name for c in mech.q)}), got {len(items)}")
+        from ..plant.expr import parse_expression
+        vals = []
+        for it in items:
+            v = parse_expression(it.value, {}, file=plant.file, path=it.path, line=it.line)
+            if not (v.is_number and v.is_real):
+                raise it.error(f"expected a number, got {it.value!r}")
+            vals.append(v)
+        spec = plant.simulation
+        if spec is not None and spec.reference is not None:
+            raise _err(plant, "simulation.reference", "robot_pd with design.setpoint has no "
+                                                      "reference; remove simulation.reference")
+        return (), (), (), tuple(vals)
+    spec = plant.simulation
+    if spec is not None and spec.reference is not None:
+        for c, r in zip(mech.q, spec.reference):
+            if r.has(plant.t):
+                raise _err(plant, f"simulation.reference.{c.name}",
+                           f"robot_pd regulates to a constant set point, but the reference of "
+                           f"{c.name} depends on t; use robot_adaptive to track a trajectory")
+    ref = tuple(_sym(plant, f"{c.name}_d", "coordinates") for c in mech.q)
+    return ref, tuple(sp.Integer(0) for _ in ref), tuple((k, 0) for k in range(n)), ref
+
+
+def _define_D(graph: Graph, D: sp.Matrix) -> sp.Matrix:
+    n = D.shape[0]
+    syms = {}
+    for a in range(n):
+        for b in range(a, n):
+            syms[(a, b)] = graph.define(f"D{a + 1}{b + 1}" if n < 10 else f"D{a + 1}_{b + 1}", D[a, b])
+    return sp.Matrix(n, n, lambda a, b: syms[(min(a, b), max(a, b))])
+
+
+def _plan(plant: Plant, mech: Mechanics, lam, what: str) -> ProofPlan:
+    acc = _accelerations(plant, mech)
+    rates = {qk: vk for qk, vk in zip(mech.q, mech.qd)}
+    rates.update(zip(mech.qd, acc))
+    b = sp.Matrix(plant.inputs) - mech.C * sp.Matrix(mech.qd) - mech.G
+    return ProofPlan(
+        rates=rates, subs={}, keep=(), keep_derivatives_of=(),
+        description=("exact symbolic identity: q'' eliminated with D q'' = u - C q' - G "
+                     f"(∂V/∂q' = D λ), then expanded; {what} inlined"),
+        implicit=((acc, mech.D, tuple(b), tuple(lam)),))
+
+
+# -- robot_adaptive ----------------------------------------------------------------
+def robot_adaptive(plant: Plant) -> Design:
+    """Slotine–Li adaptive tracking with an automatically derived regressor (THEORY §7).
+
+    Parameters
+    ----------
+    plant : Plant
+        A mechanical plant with at least one unknown parameter; the dynamics must
+        be linear in some combinations of the unknown parameters.
+
+    Returns
+    -------
+    Design
+        REFERENCE = (q_d, q_d', q_d'') per coordinate; ξ = θ̂ (the base lumped
+        parameters); ``parameters`` = the unknown physical parameters, V uses
+        θ̃ = θ(physical) − θ̂. V' = −sᵀ K s.
+
+    Raises
+    ------
+    DesignError
+        No unknown parameter, parameters entering without a linear
+        reparameterisation, or a plant refused by :func:`mechanics`.
+    """
+    if not plant.unknowns:
+        raise _err(plant, "parameters", "robot_adaptive estimates unknown parameters, but none is "
+                                        "declared unknown (use robot_pd for a known plant)")
+    mech = mechanics(plant)
+    reg = regressor(plant, mech)
+    n, q, qd = mech.n, mech.q, mech.qd
+    p = reg.Y.shape[1]
+    if p == 0:
+        raise _err(plant, "parameters", "the unknown parameters do not enter the dynamics")
+    qdes = [[_sym(plant, f"{c.name}_d" + (f"_d{k}" if k else ""), "coordinates") for c in q]
+            for k in range(4)]
+    reference = tuple(qdes[0] + qdes[1] + qdes[2])
+    rates = tuple(qdes[1] + qdes[2] + qdes[3])
+    rmap = tuple((i, k) for k in range(3) for i in range(n))
+    Lam, g_l, sub_l = matrix_gain(plant, "Lambda", n, DEFAULT_LAMBDA)
+    K, g_k, sub_k = matrix_gain(plant, "K", n, DEFAULT_K)
+    Gamma, g_g, sub_g = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+
+    # estimates of the base parameters
+    hats, xi0 = [], []
+    nominal = {pp.symbol: pp.nominal for pp in plant.unknown_parameters}
+    taken = set(plant.names()) | {v.name for v in qd}
+    for j, th in enumerate(reg.lumped):
+        name = f"{th.name}_hat" if th.is_Symbol else f"theta{j + 1}_hat"
+        if name in taken:
+            name = f"lg_theta{j + 1}_hat"
+        taken.add(name)
+        hats.append(sp.Symbol(name, real=True))
+        xi0.append(sp.nsimplify(th.xreplace(nominal)))
+
+    graph = Graph(list(q) + list(qd) + list(reference) + hats)
+    E = sp.Matrix([graph.define(f"e{k + 1}", q[k] - qdes[0][k]) for k in range(n)])
+    edot = sp.Matrix(qd) - sp.Matrix(qdes[1])
+    qr1 = sp.Matrix([graph.define(f"qr{k + 1}_d1", (sp.Matrix(qdes[1]) - Lam * E)[k]) for k in range(n)])
+    qr2 = sp.Matrix([graph.define(f"qr{k + 1}_d2", (sp.Matrix(qdes[2]) - Lam * edot)[k]) for k in range(n)])
+    s = sp.Matrix([graph.define(f"s{k + 1}", qd[k] - qr1[k]) for k in range(n)])
+    place = dict(zip(reg.v, qr1))
+    place.update(zip(reg.a, qr2))
+    Y = sp.Matrix(n, p, lambda k, j: graph.define(f"Y{k + 1}_{j + 1}", reg.Y[k, j].xreplace(place)))
+    Y0 = sp.Matrix([graph.define(f"Y0_{k + 1}", reg.Y0[k].xreplace(place)) for k in range(n)])
+    TH = sp.Matrix(hats)
+    u = [graph.define(f"u{k + 1}", (Y * TH + Y0 - K * s)[k]) for k in range(n)]
+    xi_dot = tuple(-(Gamma * Y.T * s))
+    Dsym = _define_D(graph, mech.D)
+    theta_true = sp.Matrix(reg.lumped)
+    err = theta_true - TH
+    V = sp.Rational(1, 2) * _quad(s, Dsym, s) + sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
+    V_dot = -_quad(s, K, s)
+    subs = {}
+    for d in (sub_l, sub_k, sub_g):
+        subs.update(d)
+    claim = Claim(V_dot, "V' = -sᵀ K s ≤ 0", assumptions=(
+        "K = Kᵀ ≻ 0, Λ = Λᵀ ≻ 0, Γ = Γᵀ ≻ 0",
+        "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
+        "the unknown parameters are constant"), proof_subs=subs)
+    plan = _plan(plant, mech, list(s), "the Slotine–Li law and Y θ = D q_r'' + C q_r' + G")
+    mapping = "; ".join(f"{h.name} estimates {th}" for h, th in zip(hats, reg.lumped))
+    merged = [m for m in reg.monomials if m not in reg.lumped]
+    summary = [
+        f"mechanics: D(q) from {mech.source}, C(q, q') from the Christoffel symbols, G = ∂P/∂q; "
+        "Ḋ - 2C skew (proven symbolically)",
+        f"regressor: Y is {n}x{p}; {len(reg.monomials)} parameter monomial(s) "
+        f"({', '.join(str(m) for m in reg.monomials)}) reduced to {p} base parameter(s)",
+        "lumped (base) parameters, physical -> lumped: " + mapping,
+        "convergence: V ≥ 0 and V' = -sᵀKs ≤ 0 bound s and θ̂; s ∈ L2 with s' bounded gives s → 0 "
+        "(Barbalat), and s = e' + Λe then gives e → 0 and e' → 0",
+    ]
+    if merged:
+        summary.append("merged into base parameters (dependent regressor columns): "
+                       + ", ".join(str(m) for m in merged))
+    quantities = dict(e=tuple(E), qr_d1=tuple(qr1), qr_d2=tuple(qr2), s=tuple(s),
+                      Y=tuple(tuple(Y.row(k)) for k in range(n)), Y0=tuple(Y0),
+                      lumped=reg.lumped, theta_hat=tuple(hats))
+    return Design(
+        method="robot_adaptive", plant=plant, states=tuple(q) + tuple(qd), inputs=plant.inputs,
+        controller_states=tuple(hats), xi0=tuple(xi0), reference=reference, reference_rates=rates,
+        reference_map=rmap, parameters=plant.unknowns, gains=tuple(g_l + g_k + g_g), graph=graph,
+        control=tuple(u), xi_dot=xi_dot, lyapunov=V, claim=claim,
+        plant_rhs=_plant_rhs(mech, plant.inputs), quantities=quantities, proof_plan=plan,
+        summary=tuple(summary))
