@@ -35,6 +35,7 @@ class YNode:
     path: str
     file: Optional[str] = None
     key_lines: dict = field(default_factory=dict)
+    key_line: Optional[int] = None    # line of the key this value belongs to (None at the root)
 
     # -- convenience -------------------------------------------------------
     def error(self, message: str) -> PlantError:
@@ -75,8 +76,13 @@ class YNode:
             return f"{self.path}[{key}]"
         return f"{self.path}.{key}" if self.path else str(key)
 
+    @property
+    def head_line(self) -> Optional[int]:
+        """The line a reader looks at for this value: its key's line (``dynamics:``)."""
+        return self.key_line if self.key_line is not None else self.line
+
     def missing(self, key: str) -> PlantError:
-        return PlantError(Problem(self.file, self.child_path(key), self.line,
+        return PlantError(Problem(self.file, self.child_path(key), self.head_line,
                                   f"missing key '{key}'"))
 
     def check_keys(self, allowed: Iterable[str], required: Iterable[str] = ()) -> None:
@@ -94,7 +100,7 @@ class YNode:
                 problems.append(Problem(self.file, node.path, self.key_lines.get(key, node.line), msg))
         for key in required:
             if key not in self.value:
-                problems.append(Problem(self.file, self.child_path(key), self.line,
+                problems.append(Problem(self.file, self.child_path(key), self.head_line,
                                         f"missing key '{key}'"))
         if problems:
             raise PlantError(problems)
@@ -133,6 +139,10 @@ def load_yaml(text: str, file: Optional[str]) -> YNode:
             mark = exc.problem_mark or exc.context_mark
             line = mark.line + 1 if mark is not None else None
             msg = (exc.problem or exc.context or "invalid YAML").strip()
+            cmark = exc.context_mark
+            if exc.problem and exc.context and cmark is not None and mark is not None \
+                    and cmark.line != mark.line:
+                msg += f" ({exc.context.strip()} on line {cmark.line + 1})"
             raise PlantError(Problem(file, "", line, f"not valid YAML: {msg}")) from None
         except yaml.YAMLError as exc:
             raise PlantError(Problem(file, "", None, f"not valid YAML: {exc}")) from None
@@ -210,6 +220,7 @@ def _convert(node, loader, path, file, counter, ancestors) -> YNode:
                 raise PlantError(Problem(file, child, kline,
                                          f"duplicate key '{key}' (first given on line {key_lines[key]})"))
             out[key] = _convert(vnode, loader, child, file, counter, inner)
+            out[key].key_line = kline
             key_lines[key] = kline
         return YNode(out, line, path, file, key_lines)
     if isinstance(node, yaml.SequenceNode):
