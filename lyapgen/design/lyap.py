@@ -31,12 +31,23 @@ def _err(plant: Plant, key: str, message: str) -> DesignError:
 
 
 # -- floats <-> exact ---------------------------------------------------------------------
+SIGNIFICANT_DIGITS = 14
+
+
 def float_entry(value: float) -> sp.Float:
-    """A float as it will be emitted: full ``repr`` precision."""
-    value = float(value)
+    """A computed float as it will be emitted and proven.
+
+    The value is rounded to 14 significant digits, then emitted with full
+    ``repr`` precision; the proofs read it as the decimal rational it prints as.
+    With at most 14 digits, doubling is exact in decimal too (repr(2p) denotes
+    exactly 2·repr(p): 15-digit decimals are distinct doubles), so the
+    off-diagonal terms 2·P_ij x_i x_j of xᵀPx denote exactly what the
+    certificates (computed from the rational P) assume.
+    """
+    value = float(f"{float(value):.{SIGNIFICANT_DIGITS}g}")
     if value == 0.0:
         return sp.Integer(0)
-    return sp.Float(repr(value), max(17, len(repr(value))))
+    return sp.Float(repr(value), 20)
 
 
 def float_matrix(M) -> sp.Matrix:

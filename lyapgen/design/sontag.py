@@ -88,7 +88,7 @@ def sontag(plant: Plant) -> Design:
         linearisation(plant, ca.f, ca.G, method="sontag")        # checks f(0) = 0
         V = design_expression(plant, "design.clf", what="clf")
         node = plant.node("design.clf")
-        at0 = sp.simplify(V.xreplace({s: 0 for s in x}))
+        at0 = sp.simplify(V.xreplace({s: sp.Integer(0) for s in x}))
         if at0 != 0:
             raise node.error(f"the clf must vanish at x = 0; it is {at0} there")
         bad = first_violation(V, sample_points(plant), lambda v: v > 0)

@@ -95,7 +95,7 @@ def check_controllable(plant: Plant, A: sp.Matrix, B: sp.Matrix, *, method: str)
 def linearisation(plant: Plant, f: tuple, G: sp.Matrix, *, method: str):
     """A = ∂f/∂x(0), B = G(0) for x' = f(x) + G(x)u, after checking f(0) = 0."""
     x = plant.states
-    zero = {s: 0 for s in x}
+    zero = {s: sp.Integer(0) for s in x}
     for xi, fi in zip(x, f):
         v = sp.simplify(fi.xreplace(zero)) if fi.xreplace(zero) != 0 else 0
         if v != 0:
@@ -139,7 +139,7 @@ def control_affine(plant: Plant, *, method: str, allow_unknowns: bool = False) -
                                             f"the term {term}; method {method} needs "
                                             "x' = f(x) + g(x)u")
             G[i, j] = gij
-        fi = e.xreplace({v: 0 for v in u})
+        fi = e.xreplace({v: sp.Integer(0) for v in u})
         f.append(sp.expand(fi) if sp.count_ops(fi) < 200 else fi)
     if all(v == 0 for v in G):
         raise _err(plant, "dynamics", "no dynamics depends on an input")
@@ -192,7 +192,7 @@ def matched(plant: Plant, *, method: str, adaptive: bool) -> Matched:
                                         f"{xi.name}' ({gi}); the matched form needs a known g(x)")
         if theta:
             check_linear_in(plant, _key(xi), e, theta, f"{xi.name}'")
-        f0 = e.xreplace({u: 0}).xreplace({t: 0 for t in theta})
+        f0 = e.xreplace({u: sp.Integer(0)}).xreplace({t: sp.Integer(0) for t in theta})
         f.append(sp.expand(f0) if sp.count_ops(f0) < 200 else f0)
     omega = []
     for th in theta:
@@ -301,7 +301,7 @@ def companion(plant: Plant, *, method: str) -> Companion:
                                "with θ unknown (use sontag or lqr for known plants)")
     check_linear_in(plant, key, rest, theta, f"{x[-1].name}'")
     phi = tuple(sp.diff(rest, t) for t in theta)
-    f0 = sp.expand(rest.xreplace({t: 0 for t in theta}))
+    f0 = sp.expand(rest.xreplace({t: sp.Integer(0) for t in theta}))
     return Companion(False, (), gain, 1 if gain > 0 else -1, phi=phi, f0=f0, theta=theta)
 
 

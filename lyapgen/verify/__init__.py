@@ -122,8 +122,10 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
         how = plan.description
     else:
         # expand everything: V as an explicit function, differentiated by SymPy
-        V, target, *rhs = G.inline([design.lyapunov, _target(design)] +
-                                   [r for r in base_rates(design).values()])
+        # every Float denotes the rational its repr prints as: convert the definitions
+        # and outputs first, so that no floating-point arithmetic happens in the proof
+        V, target, *rhs = _inline_exact(G, [design.lyapunov, _target(design)] +
+                                        [r for r in base_rates(design).values()])
         if sp.count_ops(V) + sum(sp.count_ops(e) for e in rhs) > max_ops:
             return Check("V' identity", True, "exact symbolic", "skipped: expression too large "
                          "(the randomised test below decides)", time.perf_counter() - t0)
@@ -141,6 +143,15 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
     ok = R == 0
     detail = f"{how}: V' − claim ≡ 0" if ok else f"{how}: residual {_short(R)} ≠ 0"
     return Check("V' identity", ok, "exact symbolic", detail, time.perf_counter() - t0)
+
+
+def _inline_exact(G, exprs) -> list:
+    """Like ``G.inline(exprs)``, with every Float made exact before any substitution."""
+    exprs = [exact(e) for e in exprs]
+    values: dict = {}
+    for s, e in G.assignments(exprs):
+        values[s] = exact(e).xreplace(values)
+    return [e.xreplace(values) for e in exprs]
 
 
 def _has_roots(e) -> bool:

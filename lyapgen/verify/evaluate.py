@@ -95,6 +95,8 @@ class HighPrecision:
 
     def const(self, r):
         with mpmath.workdps(self.dps):
+            if isinstance(r, sp.Float):       # a Float denotes the rational its repr prints as
+                r = sp.Rational(repr(float(r)))
             return (mpmath.mpf(sp.N(r, self.dps + 10).__str__()) if not r.is_Rational
                     else mpmath.mpf(int(r.p)) / int(r.q), mpmath.mpf(0))
 

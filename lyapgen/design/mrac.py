@@ -1,0 +1,221 @@
+"""Model reference adaptive control (THEORY.md §4, eq. 17–38) — ``mrac``.
+
+**LTI form** (eq. 17–29). x' = Ax + g b u in controllable canonical form, last
+row of A = (−a_1 … −a_n) (unknown or known), g of known sign. Reference model
+x_m' = A_m x_m + g_m b r. Law u = k̂ᵀx + k̂_r r, φ = (x, r), θ̂ = (k̂, k̂_r).
+Matching (**corrected sign of eq. 23**): g k_i* = a_i − a_mi, g k_r* = g_m. With
+e = x − x_m, θ̃ = θ* − θ̂ and P A_m + A_mᵀ P = −Q:
+
+    e' = A_m e − g b φᵀθ̃,   θ̂' = −sgn(g) Γ φ eᵀPb,
+    V = eᵀPe + |g| θ̃ᵀΓ⁻¹θ̃,  V' = −eᵀQ̂e.
+
+θ* is computed from the TRUE plant parameters in ``lyapunov()``.
+
+**Nonlinear form** (eq. 30–38). x_n' = φ(x)ᵀθ + f0(x) + βu, β a known number:
+u = (−Σ a_mi x_i − f0 − φᵀθ̂ + g_m r)/β, θ̂' = Γ φ eᵀPb, V = eᵀPe + θ̃ᵀΓ⁻¹θ̃,
+V' = −eᵀQ̂e.
+
+P is solved in floating point (SciPy) and emitted with full precision; Q̂ =
+−(P A_m + A_mᵀ P) is computed exactly from the emitted P (so Q̂ ≈ Q up to
+rounding, reported) and Q̂ ≻ 0 is proven by exact LDLᵀ. The reference model
+state x_m is integrated by the controller: ξ = (x_m, θ̂); REFERENCE = (r,).
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from ..errors import DesignError, Problem
+from ..plant.expr import parse_expression
+from ..plant.model import Plant
+from ..plant.structure_matched import companion
+from .gains import matrix_gain
+from .graph import Graph
+from .lyap import (exact_matrix, float_matrix, ldl_pivots, quadratic_form, solve_lyapunov,
+                   weight_matrix)
+from .result import Claim, Design
+
+DEFAULT_GAMMA = 1
+
+
+def _err(plant: Plant, key: str, message: str) -> DesignError:
+    return DesignError(Problem(plant.file, key, plant.line(key), message))
+
+
+def _number(plant, node, what):
+    if node.is_map or node.is_seq:
+        raise node.error(f"{what} must be a number")
+    v = parse_expression(node.value, {}, file=plant.file, path=node.path, line=node.line)
+    if not (v.is_number and v.is_real):
+        raise node.error(f"{what} must be a real number, got {node.value!r}")
+    return v if v.is_Rational else sp.nsimplify(v)
+
+
+def reference_model(plant: Plant, n: int):
+    """(a_m = (a_m1..a_mn), g_m, A_m) from ``design.reference_model``.
+
+    ``{poles: [p_1..p_n]}`` (real, negative): s^n + a_mn s^(n−1) + … + a_m1 = Π(s − p_i);
+    ``{coefficients: [a_m1, …, a_mn]}``: the last row of A_m is (−a_m1 … −a_mn).
+    ``gain: g_m`` (default a_m1: unit steady-state gain from r to x_1).
+    """
+    key = "design.reference_model"
+    node = plant.design_node.get("reference_model")
+    if node is None:
+        raise _err(plant, "design", "method mrac needs 'reference_model': {poles: [...]} or "
+                                    "{coefficients: [a_m1, ..., a_mn], gain: g_m}")
+    node.require_map("a mapping {poles: [...]} or {coefficients: [...], gain: g_m}")
+    node.check_keys(("poles", "coefficients", "gain"))
+    pn, cn = node.get("poles"), node.get("coefficients")
+    if (pn is None) == (cn is None):
+        raise node.error("give exactly one of 'poles' and 'coefficients'")
+    if pn is not None:
+        items = pn.require_seq("a list of poles")
+        if len(items) != n:
+            raise pn.error(f"the reference model needs {n} poles (one per state), got {len(items)}")
+        poles = [_number(plant, i, "a pole") for i in items]
+        for p, item in zip(poles, items):
+            if not p < 0:
+                raise item.error(f"pole {p} is not in the open left half plane")
+        s = sp.Symbol("s")
+        coeffs = sp.Poly(sp.Mul(*[s - p for p in poles]), s).all_coeffs()   # [1, c_{n-1}, ..., c_0]
+        a_m = tuple(reversed(coeffs[1:]))
+    else:
+        items = cn.require_seq("a list [a_m1, ..., a_mn]")
+        if len(items) != n:
+            raise cn.error(f"the reference model needs {n} coefficients a_m1..a_m{n} (the last row "
+                           f"of A_m is -a_m1 .. -a_m{n}), got {len(items)}")
+        a_m = tuple(_number(plant, i, "a coefficient") for i in items)
+    gnode = node.get("gain")
+    g_m = a_m[0] if gnode is None else _number(plant, gnode, "gain")
+    if g_m == 0:
+        raise (gnode or node).error("the reference model gain g_m must be nonzero")
+    A_m = sp.zeros(n, n)
+    for i in range(n - 1):
+        A_m[i, i + 1] = 1
+    for j in range(n):
+        A_m[n - 1, j] = -a_m[j]
+    return a_m, g_m, A_m, key
+
+
+def _unique(plant: Plant, base: str, taken: set) -> str:
+    name, k = base, 2
+    while name in taken:
+        name = f"{base}{k}"
+        k += 1
+    taken.add(name)
+    return name
+
+
+def mrac(plant: Plant) -> Design:
+    """MRAC for a plant in controllable canonical form (THEORY §4).
+
+    Parameters
+    ----------
+    plant : Plant
+        x_i' = x_(i+1), x_n' = Σ c_i x_i + g u (LTI; c_i, g may hold unknown
+        parameters; the sign of g known) or x_n' = φ(x)ᵀθ + f0(x) + βu.
+        Keys ``reference_model``, ``Q`` (≻ 0, default I), gain ``gamma``.
+
+    Returns
+    -------
+    Design
+        ξ = (x_m, θ̂), REFERENCE = (r,), claim V' = −eᵀQ̂e with Q̂ ≻ 0 exact.
+
+    Raises
+    ------
+    DesignError
+        Not in canonical form (the term is named), unknown sign of g, a
+        reference model that is not Hurwitz, Q not ≻ 0.
+    """
+    comp = companion(plant, method="mrac")
+    x, u = plant.states, plant.inputs[0]
+    n = len(x)
+    if plant.output is not None and plant.output != x[0]:
+        raise _err(plant, "output", f"mrac makes every state follow the reference model; output "
+                                    f"must be {x[0].name} or omitted")
+    a_m, g_m, A_m, key = reference_model(plant, n)
+    Q = weight_matrix(plant, "Q", n, definite="pd")
+    Pn = solve_lyapunov(plant, key, A_m, Q, "the reference model matrix A_m")
+    P = float_matrix(Pn)
+    Pe = exact_matrix(P)
+    Qhat = -(Pe * A_m + A_m.T * Pe)
+    if ldl_pivots(Pe) is None or ldl_pivots(Qhat) is None:
+        raise _err(plant, "design.Q", "the rounded Lyapunov solution fails the exact test "
+                                      "P ≻ 0, Q̂ = −(P A_m + A_mᵀP) ≻ 0")
+    residual = float(max(abs(v) for v in (Qhat - Q)))
+
+    taken = {s.name for s in list(x) + list(plant.inputs)} | {p.name for p in plant.parameters}
+    r = sp.Symbol(_unique(plant, "r", taken), real=True)
+    r_rate = sp.Symbol(_unique(plant, f"{r.name}_d1", taken), real=True)
+    xm = tuple(sp.Symbol(_unique(plant, f"{s.name}_m", taken), real=True) for s in x)
+    G = Graph(list(x) + list(xm) + [r])
+    e = [G.define(f"e{i + 1}", x[i] - xm[i], keep=True) for i in range(n)]
+    ePb = G.define("ePb", sp.Add(*[e[i] * P[i, n - 1] for i in range(n)]), keep=True)
+    xm_dot = [xm[i + 1] for i in range(n - 1)]
+    xm_dot.append(-sp.Add(*[a_m[j] * xm[j] for j in range(n)]) + g_m * r)
+    V_e = quadratic_form(e, P)
+    summary = [f"reference model: a_m = ({', '.join(str(v) for v in a_m)}), g_m = {g_m}",
+               f"P (Lyapunov, A_mᵀP + PA_m = -Q): exact Q̂ = -(PA_m + A_mᵀP) ≻ 0 (LDLᵀ), "
+               f"‖Q̂ − Q‖_max = {residual:.2e}"]
+    theta = plant.unknowns
+    nominal = {p.symbol: p.nominal for p in plant.unknown_parameters}
+    if comp.lti:
+        k_hat = tuple(sp.Symbol(_unique(plant, f"k{i + 1}_hat", taken), real=True) for i in range(n))
+        kr_hat = sp.Symbol(_unique(plant, "kr_hat", taken), real=True)
+        TH = sp.Matrix(list(k_hat) + [kr_hat])
+        phi = sp.Matrix(list(x) + [r])
+        Gamma, ggains, gsubs = matrix_gain(plant, "gamma", n + 1, DEFAULT_GAMMA)
+        g, sgn = comp.gain, comp.sign
+        a = [-c for c in comp.coeffs]                       # x_n' = -Σ a_i x_i + g u
+        k_star = [(a[i] - a_m[i]) / g for i in range(n)]
+        kr_star = g_m / g
+        theta_star = sp.Matrix(k_star + [kr_star])
+        control = ((TH.T * phi)[0],)
+        upd = -sgn * Gamma * phi * ePb
+        err = theta_star - TH
+        V = V_e + sgn * g * (err.T * Gamma.inv() * err)[0]
+        g_nom = g.xreplace(nominal)
+        if g_nom != 0 and (g_nom > 0) == (sgn > 0):
+            th0 = [sp.nsimplify(v.xreplace(nominal)) for v in theta_star]
+        else:
+            th0 = [sp.Integer(0)] * (n + 1)
+        est = tuple(k_hat) + (kr_hat,)
+        summary.append("matching (corrected eq. 23): k_i* = (a_i - a_mi)/g, k_r* = g_m/g with "
+                       f"g = {g} (sign {'+' if sgn > 0 else '-'}), a = ({', '.join(str(v) for v in a)})")
+        quantities = dict(k_star=tuple(k_star), kr_star=(kr_star,), a=tuple(a), a_m=a_m,
+                          g_m=(g_m,), e=tuple(e), P=tuple(P), Q_hat=tuple(Qhat))
+        assumptions = ("Γ = Γᵀ > 0", f"sign of g = {g} known", "Q̂ ≻ 0 exact")
+        text = "V' = -eᵀQ̂e, Q̂ = -(P A_m + A_mᵀP) ≻ 0 (exact, from the emitted P)"
+    else:
+        p = len(comp.theta)
+        th_hat = tuple(sp.Symbol(_unique(plant, f"{t.name}_hat", taken), real=True) for t in comp.theta)
+        TH = sp.Matrix(th_hat)
+        Gamma, ggains, gsubs = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+        phi_syms = [G.define("phi" + (f"_{t.name}" if p > 1 else ""), ph)
+                    for t, ph in zip(comp.theta, comp.phi)]
+        PH = sp.Matrix(phi_syms)
+        f0 = G.define("f0", comp.f0)
+        beta = comp.gain
+        control = ((-sp.Add(*[a_m[j] * x[j] for j in range(n)]) - f0 - (PH.T * TH)[0]
+                    + g_m * r) / beta,)
+        upd = Gamma * PH * ePb
+        err = sp.Matrix(theta) - TH
+        V = V_e + (err.T * Gamma.inv() * err)[0]
+        th0 = [p_.nominal for p_ in plant.unknown_parameters]
+        est = th_hat
+        summary.append("nonlinear form (eq. 30-38): x_n' = φ(x)ᵀθ + f0(x) + βu with φ = ("
+                       + ", ".join(str(v) for v in comp.phi) + f"), β = {beta}")
+        quantities = dict(phi=tuple(phi_syms), a_m=a_m, g_m=(g_m,), e=tuple(e), P=tuple(P),
+                          Q_hat=tuple(Qhat))
+        assumptions = ("Γ = Γᵀ > 0", "Q̂ ≻ 0 exact")
+        text = "V' = -eᵀQ̂e, Q̂ = -(P A_m + A_mᵀP) ≻ 0 (exact, from the emitted P)"
+    V_dot = -quadratic_form(e, Qhat)
+    claim = Claim(V_dot, text, assumptions=assumptions, proof_subs=gsubs)
+    xi = tuple(xm) + tuple(est)
+    xi0 = tuple([sp.Integer(0)] * n) + tuple(th0)
+    xi_dot = tuple(xm_dot) + tuple(upd)
+    return Design(
+        method="mrac", plant=plant, states=x, inputs=plant.inputs, controller_states=xi,
+        xi0=xi0, reference=(r,), reference_rates=(r_rate,), reference_map=((0, 0),),
+        parameters=tuple(theta), gains=tuple(ggains), graph=G, control=control,
+        xi_dot=xi_dot, lyapunov=V, claim=claim, plant_rhs=plant.dynamics,
+        quantities=quantities, summary=tuple(summary))

@@ -1,0 +1,274 @@
+"""Lyapunov redesign for matched uncertainty (THEORY.md §5, eq. 41–60) — ``lyapunov_redesign``.
+
+Plant x' = f(x) + g(x)[u + δ], single input. A nominal law u_0 with Lyapunov
+function V_0 for x' = f + g u_0 comes from the file (``nominal: {control,
+lyapunov}``) or from LQR on the linearisation (V_0 = xᵀPx). With
+W = ∂V_0/∂x (f + g u_0) (the nominal derivative) and L_gV_0 = ∂V_0/∂x g:
+
+* ``uncertainty: adaptive`` — δ = ω(x)ᵀθ, θ the unknown parameters, ω found
+  from the dynamics: u = u_0 − ωᵀθ̂, θ̂' = Γ ω L_gV_0, V = V_0 + ½θ̃ᵀΓ⁻¹θ̃,
+  V' = W (eq. 49–55).
+* ``uncertainty: {bound: Δ(x), mode: sign}`` — u = u_0 − Δ sgn(L_gV_0):
+  V_0' = W + L_gV_0(δ − Δ sgn L_gV_0) ≤ W since |δ| ≤ Δ (eq. 56; discontinuous).
+* ``uncertainty: {bound: Δ(x), mode: saturation, epsilon: ε}`` —
+  u = u_0 − Δ (L_gV_0 Δ)/(|L_gV_0 Δ| + ε): V_0' ≤ W + ε (eq. 57–60), so x is
+  ultimately bounded; with quadratic V_0 = xᵀPx and W = −xᵀMx the ball of
+  eq. 58 lies inside {V_0 ≤ λ_max(P) ε / λ_min(M)} (``ultimate_bound``).
+
+In the robust modes the true δ is the symbol ``delta`` of ``Design.uncertain``;
+the simulation block's ``disturbance`` gives δ(x, t).
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from ..errors import DesignError, Problem
+from ..plant.model import Plant
+from ..plant.structure_matched import (Matched, design_expression, first_violation, matched,
+                                       sample_points)
+from .gains import matrix_gain
+from .graph import Graph
+from .linear import lqr_on_linearisation, lqr_summary
+from .lyap import eig_bounds, exact_matrix, is_positive_definite
+from .result import Claim, Design
+
+DEFAULT_GAMMA = 1
+MODES = ("sign", "saturation")
+
+
+def _err(plant: Plant, key: str, message: str) -> DesignError:
+    return DesignError(Problem(plant.file, key, plant.line(key), message))
+
+
+def _uncertainty(plant: Plant):
+    """("adaptive", None, None) or ("robust", mode, epsilon) from design.uncertainty."""
+    node = plant.design_node.get("uncertainty")
+    if node is None:
+        raise _err(plant, "design", "method lyapunov_redesign needs 'uncertainty': adaptive, or "
+                                    "{bound: Δ(x), mode: sign | saturation, epsilon: ε}")
+    if node.is_scalar:
+        if node.value != "adaptive":
+            raise node.error(f"uncertainty must be 'adaptive' or a mapping {{bound, mode, "
+                             f"epsilon}}, got {node.value!r}")
+        return "adaptive", None, None
+    if node.is_seq:
+        raise node.error("uncertainty must be 'adaptive' or a mapping {bound, mode, epsilon}")
+    node.check_keys(("bound", "mode", "epsilon"), required=("bound",))
+    mnode = node.get("mode")
+    mode = "saturation" if mnode is None else mnode.value
+    if mode not in MODES:
+        raise mnode.error(f"mode must be 'sign' or 'saturation', got {mode!r}")
+    enode = node.get("epsilon")
+    eps = None
+    if mode == "sign" and enode is not None:
+        raise enode.error("epsilon belongs to mode: saturation (mode: sign has no boundary layer)")
+    if mode == "saturation":
+        if enode is None:
+            raise node.missing("epsilon")
+        from ..plant.expr import parse_expression
+        eps = parse_expression(enode.value, {}, file=plant.file, path=enode.path, line=enode.line)
+        if not (eps.is_number and eps.is_real and eps > 0):
+            raise enode.error(f"epsilon must be a positive number, got {enode.value!r}")
+        eps = sp.nsimplify(eps) if not eps.is_Rational else eps
+    return "robust", mode, eps
+
+
+def _nominal(plant: Plant, md: Matched, summary: list):
+    """(u_0, V_0, source) from the file or LQR on the linearisation."""
+    x = plant.states
+    node = plant.design_node.get("nominal")
+    if node is None:
+        sol, A, B = lqr_on_linearisation(plant, md.f, sp.Matrix(md.g), method="lyapunov_redesign")
+        from .lyap import quadratic_form
+        u0 = -(sol.K * sp.Matrix(x))[0]
+        V0 = quadratic_form(x, sol.P)
+        summary.extend(lqr_summary(sol))
+        return u0, V0, "nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation"
+    node.require_map("a mapping {control: u0(x), lyapunov: V0(x)}")
+    node.check_keys(("control", "lyapunov"), required=("control", "lyapunov"))
+    u0 = design_expression(plant, "design.nominal.control", what="nominal.control")
+    V0 = design_expression(plant, "design.nominal.lyapunov", what="nominal.lyapunov")
+    vnode = plant.node("design.nominal.lyapunov")
+    at0 = sp.simplify(V0.xreplace({s: sp.Integer(0) for s in x}))
+    if at0 != 0:
+        raise vnode.error(f"V0 must vanish at x = 0; it is {at0} there")
+    pts = sample_points(plant)
+    bad = first_violation(V0, pts, lambda v: v > 0)
+    if bad is not None:
+        where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
+        raise vnode.error(f"V0 is not positive definite: V0 = {bad[1]:.3g} at {where}")
+    W = sp.Add(*[sp.diff(V0, s) * (fi + gi * u0) for s, fi, gi in zip(x, md.f, md.g)])
+    bad = first_violation(W, pts, lambda v: v <= 1e-12)
+    if bad is not None:
+        where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
+        raise _err(plant, "design.nominal", f"the nominal law does not make V0 decrease: "
+                                            f"∂V0/∂x (f + g u0) = {bad[1]:.3g} > 0 at {where}")
+    return u0, V0, "nominal u0 and V0 from the plant file"
+
+
+def _check_disturbance(plant: Plant, bound, delta_node_path="simulation.disturbance"):
+    sim = plant.simulation
+    if sim is None or sim.disturbance is None:
+        return
+    import random
+    rng = random.Random(1)
+    x, t = plant.states, plant.t
+    dist = sim.disturbance
+    syms = list(x) + [t]
+    fd = sp.lambdify(syms, dist, "math")
+    fb = sp.lambdify(list(x), bound, "math")
+    tf = float(sim.t_final)
+    scale = max([2.0] + [2 * abs(float(v)) for v in sim.x0])
+    for _ in range(400):
+        pt = [rng.uniform(-scale, scale) for _ in x]
+        tt = rng.uniform(0, tf)
+        try:
+            d, b = float(fd(*pt, tt)), float(fb(*pt))
+        except (ValueError, ZeroDivisionError, OverflowError):
+            continue
+        if abs(d) > b * (1 + 1e-9) + 1e-12:
+            where = ", ".join(f"{s.name} = {v:.3g}" for s, v in zip(x, pt))
+            raise _err(plant, delta_node_path, f"the disturbance leaves the declared bound: "
+                                               f"|δ| = {abs(d):.3g} > Δ = {b:.3g} at {where}, "
+                                               f"t = {tt:.3g}; the robust claim assumes |δ| ≤ Δ(x)")
+
+
+def _ultimate_bound(x, V0, W, eps):
+    """λ_max(P) ε / λ_min(M) for V0 = xᵀPx, W = −xᵀMx (exact bounds), or None."""
+    V0e, We = exact_matrix(sp.Matrix([V0]))[0], exact_matrix(sp.Matrix([W]))[0]
+    P = sp.hessian(V0e, x) / 2
+    M = -sp.hessian(We, x) / 2
+    X = sp.Matrix(x)
+    if P.free_symbols or M.free_symbols:
+        return None
+    if sp.expand(V0e - (X.T * P * X)[0]) != 0 or sp.expand(We + (X.T * M * X)[0]) != 0:
+        return None
+    if not (is_positive_definite(P) and is_positive_definite(M)):
+        return None
+    lo_M, _ = eig_bounds(M)
+    _, hi_P = eig_bounds(P)
+    return hi_P * eps / lo_M, lo_M, hi_P
+
+
+def lyapunov_redesign(plant: Plant) -> Design:
+    """Adaptive or robust Lyapunov redesign of a nominal law (THEORY §5).
+
+    Parameters
+    ----------
+    plant : Plant
+        x' = f(x) + g(x)[u + δ], one input. Keys ``uncertainty`` (``adaptive``
+        or ``{bound, mode, epsilon}``), ``nominal`` ({control, lyapunov};
+        omitted: LQR on the linearisation with keys ``Q``, ``R``), gain ``gamma``.
+
+    Returns
+    -------
+    Design
+        See the module docstring for the laws and claims.
+
+    Raises
+    ------
+    DesignError
+        Unmatched or nonlinear uncertainty, a nominal pair that does not make
+        V_0 decrease at sample points, an unstabilisable linearisation, a
+        negative bound, or a simulation disturbance outside the bound.
+    """
+    if plant.output is not None:
+        raise _err(plant, "output", "method lyapunov_redesign regulates x to 0; remove 'output'")
+    kind, mode, eps = _uncertainty(plant)
+    md = matched(plant, method="lyapunov_redesign", adaptive=kind == "adaptive")
+    x, u = plant.states, plant.inputs[0]
+    summary = []
+    u0_expr, V0, source = _nominal(plant, md, summary)
+    G = Graph(list(x))
+    u0 = G.define("u0", u0_expr, keep=True)
+    LgV0 = G.define("LgV0", sp.Add(*[sp.diff(V0, s) * gi for s, gi in zip(x, md.g)]), keep=True)
+    grad = [sp.diff(V0, s) for s in x]
+    W = sp.Add(*[gr * (fi + gi * u0) for gr, fi, gi in zip(grad, md.f, md.g)])
+    gains, xi, xi0, xi_dot, parameters, uncertain = [], (), (), (), (), ()
+    slack = ()
+    discontinuous, ultimate = False, None
+    plant_rhs = plant.dynamics
+    quantities = dict(u0=(u0,), LgV0=(LgV0,), V0=(V0,), g=md.g, f=md.f)
+    if kind == "adaptive":
+        if plant.simulation is not None and plant.simulation.disturbance is not None:
+            raise _err(plant, "simulation.disturbance",
+                       "with uncertainty: adaptive the uncertainty is ω(x)ᵀθ from the dynamics; "
+                       "simulation.disturbance belongs to uncertainty: {bound: ...}")
+        p = len(md.theta)
+        Gamma, ggains, gsubs = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+        gains.extend(ggains)
+        th_hat = tuple(sp.Symbol(f"{t.name}_hat", real=True) for t in md.theta)
+        omega = [G.define("omega" + (f"_{t.name}" if p > 1 else ""), w)
+                 for t, w in zip(md.theta, md.omega)]
+        Om, TH = sp.Matrix(omega), sp.Matrix(th_hat)
+        control = (u0 - (Om.T * TH)[0],)
+        xi, xi0 = th_hat, tuple(pp.nominal for pp in plant.unknown_parameters)
+        xi_dot = tuple(Gamma * Om * LgV0)
+        err = sp.Matrix(md.theta) - TH
+        V = V0 + sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
+        parameters = md.theta
+        claim = Claim(W, "V' = ∂V0/∂x (f + g u0)  (the nominal derivative; θ̃ terms cancel)",
+                      assumptions=("Γ = Γᵀ > 0", "δ = ω(x)ᵀθ matched: found from the dynamics"),
+                      proof_subs=gsubs)
+        quantities["omega"] = tuple(omega)
+        summary.append("δ = ω(x)ᵀθ with ω = (" + ", ".join(str(w) for w in md.omega) + ")")
+    else:
+        bound = design_expression(plant, "design.uncertainty.bound", what="the bound Δ(x)")
+        bnode = plant.node("design.uncertainty.bound")
+        if bound.is_number and not bound >= 0:
+            raise bnode.error(f"the bound Δ(x) must be nonnegative, got {bound}")
+        if not bound.is_nonnegative:
+            bad = first_violation(bound, sample_points(plant), lambda v: v >= 0)
+            if bad is not None:
+                where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
+                raise bnode.error(f"the bound Δ(x) must be nonnegative; Δ = {bad[1]:.3g} at {where}")
+        _check_disturbance(plant, bound)
+        names = {s.name for s in x} | {s.name for s in plant.inputs} | {p.name for p in plant.parameters}
+        dname = "delta"
+        k = 2
+        while dname in names:
+            dname = f"delta{k}"
+            k += 1
+        delta = sp.Symbol(dname, real=True)
+        uncertain = (delta,)
+        plant_rhs = tuple(e.xreplace({u: u + delta}) for e in plant.dynamics)
+        Delta = G.define("Delta", bound, keep=not bound.is_Atom)
+        V = V0
+        if mode == "sign":
+            u_r = -Delta * sp.sign(LgV0)
+            discontinuous = True
+            term = LgV0 * (delta - Delta * sp.sign(LgV0))
+            claim = Claim(W, "V' ≤ ∂V0/∂x (f + g u0)  (V is V0; robust redesign, sign mode)",
+                          slack=((term, "|δ| ≤ Δ(x) gives L_gV0·δ ≤ |L_gV0|·Δ = "
+                                        "L_gV0·Δ·sgn(L_gV0)"),),
+                          assumptions=("|δ(x, t)| ≤ Δ(x)",))
+        else:
+            w = G.define("LgV0_Delta", LgV0 * Delta)
+            u_r = -Delta * w / (sp.Abs(w) + eps)
+            term = LgV0 * (u_r + delta) - eps
+            claim = Claim(W + eps, f"V' ≤ ∂V0/∂x (f + g u0) + ε  (V is V0, ε: {eps}; robust "
+                                   "redesign, saturation mode: ultimately bounded)",
+                          slack=((term, "|δ| ≤ Δ(x): L_gV0(u_r + δ) ≤ w − w²/(w + ε) = wε/(w + ε) "
+                                        "≤ ε with w = |L_gV0|Δ ≥ 0"),),
+                          assumptions=("|δ(x, t)| ≤ Δ(x)",))
+            ub = _ultimate_bound(x, V0, G.inline([W])[0], eps)
+            if ub is not None:
+                ultimate, lo_M, hi_P = ub
+                summary.append(f"ultimately bounded: W = -xᵀMx, λ_min(M) ≥ {float(lo_M):.6g}, "
+                               f"λ_max(P) ≤ {float(hi_P):.6g} (exact LDLᵀ); the ball |x|² ≤ ε/λ_min(M) "
+                               f"(eq. 58) lies in V0 ≤ {float(ultimate):.6g}")
+            else:
+                summary.append("ultimate bound not computed: V0 or the nominal derivative is not a "
+                               "quadratic form")
+        control = (u0 + u_r,)
+        quantities["Delta"] = (Delta,)
+        summary.append(f"robust redesign, mode {mode}; δ enters as the symbol {dname} "
+                       "(simulation.disturbance gives δ(x, t))")
+    summary.insert(0, source)
+    return Design(
+        method="lyapunov_redesign", plant=plant, states=x, inputs=plant.inputs,
+        controller_states=tuple(xi), xi0=tuple(xi0), reference=(), reference_rates=(),
+        parameters=tuple(parameters), gains=tuple(gains), graph=G, control=control,
+        xi_dot=tuple(xi_dot), lyapunov=V, claim=claim, plant_rhs=tuple(plant_rhs),
+        quantities=quantities, summary=tuple(summary), uncertain=uncertain,
+        discontinuous=discontinuous, ultimate_bound=ultimate)
