@@ -219,7 +219,7 @@ def check_stabilisable(plant: Plant, key: str, A: sp.Matrix, B: sp.Matrix, what:
         txt = ", ".join(f"{z.real:.4g}" if abs(z.imag) < 1e-12 else f"{z.real:.4g}{z.imag:+.4g}j"
                         for z in bad)
         raise _err(plant, key, f"{what} is not stabilisable: rank [B AB ...] = {r} < {A.rows}, "
-                               f"and the uncontrollable mode(s) {txt} are not in the open left "
+                               f"and the uncontrollable mode(s) λ = {txt} are not in the open left "
                                "half plane, so no state feedback stabilises it")
     return r
 
