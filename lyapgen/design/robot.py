@@ -275,7 +275,7 @@ def robot_adaptive(plant: Plant) -> Design:
         "the unknown parameters are constant"), proof_subs=subs)
     plan = _plan(plant, mech, list(s), "the Slotine–Li law and Y θ = D q_r'' + C q_r' + G")
     mapping = "; ".join(f"{h.name} estimates {th}" for h, th in zip(hats, reg.lumped))
-    merged = [m for m in reg.monomials if m not in reg.lumped]
+    merged = [m for m in reg.monomials if m not in reg.base]
     summary = [
         f"mechanics: D(q) from {mech.source}, C(q, q') from the Christoffel symbols, G = ∂P/∂q; "
         "Ḋ - 2C skew (proven symbolically)",

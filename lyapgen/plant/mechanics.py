@@ -227,6 +227,7 @@ class Regressor:
     v: tuple
     a: tuple
     monomials: tuple         # every parameter monomial found before the reduction
+    base: tuple = ()         # the monomials whose columns form Y (one per base parameter)
 
     def mapping_lines(self) -> list:
         return [f"θ{j + 1} = {th}" for j, th in enumerate(self.lumped)]
@@ -293,12 +294,12 @@ def regressor(plant: Plant, mech: Mechanics) -> Regressor:
         cols[m] = [sp.expand(e) for e in cols[m]]
     order = [m for m in order if any(e != 0 for e in cols[m])]
     if not order:
-        return Regressor(sp.zeros(n, 0), sp.Matrix([sp.expand(e) for e in Y0]), (), (), v, a, ())
+        return Regressor(sp.zeros(n, 0), sp.Matrix([sp.expand(e) for e in Y0]), (), (), v, a, (), ())
     base, merged = _reduce(mech, cols, order, v, a)
     lumped = tuple(sp.Add(*[c * m for c, m in merged[j]]) for j in range(len(base)))
     Y = sp.Matrix(n, len(base), lambda k, j: cols[base[j]][k])
     return Regressor(Y, sp.Matrix([sp.expand(e) for e in Y0]), lumped,
-                     tuple(tuple(mj) for mj in merged), v, a, tuple(order))
+                     tuple(tuple(mj) for mj in merged), v, a, tuple(order), tuple(base))
 
 
 def _nonlinear(plant: Plant, mech: Mechanics, factor) -> DesignError:

@@ -231,6 +231,15 @@ def _vanishes(e) -> bool:
     return sp.expand(sp.simplify(num)) == 0
 
 
+def _expands_to_zero(e) -> bool:
+    """e expands to the zero polynomial (SymEngine's expansion, SymPy's as a fallback)."""
+    try:
+        import symengine as se
+        return se.expand(se.sympify(e)) == 0
+    except Exception:  # pragma: no cover - a function SymEngine lacks
+        return sp.expand(e) == 0
+
+
 def _eliminate_implicit(design: Design, R, subs):
     """Use the plan's implicit rates M a = b: see :class:`~lyapgen.design.result.ProofPlan`.
 
@@ -245,8 +254,7 @@ def _eliminate_implicit(design: Design, R, subs):
         # the plant's rates solve M a = b
         f = sp.Matrix([design.plant_rhs[design.states.index(rate_of[a])] for a in avars])
         for i, res in enumerate(G.inline(list(M * f - sp.Matrix(b)))):
-            res = sp.expand(res)
-            if res != 0 and sp.expand(sp.numer(sp.together(res))) != 0:
+            if not _expands_to_zero(sp.numer(sp.together(res))):
                 return None, f"the plant's rate of {rate_of[avars[i]]} does not solve row {i + 1} of " \
                              "the proof plan's implicit equations"
         coeff = [sp.diff(R, a) for a in avars]
