@@ -1,0 +1,271 @@
+"""The closed loop: the true plant, the references and a *generated* controller.
+
+The controller is always code that ``lyapgen.codegen`` emitted — the NumPy module
+or the compiled C library — generated into a fresh temporary directory for each
+simulation, so a stale ``generated/`` never matters. The symbolic law is never
+evaluated here. What *is* lambdified once, from the Design, is the other side of
+the loop: the plant model ``design.plant_rhs`` with the simulation block's true
+parameters and disturbance, and the reference signals and their derivatives.
+"""
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import sympy as sp
+
+from ..design.result import Design
+from ..errors import PlantError, Problem
+
+
+def _sim_error(design: Design, key: str, message: str) -> PlantError:
+    plant = design.plant
+    path = f"simulation.{key}" if key else "simulation"
+    return PlantError(Problem(plant.file, path, plant.line(path) or plant.line("simulation"), message))
+
+
+def _columns(exprs, args, n_rows_from):
+    """Lambdify a list of expressions; the result evaluates to an (k, len(exprs)) array."""
+    fn = sp.lambdify(args, list(exprs), modules="numpy", cse=True)
+
+    def call(*cols):
+        k = n_rows_from(cols)
+        vals = fn(*cols)
+        out = np.empty((k, len(exprs)))
+        for j, v in enumerate(vals):
+            out[:, j] = v
+        return out
+    return call
+
+
+def _inline(design: Design, exprs):
+    exprs = [sp.sympify(e) for e in exprs]
+    if any(design.graph.is_intermediate(s) for e in exprs for s in e.free_symbols):
+        exprs = design.graph.inline(exprs)
+    return exprs
+
+
+class TruePlant:
+    """x' = f(x, u, θ, t): ``design.plant_rhs`` with the unknown signals of
+    ``design.uncertain`` replaced by the simulation block's disturbance δ(x, t)
+    (0 if it has none). The true parameters stay arguments, so a batch can give
+    each member its own."""
+
+    def __init__(self, design: Design):
+        spec = design.plant.simulation
+        t = design.plant.t
+        delta = spec.disturbance if spec is not None and spec.disturbance is not None else sp.Integer(0)
+        rhs = _inline(design, design.plant_rhs)
+        rhs = [sp.sympify(e).xreplace({s: delta for s in design.uncertain}) for e in rhs]
+        allowed = set(design.states) | set(design.inputs) | set(design.parameters) | {t}
+        extra = sorted({s.name for e in rhs for s in e.free_symbols} - {s.name for s in allowed})
+        if extra:
+            raise _sim_error(design, "", "the plant model still contains " + ", ".join(extra)
+                             + " after substituting the simulation block; give their values")
+        self.n = len(design.states)
+        self.m = len(design.inputs)
+        self.p = len(design.parameters)
+        args = list(design.states) + list(design.inputs) + list(design.parameters) + [t]
+        self._f = _columns(rhs, args, lambda cols: len(cols[-1]))
+
+    def __call__(self, x, u, theta, t):
+        cols = [x[:, i] for i in range(self.n)] + [u[:, i] for i in range(self.m)] \
+            + [theta[:, i] for i in range(self.p)] + [t]
+        return self._f(*cols)
+
+
+class References:
+    """Every entry of REFERENCE as a function of t: entry k is the derivative
+    ``design.reference_map[k] = (signal, order)`` of the simulation block's
+    reference, differentiated symbolically once. A design that tracks but has no
+    reference in its simulation block tracks 0."""
+
+    def __init__(self, design: Design):
+        spec = design.plant.simulation
+        t = design.plant.t
+        ref = spec.reference if spec is not None else None
+        if ref is None:
+            signals = ()
+        elif isinstance(ref, (tuple, list)):
+            signals = tuple(sp.sympify(r) for r in ref)
+        else:
+            signals = (sp.sympify(ref),)
+        nsig = max([s for s, _ in design.reference_map] + [-1]) + 1
+        if design.reference and len(design.reference_map) != len(design.reference):
+            raise _sim_error(design, "reference", "the design does not say which derivative of the "
+                             "reference each REFERENCE entry is (reference_map)")
+        if signals and len(signals) < nsig:
+            raise _sim_error(design, "reference", f"the design needs {nsig} reference signals, "
+                             f"the simulation block gives {len(signals)}")
+        if not signals:
+            signals = (sp.Integer(0),) * nsig
+        self.signals = signals
+        self.n = len(design.reference)
+        entries = [sp.diff(signals[s], t, k) if k else signals[s] for s, k in design.reference_map]
+        self._r = _columns(entries, [t], lambda cols: len(cols[0]))
+        self._y = _columns(list(signals), [t], lambda cols: len(cols[0]))
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        if self.n == 0:
+            return np.zeros((t.size, 0))
+        return self._r(t)
+
+    def signal_values(self, t):
+        """The reference signals themselves (no derivatives), (k, n_signals)."""
+        t = np.asarray(t, dtype=float)
+        if not self.signals:
+            return np.zeros((t.size, 0))
+        return self._y(t)
+
+
+@dataclass
+class Controller:
+    """A generated controller as the harness uses it.
+
+    ``control`` and ``xi_dot`` come from the chosen target (the NumPy module or
+    the compiled C library); ``lyapunov`` and the metadata always come from the
+    generated NumPy module (the C interface has no V)."""
+
+    kind: str                      # "numpy" | "c"
+    module: object                 # the generated Python module
+    control: object
+    xi_dot: object
+    lyapunov: object
+    files: list
+    workdir: Optional[Path] = None
+    keep: object = None            # keeps a C library object alive
+
+    @property
+    def name(self) -> str:
+        return f"generated {self.kind} controller"
+
+
+def generate_controller(design: Design, kind: str = "numpy", workdir=None, edit=None) -> Controller:
+    """Generate the controller into ``workdir`` (a new temporary directory if None)
+    and load it.
+
+    ``edit`` (testing aid): a function ``text -> text`` applied to the generated
+    Python (``kind == "numpy"``) or C source before loading — to check that a
+    broken controller is caught.
+    """
+    if kind not in ("numpy", "c"):
+        raise ValueError(f"controller must be 'numpy' or 'c', got {kind!r}")
+    from .. import codegen
+
+    own = workdir is None
+    workdir = Path(tempfile.mkdtemp(prefix="lyapgen-sim-")) if own else Path(workdir)
+    try:
+        result = codegen.generate(design, workdir, target="all")
+        files = [Path(f) for f in result.files]
+        by_ext = {f.suffix: f for f in files}
+        py = by_ext[".py"]
+        if edit is not None:
+            target = py if kind == "numpy" else by_ext[".c"]
+            target.write_text(edit(target.read_text()))
+        module = codegen.load_module(py)
+        if kind == "numpy":
+            return Controller("numpy", module, module.control, module.xi_dot, module.lyapunov,
+                              files, workdir)
+        from ..codegen import cbuild
+        lib = cbuild.load_c(by_ext[".c"], by_ext[".h"])
+        return Controller("c", module, lib.control, lib.xi_dot, module.lyapunov, files, workdir,
+                          keep=lib)
+    finally:
+        # the module is imported and the C library is loaded; the files are not needed
+        if own:
+            shutil.rmtree(workdir, ignore_errors=True)
+
+
+@dataclass
+class Setup:
+    """Everything fixed about one simulation problem, built once."""
+
+    design: Design
+    controller: Controller
+    plant: TruePlant
+    refs: References
+    x0: np.ndarray                 # (n,)
+    xi0: np.ndarray                # (m,)
+    theta: np.ndarray              # (p,) true parameters, PARAMETERS order
+    t_final: float
+    state_names: tuple
+    xi_names: tuple
+    input_names: tuple
+    reference_names: tuple
+    parameter_names: tuple
+    ultimate_bound: Optional[float] = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def m(self) -> int:
+        return len(self.xi_names)
+
+
+def make_setup(design: Design, controller: str | Controller = "numpy") -> Setup:
+    """Build the plant side and load the generated controller for ``design``."""
+    spec = design.plant.simulation
+    if spec is None:
+        raise PlantError(Problem(design.plant.file, "simulation", None,
+                                 "the plant file has no simulation block (SPEC §1: parameters, x0, "
+                                 "t_final, reference, ...); add one to simulate"))
+    ctl = controller if isinstance(controller, Controller) else generate_controller(design, controller)
+    mod = ctl.module
+    names = [s.name for s in design.states]
+    if tuple(mod.STATES) != tuple(names):
+        raise RuntimeError(f"generated module orders the states {mod.STATES}, the design {names}")
+    x0 = np.array([float(v) for v in spec.x0])
+    if spec.xi0 is not None:
+        if len(spec.xi0) != len(mod.CONTROLLER_STATES):
+            raise _sim_error(design, "xi0", f"xi0 needs {len(mod.CONTROLLER_STATES)} values (one per "
+                             f"controller state {', '.join(mod.CONTROLLER_STATES) or '(none)'}), "
+                             f"got {len(spec.xi0)}")
+        xi0 = np.array([float(v) for v in spec.xi0])
+    else:
+        xi0 = np.array(mod.XI0, dtype=float)
+    by_name = {s.name: v for s, v in spec.parameters.items()}
+    missing = [p for p in mod.PARAMETERS if p not in by_name]
+    if missing:
+        raise _sim_error(design, "parameters", "no true value for " + ", ".join(missing))
+    theta = np.array([float(by_name[p]) for p in mod.PARAMETERS])
+    if tuple(mod.PARAMETERS) != tuple(p.name for p in design.parameters):
+        raise RuntimeError("generated module and design disagree on PARAMETERS")
+    bound = None
+    if design.ultimate_bound is not None:
+        bound = float(sp.sympify(design.ultimate_bound).xreplace(design.gain_defaults))
+    return Setup(design, ctl, TruePlant(design), References(design), x0, xi0, theta,
+                 float(spec.t_final), tuple(names), tuple(mod.CONTROLLER_STATES), tuple(mod.INPUTS),
+                 tuple(mod.REFERENCE), tuple(mod.PARAMETERS), bound)
+
+
+class ClosedLoop:
+    """The batch right-hand side ``(t, Y, members) -> Y'`` with Y = (x, ξ) per row."""
+
+    def __init__(self, setup: Setup, theta: np.ndarray):
+        self.s = setup
+        self.theta = np.atleast_2d(np.asarray(theta, dtype=float))   # (N, p)
+        self.calls = 0
+        self.rows = 0
+
+    def __call__(self, t, Y, members):
+        s = self.s
+        n = s.n
+        x = Y[:, :n]
+        xi = Y[:, n:]
+        r = s.refs(t)
+        u = np.asarray(s.controller.control(x, xi, r), dtype=float)
+        out = np.empty_like(Y)
+        out[:, :n] = s.plant(x, u, self.theta[members], t)
+        if s.m:
+            out[:, n:] = s.controller.xi_dot(x, xi, r)
+        self.calls += 1
+        self.rows += len(t)
+        return out
