@@ -63,6 +63,11 @@ class ProofPlan:
     # solve it, that the residual is affine in ``a`` with ∂R/∂a = Mᵀ lam, and
     # replaces (∂R/∂a)·a by lamᵀ b — no M⁻¹ is ever formed.
     implicit: tuple = ()
+    # Exact definitions of intermediates the design emits approximately (e.g. an
+    # integral ∫_0^1 g ds emitted by Gauss–Legendre quadrature, here a SymPy
+    # Integral): the randomised test evaluates these instead. The exact proof must
+    # keep such intermediates opaque (``keep``) and state their identities in ``subs``.
+    exact: Mapping = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

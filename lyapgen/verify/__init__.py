@@ -292,7 +292,9 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> Check:
     rates = base_rates(design)
     target = _target(design).xreplace(dict(design.claim.proof_subs))
     outputs = [design.lyapunov, target] + list(rates.values())
-    assigns = G.assignments(outputs)
+    # intermediates the design emits approximately (quadrature) are evaluated exactly
+    exact_defs = dict(design.proof_plan.exact) if design.proof_plan is not None else {}
+    assigns = [(s, exact_defs.get(s, e)) for s, e in G.assignments(outputs)]
     exprs = [e for _, e in assigns] + outputs
     rational = is_rational_expression(exprs)
     base = set()
@@ -322,7 +324,7 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> Check:
             env2 = {s: (val[0], rate_vals.get(s, 0 if rational else dom.const(sp.Integer(0))[0]))
                     for s, val in point.items()}
             cache2: dict = {}
-            needed = G.assignments([design.lyapunov])
+            needed = [(s, exact_defs.get(s, e)) for s, e in G.assignments([design.lyapunov])]
             for s, e in needed:
                 env2[s] = evaluate(e, env2, dom, cache2)
             Vd = evaluate(design.lyapunov, env2, dom, cache2)[1]

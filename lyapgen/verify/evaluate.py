@@ -38,7 +38,7 @@ def is_rational_expression(exprs) -> bool:
                 return False
             if node.is_Pow and not node.exp.is_Integer:
                 return False
-            if node in (sp.pi, sp.E) or isinstance(node, (sp.Piecewise,)):
+            if node in (sp.pi, sp.E) or isinstance(node, (sp.Piecewise, sp.Integral)):
                 return False
     return True
 
@@ -268,6 +268,8 @@ def evaluate(expr, env: dict, dom, cache: dict):
                 break
         if val is None:
             raise Singular()
+    elif isinstance(expr, sp.Integral):
+        val = _integral(expr, env, dom)
     elif isinstance(expr, sp.Function):
         args = [evaluate(a, env, dom, cache) for a in expr.args]
         val = dom.func(type(expr).__name__, args)
@@ -297,3 +299,22 @@ def _condition(c, env, dom, cache) -> bool:
         return {"==": a == b, "!=": a != b, "<": a < b, "<=": a <= b, ">": a > b,
                 ">=": a >= b}[op]
     raise NotRational(type(c).__name__)
+
+
+def _integral(expr, env, dom):
+    """A definite integral over one variable with numeric limits, value and tangent,
+    by mpmath's tanh-sinh quadrature at the domain's precision (HighPrecision only)."""
+    if not isinstance(dom, HighPrecision) or len(expr.limits) != 1 or len(expr.limits[0]) != 3:
+        raise NotRational("Integral")
+    var, lo, hi = expr.limits[0]
+    lo, hi = dom.const(sp.sympify(lo))[0], dom.const(sp.sympify(hi))[0]
+    f = expr.function
+
+    def at(s, part):
+        local = dict(env)
+        local[var] = (mpmath.mpf(s), mpmath.mpf(0))
+        return evaluate(f, local, dom, {})[part]
+    with mpmath.workdps(dom.dps + 10):
+        value = mpmath.quad(lambda s: at(s, 0), [lo, hi])
+        tangent = mpmath.quad(lambda s: at(s, 1), [lo, hi])
+    return (value, tangent)
