@@ -9,6 +9,7 @@ and no SymPy parser sees it. Decimal literals become exact rationals
 from __future__ import annotations
 
 import ast
+import math
 from typing import Mapping
 
 import sympy as sp
@@ -150,9 +151,59 @@ def _check_result(expr) -> None:
         if node.is_number and not node.is_Atom and node.is_real is False:
             raise ExprError(f"the expression is complex ({node} is not real); "
                             "only real expressions are allowed")
+    _check_constants(expr)
     if _expanded_terms(expr) > MAX_EXPANDED_TERMS:
         raise ExprError(f"the expression would have more than {MAX_EXPANDED_TERMS} terms once "
                         "multiplied out; simplify it or lower the exponents")
+
+
+_MATH = {sp.sin: math.sin, sp.cos: math.cos, sp.tan: math.tan, sp.exp: math.exp,
+         sp.log: math.log, sp.tanh: math.tanh, sp.sinh: math.sinh, sp.cosh: math.cosh,
+         sp.atan: math.atan, sp.atan2: math.atan2, sp.asin: math.asin, sp.acos: math.acos,
+         sp.Abs: abs, sp.sign: lambda v: math.copysign(1.0, v) if v else 0.0,
+         sp.Min: min, sp.Max: max}
+
+
+def _float_value(expr):
+    """The double-precision value of a constant, by plain float arithmetic (no evalf, which
+    can take minutes on exp(exp(exp(100)))). Raises OverflowError/ValueError/ZeroDivisionError
+    where a double cannot hold the value; None where the form is not one we evaluate."""
+    if expr.is_Rational:
+        return int(expr.p) / int(expr.q)
+    if expr is sp.pi:
+        return math.pi
+    if expr is sp.E:
+        return math.e
+    args = [_float_value(a) for a in expr.args]
+    if any(a is None for a in args):
+        return None
+    if expr.is_Add:
+        return math.fsum(args)
+    if expr.is_Mul:
+        return math.prod(args)
+    if expr.is_Pow:
+        v = math.pow(args[0], args[1])
+        return v
+    func = _MATH.get(expr.func)
+    if func is None:
+        return None
+    return float(func(*args))
+
+
+def _check_constants(expr) -> None:
+    """Refuse constant subexpressions that no double holds (exp(10**300), 10**400, ...)."""
+    if expr.is_number:
+        try:
+            value = _float_value(expr)
+        except (OverflowError, ValueError, ZeroDivisionError):
+            value = math.inf
+        if value is not None and not (math.isfinite(value) and abs(value) <= 1e300):
+            shown = str(expr)
+            shown = shown if len(shown) <= 40 else shown[:37] + "..."
+            raise ExprError(f"the constant {shown} is too large for double precision")
+        return
+    for arg in expr.args:
+        _check_constants(arg)
 
 
 def _digits(n: int) -> int:
@@ -161,7 +212,11 @@ def _digits(n: int) -> int:
 
 def _short(value) -> str:
     text = str(value)
-    return text if len(text) <= 30 else text[:12] + "..." + f" ({_digits(value.p)} digits)"
+    if len(text) <= 30:
+        return text
+    if getattr(value, "is_Rational", False):
+        return text[:12] + "..." + f" ({_digits(value.p)} digits)"
+    return text[:12] + "..."
 
 
 def _expanded_terms(expr, cap=10 ** 9) -> int:
