@@ -99,11 +99,13 @@ def _selective_terms(s: _Setup, i: int, z_i, source) -> tuple:
     return h, f"z{i + 1}·({h}) = {prod} ≤ 0 (SymPy: nonpositive for real arguments)"
 
 
-def _reference_terms(s: _Setup, alpha, upto: int):
-    """Σ_{k<upto} ∂α/∂y_r^(k) y_r^(k+1)."""
+def _reference_terms(s: _Setup, alpha):
+    """Σ_k ∂α/∂y_r^(k) y_r^(k+1) over the reference derivatives α depends on."""
     if not s.reference:
         return sp.Integer(0)
-    return sp.Add(*[s.graph.diff(alpha, s.yr[k]) * s.yr[k + 1] for k in range(upto)])
+    deps = s.graph.deps(alpha)
+    return sp.Add(*[s.graph.diff(alpha, s.yr[k]) * s.yr[k + 1]
+                    for k in range(len(s.yr) - 1) if s.yr[k] in deps])
 
 
 def backstepping(plant: Plant) -> Design:
@@ -141,7 +143,7 @@ def backstepping(plant: Plant) -> Design:
             prev = alpha[i - 1]
             num += -s.g[i - 1] * z[i - 1]
             num += sp.Add(*[G.diff(prev, x[k]) * rates[x[k]] for k in range(i)])
-            num += _reference_terms(s, prev, i)
+            num += _reference_terms(s, prev)
         alpha.append(G.define(f"alpha{i + 1}", num / s.g[i]))
     u = alpha[-1]
     V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z])
@@ -225,7 +227,7 @@ def tuning_functions(plant: Plant) -> Design:
         a = -(z[i - 1] if i else 0) - s.c[i] * zi - (w[i].T * TH)[0] - (s.f[i] - h)
         if i:
             a += sp.Add(*[dprev_dx[k] * (x[k + 1] + s.f[k]) for k in range(i)])
-            a += _reference_terms(s, prev, i)
+            a += _reference_terms(s, prev)
             dth = sp.Matrix([[G.diff(prev, t) for t in th_hat]])
             a += (dth * Gamma * tau[i])[0]
             for k in range(1, i):            # Σ_{k=2}^{i-1} z_k ∂α_{k-1}/∂θ̂ Γ w_i
@@ -290,7 +292,7 @@ def adaptive_backstepping(plant: Plant) -> Design:
         a = -(z[i - 1] if i else 0) - s.c[i] * zi - (wi.T * TH[i])[0] - (s.f[i] - h)
         if i:
             a += sp.Add(*[dprev_dx[k] * (x[k + 1] + s.f[k]) for k in range(i)])
-            a += _reference_terms(s, prev, i)
+            a += _reference_terms(s, prev)
             for j in range(i):
                 a += (sp.Matrix([[G.diff(prev, t) for t in TH[j]]]) * upd[j])[0]
         alpha.append(G.define(f"alpha{i + 1}", a))

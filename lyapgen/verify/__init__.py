@@ -119,6 +119,9 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
             # x_{k+1} -> z_{k+1} + y_r^(k) + α_k brings α_k back: substitute it once more
             R = sp.expand(R.xreplace(plan.subs))
             R = sp.expand(G.inline([R], keep=kept)[0].xreplace(subs))
+        if R != 0:
+            # rational gains (a matrix Γ⁻¹) leave terms over a common denominator
+            R = sp.expand(sp.fraction(sp.together(R))[0])
         how = plan.description
     else:
         # expand everything: V as an explicit function, differentiated by SymPy

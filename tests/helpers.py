@@ -1,0 +1,52 @@
+"""Shared test helpers: programmatic plants and independent checks."""
+from __future__ import annotations
+
+import symengine as se
+import sympy as sp
+
+from lyapgen.plant import plant_from_text
+from lyapgen.verify import base_rates
+
+
+def chain_plant(n: int, method: str = "tuning_functions", tracking: bool = True,
+                name: str = "chain", extra: str = "") -> "Plant":
+    """x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n² (the issue's benchmark chain)."""
+    dyn = "\n".join(f"  x{i + 1}: {'x%d' % (i + 2) if i < n - 1 else 'u'} + theta*x{i + 1}**2"
+                    for i in range(n))
+    params = "parameters:\n  theta: {unknown: true, nominal: 0.1}\n" if method != "backstepping" \
+        else "parameters:\n  theta: 0.7\n"
+    text = f"""name: {name}
+states: [{', '.join(f'x{i + 1}' for i in range(n))}]
+inputs: [u]
+{params}dynamics:
+{dyn}
+{'output: x1' if tracking else ''}
+design:
+  method: {method}
+{extra}"""
+    return plant_from_text(text, f"{name}.yaml")
+
+
+def expanded_residual(design) -> se.Basic:
+    """V' − claim − Σslack computed independently of the design graph's chain rule.
+
+    Every intermediate is inlined, V is differentiated by SymEngine along the inlined
+    closed loop, and the result is expanded. Feasible for small orders only.
+    """
+    G = design.graph
+    rates = base_rates(design)
+    target = design.claim.V_dot + sp.Add(*[s for s, _ in design.claim.slack])
+    V, tgt, *rh = G.inline([design.lyapunov, target] + list(rates.values()))
+    subs = {se.Symbol(a.name): se.Symbol(b.name) for a, b in design.claim.proof_subs.items()}
+    Vs = se.sympify(V)
+    R = -se.sympify(tgt)
+    for v, r in zip(rates, rh):
+        R += Vs.diff(se.Symbol(v.name)) * se.sympify(r)
+    if subs:
+        R = R.subs(subs)
+    R = se.expand(R)
+    if R != 0 and subs:
+        # a matrix Γ: Γ⁻¹ leaves terms over det Γ; compare numerators
+        num = sp.fraction(sp.together(sp.sympify(R)))[0]
+        R = se.expand(se.sympify(num))
+    return R
