@@ -74,6 +74,12 @@ def _setup(plant: Plant, *, adaptive: bool, method: str) -> _Setup:
                   tuple(gn.symbol for gn in gains), gains, f, g, phi)
 
 
+def _claim_text(slack) -> str:
+    if not slack:
+        return "V' = -Σ c_i z_i²"
+    return "V' = -Σ c_i z_i² + Σ z_i h_i ≤ -Σ c_i z_i²  (h_i: drift terms kept by selective cancellation)"
+
+
 def _opaque(s: _Setup, extra) -> tuple:
     """Intermediates a z-coordinate proof keeps as symbols: the plant's functions + ``extra``."""
     syms = list(extra) + list(s.f) + list(s.g) + [v for row in s.phi for v in row]
@@ -148,7 +154,7 @@ def backstepping(plant: Plant) -> Design:
     u = alpha[-1]
     V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z])
     V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
-    claim = Claim(V_dot, "V' = -Σ c_i z_i²" + (" + Σ z_i h_i  (h_i kept: selective)" if slack else ""),
+    claim = Claim(V_dot, _claim_text(slack),
                   slack=tuple(slack), assumptions=("g_i(x̄_i) ≠ 0",))
     plan = ProofPlan(
         rates=dict(rates, **{}),
@@ -242,7 +248,7 @@ def tuning_functions(plant: Plant) -> Design:
     V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z]) + \
         sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
     V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
-    claim = Claim(V_dot, "V' = -Σ c_i z_i²" + (" + Σ z_i h_i  (h_i kept: selective)" if slack else ""),
+    claim = Claim(V_dot, _claim_text(slack),
                   slack=tuple(slack), assumptions=("Γ = Γᵀ > 0", "β(x) ≠ 0"), proof_subs=gsubs)
     rates = {x[k]: (x[k + 1] if k < n - 1 else s.g[-1] * s.u)
              + sum((s.phi[k][j] * s.sf.theta[j] for j in range(p)), sp.Integer(0)) + s.f[k]
@@ -306,7 +312,7 @@ def adaptive_backstepping(plant: Plant) -> Design:
         err = theta - TH[i]
         V += sp.Rational(1, 2) * (err.T * Ginv * err)[0]
     V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
-    claim = Claim(V_dot, "V' = -Σ c_i z_i²" + (" + Σ z_i h_i  (h_i kept: selective)" if slack else ""),
+    claim = Claim(V_dot, _claim_text(slack),
                   slack=tuple(slack), assumptions=("Γ = Γᵀ > 0", "β(x) ≠ 0"), proof_subs=gsubs)
     rates = {x[k]: (x[k + 1] if k < n - 1 else s.g[-1] * s.u)
              + sum((s.phi[k][j] * s.sf.theta[j] for j in range(p)), sp.Integer(0)) + s.f[k]
