@@ -90,7 +90,7 @@ class _Reader:
     def name_list(self, node: YNode, what: str, allow_empty=False) -> list:
         items = node.require_seq(f"a list of {what} names")
         if not items and not allow_empty:
-            raise self.err(node, f"the list of {what} is empty")
+            raise self.err(node, f"no {what}s declared: the list is empty")
         names = []
         for item in items:
             names.append(self.identifier(item, what))

@@ -15,7 +15,9 @@ from .model import Plant
 
 
 def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
+    node = plant.node(key)
+    line = getattr(node, "head_line", None) if node is not None else None
+    return DesignError(Problem(plant.file, key, line, message))
 
 
 def _names(syms) -> str:

@@ -39,10 +39,11 @@ class YNode:
 
     # -- convenience -------------------------------------------------------
     def error(self, message: str) -> PlantError:
-        return PlantError(Problem(self.file, self.path, self.line, message))
+        """A :class:`PlantError` about this value, at its key's line (``dynamics:``)."""
+        return PlantError(Problem(self.file, self.path, self.head_line, message))
 
     def problem(self, message: str) -> Problem:
-        return Problem(self.file, self.path, self.line, message)
+        return Problem(self.file, self.path, self.head_line, message)
 
     @property
     def is_map(self) -> bool:

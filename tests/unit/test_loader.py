@@ -289,7 +289,7 @@ def test_all_unknown_keys_reported_at_once(tmp_path):
     ("states: [x1, x2]", "states: [x1, 2x]  #!", "states[1]", "must be identifiers"),
     ("states: [x1, x2]", "states: [x1, on]  #!", "states[1]", "YAML read this one as the boolean"),
     ("states: [x1, x2]", "states: [x1, " + "x" * 70 + "]  #!", "states[1]", "limit 64"),
-    ("states: [x1, x2]", "states: []  #!", "states", "the list of state is empty"),
+    ("states: [x1, x2]", "states: []  #!", "states", "no states declared: the list is empty"),
     ("name: chain2", "name: ../evil  #!", "name", "must be a Python identifier"),
     ("name: chain2", "name: class  #!", "name", "must be a Python identifier"),
     ("name: chain2", "name: numpy  #!", "name", "shadows the Python module 'numpy'"),
@@ -514,3 +514,11 @@ def test_alias_of_valid_values_is_fine():
     text = edit(BASE, "    c: [2, 2]", "    c: &c [2, 2]")
     text = edit(text, "  x0: [0.5, 0]", "  x0: *c")
     assert plant_from_text(text).simulation.x0 == (2, 2)
+
+
+def test_block_values_are_located_at_their_key(tmp_path):
+    """A refusal of a block (list or mapping written over several lines) points at its key."""
+    text = edit(BASE, "  x0: [0.5, 0]", "  x0:  #!\n    - 0.5\n    - 0\n    - 1")
+    refuse(tmp_path, text, "simulation.x0", "x0 needs 2 values")
+    text = edit(BASE, "states: [x1, x2]", "states:  #!\n  a: x1")
+    refuse(tmp_path, text, "states", "expected a list of state names, got a mapping")

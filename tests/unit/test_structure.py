@@ -196,3 +196,23 @@ def test_design_entry_point_raises_the_same_error():
     from lyapgen.design import design
     with pytest.raises(DesignError, match=r"x1' depends on x3"):
         design(plant(f1="x2 + x3"))
+
+
+def test_parameter_block_refusal_points_at_the_parameter_key():
+    text = """\
+name: sf
+states: [x1, x2]
+inputs: [u]
+parameters:
+  theta:
+    unknown: true
+    nominal: 1
+dynamics:
+  x1: x2 + theta*x1
+  x2: u
+design:
+  method: backstepping
+"""
+    with pytest.raises(DesignError) as info:
+        decompose(plant_from_text(text, file="sf.yaml"))
+    assert str(info.value).startswith("sf.yaml:5: parameters.theta (line 5): unknown parameter theta")
