@@ -13,7 +13,6 @@
 
 #include "lqr_double_integrator.h"
 
-static const double lqr_double_integrator_default_gains[1] = { 0.0 };
 
 void lqr_double_integrator_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                    const double *lg_gains, double *lg_u)
