@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import math
+import warnings
 from typing import Mapping
 
 import sympy as sp
@@ -116,7 +117,9 @@ def _parse(text, names) -> sp.Expr:
         elif ch in ")]}":
             depth -= 1
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        with warnings.catch_warnings():      # e.g. "invalid decimal literal" for 2x1
+            warnings.simplefilter("ignore")
+            tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExprError(f"cannot parse {text!r}: {exc.msg}") from None
     except (RecursionError, MemoryError):

@@ -298,3 +298,28 @@ def test_moderate_sizes_still_work():
     assert parse("x1**1000") == x1**1000
     assert parse("(x1 + x2)**50").is_Pow
     assert parse("(" * 50 + "x1" + ")" * 50) == x1
+
+
+def test_random_token_soup_only_ever_raises_plant_error(recwarn):
+    """Seeded fuzz: any text gives an expression or a PlantError — never another exception,
+    never a warning printed at the user, never slow."""
+    import random
+    rng = random.Random(2)
+    tokens = ["x1", "x2", "u", "(", ")", "**", "*", "/", "+", "-", "sin(", "exp(", "log(", "sqrt(",
+              "atan2(", "Min(", "Abs(", ",", "0", "1", "9", "0.5", "1e-3", "1e308", "pi", "[", "]",
+              "'", "lambda", ":", "__import__", ".", "=", "<", "if", "else", "j", "_", "e", "-1",
+              "tan(", "acos(", "2x1"]
+    t0 = time.perf_counter()
+    accepted = 0
+    for _ in range(3000):
+        text = "".join(rng.choice(tokens) for _ in range(rng.randint(1, 12)))
+        try:
+            result = parse(text)
+        except PlantError:
+            continue
+        accepted += 1
+        assert isinstance(result, sp.Expr)
+        assert result.free_symbols <= {x1, x2, u}
+    assert accepted > 50            # the soup does contain valid expressions
+    assert time.perf_counter() - t0 < 20
+    assert not [w for w in recwarn if issubclass(w.category, SyntaxWarning)]

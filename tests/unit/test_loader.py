@@ -522,3 +522,31 @@ def test_block_values_are_located_at_their_key(tmp_path):
     refuse(tmp_path, text, "simulation.x0", "x0 needs 2 values")
     text = edit(BASE, "states: [x1, x2]", "states:  #!\n  a: x1")
     refuse(tmp_path, text, "states", "expected a list of state names, got a mapping")
+
+
+def test_random_edits_only_ever_raise_plant_error():
+    """Seeded fuzz: a few random character edits of a valid plant give a Plant or a
+    PlantError — never a crash with another exception (TypeError, AttributeError, ...)."""
+    import random
+    rng = random.Random(1)
+    alphabet = list("x12u()[]{}:,-'\"!&*#\n .e0") + ["  ", "\n  ", "true", "null", "[]", "{}",
+                                                     "- ", "1e5", "x3", "theta"]
+    outcomes = {"plant": 0, "refused": 0}
+    for base in (BASE, MECH):
+        for _ in range(300):
+            chars = list(base)
+            for _ in range(rng.randint(1, 3)):
+                k = rng.randrange(len(chars))
+                op = rng.random()
+                if op < 0.4:
+                    del chars[k]
+                elif op < 0.8:
+                    chars.insert(k, rng.choice(alphabet))
+                else:
+                    chars[k] = rng.choice(alphabet)
+            try:
+                plant_from_text("".join(chars))
+                outcomes["plant"] += 1
+            except PlantError:
+                outcomes["refused"] += 1
+    assert outcomes["plant"] > 0 and outcomes["refused"] > 0
