@@ -13,7 +13,6 @@
 
 #include "redesign_saturation.h"
 
-static const double redesign_saturation_default_gains[1] = { 0.0 };
 
 void redesign_saturation_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                  const double *lg_gains, double *lg_u)

@@ -13,7 +13,6 @@
 
 #include "redesign_sign.h"
 
-static const double redesign_sign_default_gains[1] = { 0.0 };
 
 void redesign_sign_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                            const double *lg_gains, double *lg_u)

@@ -13,7 +13,6 @@
 
 #include "sontag_cubic.h"
 
-static const double sontag_cubic_default_gains[1] = { 0.0 };
 
 void sontag_cubic_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                           const double *lg_gains, double *lg_u)
