@@ -107,6 +107,7 @@ def check_refusal(r, plant_file: Path, text: str, path: str, on_line: str, fragm
     assert f"lyapgen: error: {where}" in r.stderr, r.stderr
     assert fragment in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
+    assert r.stdout == "", r.stdout          # the message goes to stderr; no partial summary
 
 
 VERIFY_CASES = ("invalid_yaml", "undeclared_symbol", "structure", "bad_gain")
