@@ -1,0 +1,149 @@
+"""Derivation and proof cost of tuning-function backstepping versus order n.
+
+For the chain x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n², tracking y_r, this prints
+one table: lyapgen's derivation time (CPU), proof times (exact z-coordinate
+identity; randomised dual-number identity test), the number of named
+intermediates behind u, and the operations of the emitted control law; beside
+them the naive SymPy derivation (every partial derivative a `diff` of the fully
+expanded virtual control), run in the same process under a time cap, with the
+operations of its law as a tree and after `sympy.cse`.
+
+    python benchmarks/derive.py                 # n = 2..10, naive cap 60 s
+    python benchmarks/derive.py --max-n 8 --cap 20
+
+Goals on the 2-core reference machine: derivation n = 6 < 1 s, n = 8 < 10 s,
+n = 10 < 120 s; proof n = 8 < 60 s; emitted operations ≤ naive + CSE wherever the
+naive route finishes.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+import sympy as sp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from lyapgen.codegen.ir import build_function  # noqa: E402
+from lyapgen.design import design  # noqa: E402
+from lyapgen.plant import plant_from_text  # noqa: E402
+from lyapgen.verify import randomized_identity, symbolic_identity  # noqa: E402
+
+
+def chain(n: int):
+    dyn = "\n".join(f"  x{i + 1}: {'x%d' % (i + 2) if i < n - 1 else 'u'} + theta*x{i + 1}**2"
+                    for i in range(n))
+    return plant_from_text(f"""name: chain{n}
+states: [{', '.join(f'x{i + 1}' for i in range(n))}]
+inputs: [u]
+parameters:
+  theta: {{unknown: true}}
+dynamics:
+{dyn}
+output: x1
+design:
+  method: tuning_functions
+""", f"chain{n}.yaml")
+
+
+class Timeout(Exception):
+    pass
+
+
+def _alarm(signum, frame):
+    raise Timeout()
+
+
+def naive(n: int):
+    """Tuning functions with every quantity a full SymPy expression (THEORY §2)."""
+    x = sp.symbols(f"x1:{n + 1}", real=True)
+    th, theta, gamma = sp.symbols("theta_hat theta gamma", real=True)
+    c = sp.symbols(f"c1:{n + 1}", positive=True)
+    yr = sp.symbols("yr " + " ".join(f"yr_d{k}" for k in range(1, n + 1)), real=True)
+    phi = [xi ** 2 for xi in x]
+    z, alpha, tau = [], [], []
+    for i in range(n):
+        prev = alpha[i - 1] if i else sp.Integer(0)
+        zi = x[i] - yr[i] - prev
+        z.append(zi)
+        w = phi[i] - sum((sp.diff(prev, x[k]) * phi[k] for k in range(i)), sp.Integer(0))
+        tau.append((tau[i - 1] if i else 0) + w * zi)
+        a = -(z[i - 1] if i else 0) - c[i] * zi - w * th
+        if i:
+            a += sum((sp.diff(prev, x[k]) * x[k + 1] for k in range(i)), sp.Integer(0))
+            a += sum((sp.diff(prev, yr[k]) * yr[k + 1] for k in range(i)), sp.Integer(0))
+            a += sp.diff(prev, th) * gamma * tau[i]
+            for k in range(1, i):
+                a += z[k] * sp.diff(alpha[k - 1], th) * gamma * w
+        alpha.append(a)
+    return alpha[-1] + yr[n]
+
+
+def run_naive(n: int, cap: float):
+    signal.signal(signal.SIGALRM, _alarm)
+    out = {"derive": None, "tree": None, "cse": None}
+    signal.setitimer(signal.ITIMER_REAL, cap)
+    try:
+        t = time.process_time()
+        u = naive(n)
+        out["derive"] = time.process_time() - t
+        out["tree"] = sp.count_ops(u)
+        repl, red = sp.cse([u])
+        out["cse"] = int(sum(sp.count_ops(e) for _, e in repl) + sp.count_ops(red[0]))
+    except Timeout:
+        pass
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+    return out
+
+
+def fmt(v, unit=" s"):
+    if v is None:
+        return "> cap"
+    if isinstance(v, float):
+        return f"{v:.3f}{unit}" if v < 10 else f"{v:.1f}{unit}"
+    return f"{v:,}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--min-n", type=int, default=2)
+    ap.add_argument("--max-n", type=int, default=10)
+    ap.add_argument("--cap", type=float, default=60.0, help="time cap of each naive step (s)")
+    ap.add_argument("--proof-max-n", type=int, default=10)
+    args = ap.parse_args(argv)
+    head = ("n", "derive", "proof exact", "proof random", "intermediates", "emitted ops",
+            "naive derive", "naive tree ops", "naive+CSE ops")
+    print(" | ".join(head))
+    print(" | ".join("---" for _ in head))
+    naive_done = True
+    for n in range(args.min_n, args.max_n + 1):
+        plant = chain(n)
+        t = time.process_time()
+        d = design(plant)
+        t_derive = time.process_time() - t
+        inter = len(d.graph.assignments(d.control))
+        f = build_function(d, "control", d.control,
+                           {"x": d.states, "xi": d.controller_states, "r": d.reference})
+        p_exact = p_rand = None
+        ok = "?"
+        if n <= args.proof_max_n:
+            t = time.process_time()
+            ce = symbolic_identity(d)
+            p_exact = time.process_time() - t
+            t = time.process_time()
+            cr = randomized_identity(d, points=4)
+            p_rand = time.process_time() - t
+            ok = "" if ce.passed and cr.passed else " (FAILED)"
+        nv = run_naive(n, args.cap) if naive_done else {"derive": None, "tree": None, "cse": None}
+        naive_done = nv["derive"] is not None
+        print(" | ".join([str(n), fmt(t_derive), fmt(p_exact) + ok, fmt(p_rand), f"{inter:,}",
+                          f"{f.ops:,}", fmt(nv["derive"]), fmt(nv["tree"], ""),
+                          fmt(nv["cse"], "")]), flush=True)
+
+
+if __name__ == "__main__":
+    main()
