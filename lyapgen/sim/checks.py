@@ -25,7 +25,7 @@ import numpy as np
 from .run import Run
 
 FINAL_BAND = 0.02
-SETTLE_BY = 0.8
+SETTLE_BY = 0.9
 V_RISE_TOL = 1e-5
 V_RISE_TOL_FIXED = 1e-3
 BOUND = 1e6

@@ -29,12 +29,29 @@ def _sim_error(design: Design, key: str, message: str) -> PlantError:
 
 
 def _columns(exprs, args, n_rows_from):
-    """Lambdify a list of expressions; the result evaluates to an (k, len(exprs)) array."""
-    fn = sp.lambdify(args, list(exprs), modules="numpy", cse=True)
+    """Lambdify a list of expressions; the result evaluates to an (k, len(exprs)) array.
+
+    One row (a single solve_ivp member) goes through a ``math``-module version on
+    floats, which avoids NumPy's per-operation overhead on 1-element arrays; if
+    that raises (a domain error), the NumPy version decides.
+    """
+    exprs = list(exprs)
+    fn = sp.lambdify(args, exprs, modules="numpy", cse=True)
+    try:
+        fn1 = sp.lambdify(args, exprs, modules="math", cse=True)
+    except Exception:  # pragma: no cover - printer without a math form
+        fn1 = None
 
     def call(*cols):
         k = n_rows_from(cols)
-        vals = fn(*cols)
+        if k == 1 and fn1 is not None:
+            try:
+                vals = fn1(*[float(c[0]) for c in cols])
+                return np.array([vals], dtype=float).reshape(1, len(exprs))
+            except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+                pass
+        with np.errstate(all="ignore"):
+            vals = fn(*cols)
         out = np.empty((k, len(exprs)))
         for j, v in enumerate(vals):
             out[:, j] = v

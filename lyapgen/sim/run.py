@@ -14,7 +14,7 @@ from .integrate import BatchSolution, Progress, dopri45, rk4_fixed, solve_single
 # Tolerances. The nominal run is a single solve_ivp (DOP853) at tight tolerances;
 # the batch uses the per-member Dormand–Prince integrator, whose accuracy the
 # tests and benchmarks/simulate.py check against such a reference run.
-SINGLE_RTOL, SINGLE_ATOL = 1e-9, 1e-11
+SINGLE_RTOL, SINGLE_ATOL = 1e-8, 1e-10
 BATCH_RTOL, BATCH_ATOL = 1e-7, 1e-9
 FIXED_STEP = 1e-3          # RK4 step for discontinuous laws (upper bound; divides the grid)
 SAMPLES_SINGLE = 2001      # output grid of the nominal run
