@@ -19,8 +19,8 @@ design:
   force: theta3*x**2
   weighting: exp(x**2)/(1 + x**2)
   gains:
-    k: 4
-    gamma: 2
+    k: 20
+    gamma: 10
 simulation:
   parameters: {theta1: 1.0, theta2: 2.0, theta3: -0.5}
   x0: [0.5]

@@ -141,5 +141,5 @@ def test_generated_law_finite_at_zero_error(survey, tmp_path):
     J1 = (np.arctan(xs) - np.arctan(yd)) / e
     J2 = 1 - J1
     w = np.stack([-0.8 * J1 / alpha, -0.8 * J2 / alpha, xs**2], axis=1)
-    exact = -4 * e / alpha - w @ th
+    exact = -mod.GAINS["k"] * e / alpha - w @ th
     assert np.allclose(u2, exact, rtol=1e-10, atol=1e-12)
