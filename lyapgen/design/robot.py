@@ -70,12 +70,6 @@ def _quad(a, M, b):
     return (sp.Matrix(a).T * M * sp.Matrix(b))[0]
 
 
-def _matrix_text(M) -> str:
-    if M.is_diagonal() and len(set(M.diagonal())) == 1:
-        return f"{M[0, 0]}·I"
-    return str(M.tolist())
-
-
 # -- robot_pd -------------------------------------------------------------------
 def robot_pd(plant: Plant) -> Design:
     """PD control plus gravity compensation to a set point (THEORY §7, eq. 105–112).
