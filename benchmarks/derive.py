@@ -124,8 +124,8 @@ def main(argv=None):
         plant = chain(n)
         t = time.process_time()
         d = design(plant)
+        inter = len(d.graph.assignments(d.control))     # includes the conversion to SymPy
         t_derive = time.process_time() - t
-        inter = len(d.graph.assignments(d.control))
         f = build_function(d, "control", d.control,
                            {"x": d.states, "xi": d.controller_states, "r": d.reference})
         p_exact = p_rand = None

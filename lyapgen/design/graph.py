@@ -10,10 +10,13 @@ and differentiates through them:
 
 where every ∂s/∂v is itself a named, memoised quantity. Mixed partials are
 memoised by the multiset of variables, so ∂²α/∂x1∂x2 is built once.
+
+The differentiation runs in SymEngine (some 50× faster than SymPy); definitions
+are exposed as SymPy expressions over the original symbols (with their
+assumptions), converted once each, on first use.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import symengine as se
@@ -22,38 +25,75 @@ import sympy as sp
 from ..errors import DesignError
 
 
-@dataclass(frozen=True)
 class _Def:
-    symbol: sp.Symbol
-    expr: sp.Expr
-    deps: frozenset          # base variables it depends on
-    stem: str                # quantity it is a derivative of (its own name if none)
-    wrt: tuple               # derivative multiset, canonical order
+    __slots__ = ("symbol", "_expr", "_se", "deps", "stem", "wrt")
+
+    def __init__(self, symbol, expr, se_expr, deps, stem, wrt):
+        self.symbol = symbol
+        self._expr = expr
+        self._se = se_expr
+        self.deps = deps          # base variables it depends on (SymPy symbols)
+        self.stem = stem          # name of the quantity it is a derivative of
+        self.wrt = wrt            # derivative multiset, canonical order
 
 
 class Graph:
     """An ordered DAG of named intermediates over a set of base variables."""
 
     def __init__(self, base: Sequence[sp.Symbol] = ()):
-        self._defs: dict = {}          # symbol -> _Def, insertion (= topological) order
-        self._by_name: dict = {}
+        self._defs: dict = {}          # sympy symbol -> _Def, insertion (= topological) order
+        self._by_name: dict = {}       # intermediate name -> _Def
+        self._symbols: dict = {}       # every symbol name seen -> its SymPy symbol
         self._order: dict = {}         # base variable -> canonical index
-        self._partials: dict = {}      # (stem, wrt) -> Expr
-        self._stems: dict = {}         # stem -> the underived symbol
+        self._partials: dict = {}      # (stem, wrt) -> SymPy expr (a symbol or an atom)
+        self._stems: dict = {}         # stem name -> the underived symbol
         self._positions: dict = {}     # symbol -> position in definition order
-        self._grads: dict = {}         # symbol -> {free symbol: ∂expr/∂symbol}
+        self._grads: dict = {}         # name -> {free symbol name: SymEngine ∂expr/∂symbol}
         for b in base:
             self.add_base(b)
 
+    # -- conversion ----------------------------------------------------------------
+    def _register(self, expr) -> None:
+        for s in expr.free_symbols:
+            old = self._symbols.get(s.name)
+            if old is None:
+                self._symbols[s.name] = s
+            elif old != s:
+                raise ValueError(f"two different symbols are named {s.name!r}")
+
+    def _to_se(self, expr):
+        return se.sympify(expr)
+
+    def _to_sp(self, se_expr) -> sp.Expr:
+        e = sp.sympify(se_expr)
+        rename = {}
+        for s in e.free_symbols:
+            target = self._symbols.get(s.name)
+            if target is not None and target is not s and target != s:
+                rename[s] = target
+        return e.xreplace(rename) if rename else e
+
+    def _expr(self, d: _Def) -> sp.Expr:
+        if d._expr is None:
+            d._expr = self._to_sp(d._se)
+        return d._expr
+
+    def _se_of(self, d: _Def):
+        if d._se is None:
+            d._se = self._to_se(d._expr)
+        return d._se
+
     # -- building ---------------------------------------------------------------
     def add_base(self, var: sp.Symbol) -> None:
+        self._register(var)
         if var not in self._order:
             self._order[var] = len(self._order)
 
     def define(self, name: str, expr, *, keep: bool = False) -> sp.Expr:
         """Name ``expr`` as the intermediate ``<name>_`` and return its symbol.
 
-        Atoms (numbers, symbols) are returned as they are, unless ``keep``.
+        Atoms (numbers, symbols) and negated symbols are returned as they are,
+        unless ``keep``.
         """
         expr = sp.sympify(expr)
         if expr.has(sp.DiracDelta):
@@ -62,29 +102,37 @@ class Graph:
         if not keep and (expr.is_Atom or (expr.is_Mul and len(expr.args) == 2
                                          and expr.args[0] == -1 and expr.args[1].is_Symbol)):
             return expr
-        return self._new(name, expr, stem=None, wrt=())
+        self._register(expr)
+        return self._new(name, expr, None, self.deps(expr), stem=None, wrt=())
 
-    def _new(self, name, expr, stem, wrt) -> sp.Symbol:
+    def _new(self, name, expr, se_expr, deps, stem, wrt) -> sp.Symbol:
         sym_name = name + "_"
         k = 2
-        while sym_name in self._by_name:
+        while sym_name in self._by_name or (sym_name in self._symbols and sym_name not in self._by_name):
             sym_name = f"{name}{k}_"
             k += 1
         sym = sp.Symbol(sym_name, real=True)
-        d = _Def(sym, expr, self.deps(expr), stem or sym_name, wrt)
+        d = _Def(sym, expr, se_expr, deps, stem or sym_name, wrt)
         self._defs[sym] = d
+        self._by_name[sym_name] = d
+        self._symbols[sym_name] = sym
         self._positions[sym] = len(self._positions)
-        self._by_name[sym_name] = sym
         if stem is None:
             self._stems[sym_name] = sym
         return sym
+
+    def redefine(self, symbol: sp.Symbol, expr) -> None:
+        """Replace a definition in place (for tests that mutate a derived law)."""
+        d = self._defs[symbol]
+        d._expr, d._se = sp.sympify(expr), None
+        self._grads.pop(symbol.name, None)
 
     # -- queries ---------------------------------------------------------------
     def is_intermediate(self, s) -> bool:
         return s in self._defs
 
     def definition(self, s: sp.Symbol) -> sp.Expr:
-        return self._defs[s].expr
+        return self._expr(self._defs[s])
 
     def stem(self, s: sp.Symbol) -> sp.Symbol:
         """The underived quantity ``s`` is a partial derivative of (``s`` itself if none)."""
@@ -104,12 +152,19 @@ class Graph:
                 out.add(s)
         return frozenset(out)
 
+    def _deps_names(self, names) -> frozenset:
+        out = set()
+        for n in names:
+            d = self._by_name.get(n)
+            if d is not None:
+                out |= d.deps
+            else:
+                out.add(self._symbols[n])
+        return frozenset(out)
+
     def intermediates_in(self, expr) -> list:
         syms = [s for s in sp.sympify(expr).free_symbols if s in self._defs]
-        return sorted(syms, key=self._index)
-
-    def _index(self, s) -> int:
-        return self._positions[s]
+        return sorted(syms, key=self._positions.__getitem__)
 
     def __len__(self) -> int:
         return len(self._defs)
@@ -124,18 +179,40 @@ class Graph:
             return sp.Integer(0)
         if expr in self._defs:
             return self.partial(expr, var)
-        return self._chain(_gradient(expr), var)
+        self._register(expr)
+        self.add_base(var)
+        value = self._chain(self._gradient_of(self._to_se(expr), expr), var)
+        return self._to_sp(value)
 
-    def _chain(self, grad: dict, var) -> sp.Expr:
+    def _gradient_of(self, se_expr, sympy_expr=None) -> dict:
+        names = sorted(str(s) for s in se_expr.free_symbols)
+        out = {}
+        for n in names:
+            d = se_expr.diff(se.Symbol(n))
+            if d.atoms(se.Derivative) or d.atoms(se.Subs):
+                # SymEngine leaves Abs, sign, Min, Max underived: SymPy knows them
+                src = sympy_expr if sympy_expr is not None else self._to_sp(se_expr)
+                d = self._to_se(src.diff(self._symbols[n]))
+            if d != 0:
+                out[n] = d
+        return out
+
+    def _chain(self, grad: dict, var) -> "se.Basic":
         terms = []
-        for sym, g in grad.items():
-            if sym == var:
+        vname = var.name
+        for n, g in grad.items():
+            if n == vname:
                 terms.append(g)
-            elif sym in self._defs and var in self._defs[sym].deps:
-                d = self.partial(sym, var)
-                if d != 0:
-                    terms.append(g * d)
-        return sp.Add(*terms)
+                continue
+            d = self._by_name.get(n)
+            if d is not None and var in d.deps:
+                p = self._partial_se(d, var)
+                if p != 0:
+                    terms.append(g * p)
+        return se.Add(*terms) if terms else se.Integer(0)
+
+    def _partial_se(self, d: _Def, var):
+        return self._to_se(self.partial(d.symbol, var))
 
     def partial(self, s: sp.Symbol, var: sp.Symbol) -> sp.Expr:
         """∂s/∂var for an intermediate ``s``, named and memoised."""
@@ -145,18 +222,22 @@ class Graph:
         self.add_base(var)
         wrt = tuple(sorted(d.wrt + (var,), key=lambda v: (self._order.get(v, 1 << 30), v.name)))
         key = (d.stem, wrt)
-        if key not in self._partials:
-            grad = self._grads.get(s)
-            if grad is None:
-                grad = self._grads[s] = _gradient(d.expr)
-            value = self._chain(grad, var)
+        hit = self._partials.get(key)
+        if hit is not None:
+            return hit
+        grad = self._grads.get(s.name)
+        if grad is None:
+            grad = self._grads[s.name] = self._gradient_of(self._se_of(d), d._expr)
+        value = self._chain(grad, var)
+        if value.is_Number or isinstance(value, se.Symbol):
+            result = self._to_sp(value)
+        else:
             stem_name = d.stem[:-1]
             name = "d" + stem_name + "".join(f"_d{v.name}" for v in wrt)
-            if value.is_Atom:
-                self._partials[key] = value
-            else:
-                self._partials[key] = self._new(name, value, stem=d.stem, wrt=wrt)
-        return self._partials[key]
+            names = [str(x) for x in value.free_symbols]
+            result = self._new(name, None, value, self._deps_names(names), stem=d.stem, wrt=wrt)
+        self._partials[key] = result
+        return result
 
     def gradient(self, expr, variables: Iterable[sp.Symbol]) -> list:
         return [self.diff(expr, v) for v in variables]
@@ -166,8 +247,7 @@ class Graph:
         return sp.Add(*[self.diff(expr, v) * rate for v, rate in rates.items() if rate != 0])
 
     # -- output ----------------------------------------------------------------
-    def assignments(self, outputs: Iterable) -> list:
-        """The definitions ``outputs`` need, as (symbol, expr) pairs in dependency order."""
+    def _needed(self, outputs) -> set:
         need = set()
         stack = [s for e in outputs for s in sp.sympify(e).free_symbols if s in self._defs]
         while stack:
@@ -175,8 +255,20 @@ class Graph:
             if s in need:
                 continue
             need.add(s)
-            stack.extend(t for t in self._defs[s].expr.free_symbols if t in self._defs and t not in need)
-        return [(s, d.expr) for s, d in self._defs.items() if s in need]
+            d = self._defs[s]
+            if d._se is not None and d._expr is None:
+                names = (str(x) for x in d._se.free_symbols)
+                stack.extend(self._by_name[n].symbol for n in names
+                             if n in self._by_name and self._by_name[n].symbol not in need)
+            else:
+                stack.extend(t for t in self._expr(d).free_symbols
+                             if t in self._defs and t not in need)
+        return need
+
+    def assignments(self, outputs: Iterable) -> list:
+        """The definitions ``outputs`` need, as (symbol, expr) pairs in dependency order."""
+        need = self._needed(list(outputs))
+        return [(s, self._expr(d)) for s, d in self._defs.items() if s in need]
 
     def inline(self, exprs: Sequence, only: Iterable | None = None, keep=None) -> list:
         """Substitute definitions into ``exprs``.
@@ -191,40 +283,3 @@ class Graph:
             if (only is None or s in only) and not (keep is not None and keep(s)):
                 values[s] = e.xreplace(values)
         return [e.xreplace(values) for e in exprs]
-
-
-def _gradient(expr: sp.Expr) -> dict:
-    """∂expr/∂s for every free symbol s of expr, in a deterministic order.
-
-    SymEngine differentiates some 50 times faster than SymPy; the results come
-    back as SymPy expressions over the original symbols. Anything SymEngine
-    cannot differentiate cleanly (an unevaluated derivative) falls back to SymPy.
-    """
-    syms = sorted(expr.free_symbols, key=lambda v: v.name)
-    by_name = {v.name: v for v in syms}
-    out = {}
-    try:
-        se_expr = se.sympify(expr)
-    except Exception:  # pragma: no cover - SymEngine lacks a function
-        se_expr = None
-    for v in syms:
-        d = None
-        if se_expr is not None:
-            try:
-                raw = se_expr.diff(se.Symbol(v.name))
-                d = _from_symengine(raw, by_name)
-            except Exception:  # pragma: no cover
-                d = None
-            if d is not None and d.has(sp.Derivative, sp.Subs):
-                d = None
-        if d is None:
-            d = expr.diff(v)
-        if d != 0:
-            out[v] = d
-    return out
-
-
-def _from_symengine(raw, by_name: dict) -> sp.Expr:
-    e = sp.sympify(raw)
-    rename = {s: by_name[s.name] for s in e.free_symbols if s.name in by_name and s != by_name[s.name]}
-    return e.xreplace(rename) if rename else e

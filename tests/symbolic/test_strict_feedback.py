@@ -192,11 +192,9 @@ def test_flipped_sign_in_alpha_is_caught(method):
     d = design(chain_plant(3, method, True))
     G = d.graph
     alpha2 = d.quantities["alpha"][1]
-    defn = G._defs[alpha2]
     # flip the sign of one term of α2's definition
-    terms = sp.Add.make_args(defn.expr)
-    bad = sp.Add(*terms[1:]) - terms[0]
-    G._defs[alpha2] = type(defn)(defn.symbol, bad, defn.deps, defn.stem, defn.wrt)
+    terms = sp.Add.make_args(G.definition(alpha2))
+    G.redefine(alpha2, sp.Add(*terms[1:]) - terms[0])
     report = verify(d)
     assert not report.passed
     assert all(not c.passed for c in report.checks[:2])
