@@ -2,7 +2,8 @@
 
 Thresholds (module constants, so a reader can find them):
 
-* final error: |e(t_final)| ≤ ``FINAL_BAND`` · max(1, peak |e|). For designs with
+* final error: |e(t_final)| ≤ ``FINAL_BAND`` · max(1, |e(0)|) (the usual 2 % band,
+  relative to the initial error when that exceeds 1). For designs with
   an ultimate bound the claim is about V, so the check is V(t_final) ≤ the bound.
 * settling time: the first time after which |e| stays inside that band (V inside
   the bound); it must come before ``SETTLE_BY`` · t_final, i.e. the loop stayed
@@ -19,6 +20,8 @@ Thresholds (module constants, so a reader can find them):
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import warnings
 
 import numpy as np
 
@@ -61,10 +64,11 @@ class Metrics:
 
 
 def _peak(a):
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)       # all-NaN members
         if a.shape[-1] == 0:
             return np.zeros(a.shape[0])
-        return np.max(np.abs(a), axis=(1, 2))
+        return np.nanmax(np.abs(a), axis=(1, 2))
 
 
 def metrics(run: Run) -> Metrics:
@@ -91,10 +95,8 @@ def metrics(run: Run) -> Metrics:
     v_ok = finite & (rise <= v_tol)
 
     e = run.error
-    with np.errstate(invalid="ignore"):
-        peak_e = np.nanmax(np.abs(e), axis=1)
     if bound is None:
-        band = FINAL_BAND * np.maximum(1.0, peak_e)
+        band = FINAL_BAND * np.maximum(1.0, np.nan_to_num(np.abs(e[:, 0]), nan=1.0))
         inside = np.abs(e) <= band[:, None]
     else:
         band = np.full(N, bound * (1 + 1e-3))
