@@ -2,7 +2,7 @@ name: mrac_second_order
 description: >
   MRAC of an LTI plant in controllable canonical form (eq. 17-29): x1' = x2,
   x2' = -a1*x1 - a2*x2 + g*u with a1, a2, g unknown and g > 0; reference model with
-  poles -2, -3 (unit DC gain), Q = I.
+  poles -2, -3 (unit DC gain), Q = 20 I, Gamma = 10 I.
 states: [x1, x2]
 inputs: [u]
 parameters:
@@ -23,9 +23,9 @@ design:
   method: mrac
   reference_model:
     poles: [-2, -3]
-  Q: [1, 1]
+  Q: [20, 20]
   gains:
-    gamma: 2.0
+    gamma: 10.0
 simulation:
   parameters: {a1: -1.0, a2: 0.5, g: 2.0}
   x0: [0.5, 0.0]

@@ -46,7 +46,7 @@ def test_lti_verify_and_exact_qhat():
     assert rep.passed, rep.lines()
     Qhat = sp.Matrix(2, 2, d.quantities["Q_hat"])
     assert is_positive_definite(Qhat)
-    assert max(abs(float(v)) for v in (Qhat - sp.eye(2))) < 1e-12
+    assert max(abs(float(v)) for v in (Qhat - 20 * sp.eye(2))) < 1e-11
 
 
 def test_negative_input_gain_flips_the_update():
