@@ -23,7 +23,7 @@ METHODS = {m.name: m for m in (
     MethodInfo("adaptive_backstepping", "state", _COMMON, ("c", "gamma")),
     MethodInfo("tuning_functions", "state", _COMMON, ("c", "gamma")),
     MethodInfo("mrac", "state", _COMMON + ("reference_model", "Q"), ("gamma",)),
-    MethodInfo("lyapunov_redesign", "state", _COMMON + ("uncertainty", "nominal", "Q", "R"), ("gamma", "k")),
+    MethodInfo("lyapunov_redesign", "state", _COMMON + ("uncertainty", "nominal", "Q", "R"), ("gamma",)),
     MethodInfo("sontag", "state", _COMMON + ("clf", "Q", "R"), ()),
     MethodInfo("lqr", "state", _COMMON + ("Q", "R"), ()),
     MethodInfo("robot_pd", "mechanical", _COMMON + ("setpoint",), ("Kp", "Kd")),
