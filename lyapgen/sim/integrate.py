@@ -342,6 +342,12 @@ def rk4_fixed(fun: Callable, t0: float, t_final: float, Y0: np.ndarray, t_eval: 
                          extra={"h": h})
 
 
+def _steps_of(method: str, nfev: int) -> int:
+    """Accepted + rejected steps of an explicit solve_ivp run, from its evaluations."""
+    per = {"RK45": 6, "RK23": 3, "DOP853": 12}.get(method)
+    return -1 if per is None else (nfev - 2) // per
+
+
 def solve_single(fun: Callable, t0: float, t_final: float, y0: np.ndarray, t_eval: np.ndarray, *,
                  member: int = 0, method: str = "DOP853", rtol: float = 1e-9,
                  atol: float = 1e-11) -> BatchSolution:
@@ -368,4 +374,5 @@ def solve_single(fun: Callable, t0: float, t_final: float, y0: np.ndarray, t_eva
     return BatchSolution(np.asarray(t_eval, float), out, np.array([failed]), [msg],
                          np.array([-1]), np.array([0]), calls[0],   # solve_ivp does not count steps
                          f"solve_ivp {method}", rtol, atol,
-                         time.perf_counter() - wall0, time.process_time() - cpu0)
+                         time.perf_counter() - wall0, time.process_time() - cpu0,
+                         extra={"nfev": sol.nfev, "nsteps": _steps_of(method, sol.nfev)})

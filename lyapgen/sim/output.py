@@ -45,6 +45,17 @@ def estimate_pairs(run: Run) -> list:
 
 
 def plot(run: Run, path, member: int = 0) -> Path:
+    """Write :func:`figure` as a PNG (Agg backend)."""
+    import matplotlib.pyplot as plt
+
+    fig = figure(run, member)
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def figure(run: Run, member: int = 0):
     """One figure, stacked panels sharing the time axis: output against reference
     (or the regulation error), states, control, controller states (estimates with
     their true values, dashed), V(t)."""
@@ -119,7 +130,4 @@ def plot(run: Run, path, member: int = 0) -> Path:
         ax.legend(loc="upper right", fontsize=7, ncol=min(4, max(1, len(ax.get_lines()))))
     axes[-1].set_xlabel("time t [s]")
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return fig
