@@ -21,12 +21,6 @@ EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
 # Nominal runs that take tens of seconds here (large robot laws, long transients):
 # run with `pytest -m slow`.
 HEAVY = {"arm3", "arm2"}
-# Examples whose simulation does not meet the checks; the reason is a finding
-# about the example, reported to its owner. strict: the test says when it is fixed.
-KNOWN_FAILING = {
-    "mrac_second_order": "adaptation too slow for t_final = 40: |x - x_m| still ~0.02-0.06 "
-                         "over 30-40 s (and at 80 s), outside the 2 % band",
-}
 
 
 @functools.lru_cache(maxsize=None)
@@ -40,8 +34,6 @@ def _params():
         marks = []
         if p.stem in HEAVY:
             marks.append(pytest.mark.slow)
-        if p.stem in KNOWN_FAILING:
-            marks.append(pytest.mark.xfail(strict=True, reason=KNOWN_FAILING[p.stem]))
         out.append(pytest.param(p, id=p.stem, marks=marks))
     return out
 
