@@ -129,7 +129,7 @@ def main(argv=None):
         f = build_function(d, "control", d.control,
                            {"x": d.states, "xi": d.controller_states, "r": d.reference})
         p_exact = p_rand = None
-        ok = "?"
+        ok = ""
         if n <= args.proof_max_n:
             t = time.process_time()
             ce = symbolic_identity(d)
@@ -140,7 +140,9 @@ def main(argv=None):
             ok = "" if ce.passed and cr.passed else " (FAILED)"
         nv = run_naive(n, args.cap) if naive_done else {"derive": None, "tree": None, "cse": None}
         naive_done = nv["derive"] is not None
-        print(" | ".join([str(n), fmt(t_derive), fmt(p_exact) + ok, fmt(p_rand), f"{inter:,}",
+        skipped = n > args.proof_max_n
+        print(" | ".join([str(n), fmt(t_derive), "—" if skipped else fmt(p_exact) + ok,
+                          "—" if skipped else fmt(p_rand), f"{inter:,}",
                           f"{f.ops:,}", fmt(nv["derive"]), fmt(nv["tree"], ""),
                           fmt(nv["cse"], "")]), flush=True)
 

@@ -65,13 +65,35 @@ class Graph:
         return se.sympify(expr)
 
     def _to_sp(self, se_expr) -> sp.Expr:
-        e = sp.sympify(se_expr)
-        rename = {}
-        for s in e.free_symbols:
-            target = self._symbols.get(s.name)
-            if target is not None and target is not s and target != s:
-                rename[s] = target
-        return e.xreplace(rename) if rename else e
+        """SymEngine -> SymPy, mapping every symbol straight to its SymPy original."""
+        return self._convert(se_expr, {})
+
+    def _convert(self, e, cache):
+        hit = cache.get(e)
+        if hit is not None:
+            return hit
+        if isinstance(e, se.Symbol):
+            name = str(e)
+            out = self._symbols.get(name)
+            if out is None:
+                out = sp.Symbol(name)
+        elif isinstance(e, se.Add):
+            out = sp.Add(*[self._convert(a, cache) for a in e.args])
+        elif isinstance(e, se.Mul):
+            out = sp.Mul(*[self._convert(a, cache) for a in e.args])
+        elif isinstance(e, se.Pow):
+            base, ex = e.args
+            out = sp.Pow(self._convert(base, cache), self._convert(ex, cache))
+        elif e.is_Number:
+            out = sp.sympify(e)
+        else:
+            # functions and the rest: SymPy's own conversion, then the symbols
+            raw = sp.sympify(e)
+            rename = {x: self._symbols[x.name] for x in raw.free_symbols
+                      if x.name in self._symbols and self._symbols[x.name] != x}
+            out = raw.xreplace(rename) if rename else raw
+        cache[e] = out
+        return out
 
     def _expr(self, d: _Def) -> sp.Expr:
         if d._expr is None:
