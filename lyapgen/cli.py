@@ -1,6 +1,7 @@
 """The ``lyapgen`` command (SPEC §5): thin — parse arguments, call the API, map errors.
 
-Exit status: 0 success, 1 a verification or simulation claim failed, 2 bad input.
+Exit status: 0 success, 1 a verification or simulation claim failed, 2 bad input,
+3 an internal error (a bug in lyapgen).
 """
 from __future__ import annotations
 
@@ -56,6 +57,14 @@ def main(argv=None) -> int:
         return 1
     except KeyboardInterrupt:  # pragma: no cover
         return 130
+    except BrokenPipeError:  # pragma: no cover - output piped into head
+        return 0
+    except Exception as exc:  # a bug in lyapgen, not in the user's input
+        import traceback
+        traceback.print_exc()
+        print(f"lyapgen: internal error ({type(exc).__name__}: {exc}); this is a bug in lyapgen, "
+              "please report it with the plant file", file=sys.stderr)
+        return 3
 
 
 def _run(args) -> int:

@@ -95,8 +95,9 @@ class Plant:
         return node
 
     def line(self, dotted: str) -> Optional[int]:
+        """The line of the key at a dotted path (for a block value, its key's line)."""
         node = self.node(dotted)
-        return node.line if node is not None else None
+        return node.head_line if node is not None else None
 
     def names(self) -> dict:
         """Every symbol a dynamics expression may use, by name."""

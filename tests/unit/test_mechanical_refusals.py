@@ -41,7 +41,7 @@ CASES = {
                        "kinetic_energy (line 8)", "not positive definite at the nominal parameters"),
     "inertia_not_pd": (ARM.replace(
         "kinetic_energy: (m1 + m2)/2*q1_dot**2 + m2/2*q2_dot**2 + m2*cos(q2)*q1_dot*q2_dot",
-        "inertia_matrix:\n  - [m1, 2*m1]\n  - [2*m1, m2]"), "inertia_matrix (line 9)",
+        "inertia_matrix:\n  - [m1, 2*m1]\n  - [2*m1, m2]"), "inertia_matrix (line 8)",
         "leading 2x2 minor"),
     "inertia_not_symmetric": (ARM.replace(
         "kinetic_energy: (m1 + m2)/2*q1_dot**2 + m2/2*q2_dot**2 + m2*cos(q2)*q1_dot*q2_dot",
