@@ -58,3 +58,16 @@ def test_hash_seed_independence(tmp_path, name):
                         "-o", str(out)], check=True, capture_output=True, env=env)
         outs.append({f.name: f.read_bytes() for f in out.iterdir()})
     assert outs[0] == outs[1]
+
+
+def test_generated_is_importable_as_a_package():
+    import importlib
+
+    import numpy as np
+    for path in EXAMPLES[:3]:
+        name = load_plant(path).name
+        mod = importlib.import_module(f"generated.{name}")
+        x = np.zeros(len(mod.STATES))
+        xi = np.array(mod.XI0)
+        r = np.zeros(len(mod.REFERENCE))
+        assert mod.control(x, xi, r).shape == (len(mod.INPUTS),)
