@@ -13,6 +13,8 @@
 
 #include "adaptive2.h"
 
+#define LG_BLOCK 8
+
 static const double adaptive2_default_gains[6] = { 1.5, 1.5, 2.0, 0.5, 0.5, 1.0 };
 
 void adaptive2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -101,14 +103,51 @@ double adaptive2_lyapunov(const double *lg_x, const double *lg_xi, const double 
     return cse0_/2.0 + z2_*z2_/2.0 + cse1_*(-cse2_*cse4_ + cse1_*cse3_*gamma_2_2)/2.0 + cse2_*(cse2_*cse7_ - cse1_*cse8_)/2.0 + cse5_*(-cse4_*cse6_ + cse3_*cse5_*gamma_2_2)/2.0 + cse6_*(cse6_*cse7_ - cse5_*cse8_)/2.0;
 }
 
-void adaptive2_control_batch(size_t count, const double *x, const double *xi,
-                             const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void adaptive2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                             const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        adaptive2_control(x + lg_i * 2,
-                          xi + lg_i * 4,
-                          r,
-                          gains, u + lg_i * 1);
+    const double *lg_g = lg_gains ? lg_gains : adaptive2_default_gains;
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double gamma_1_1 = lg_g[2];
+    (void)lg_r;
+    double lg_in[5][LG_BLOCK];
+    double lg_out[1][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 2 + 0];
+            lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
+            lg_in[2][lg_k] = lg_xi[(lg_i + lg_k) * 4 + 0];
+            lg_in[3][lg_k] = lg_xi[(lg_i + lg_k) * 4 + 2];
+            lg_in[4][lg_k] = lg_xi[(lg_i + lg_k) * 4 + 3];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double x1 = lg_in[0][lg_k];
+            const double x2 = lg_in[1][lg_k];
+            const double a_hat1 = lg_in[2][lg_k];
+            const double a_hat2 = lg_in[3][lg_k];
+            const double b_hat2 = lg_in[4][lg_k];
+            const double phi1_a_ = x1*x1;
+            const double phi2_a_ = sin(x1);
+            const double phi2_b_ = x1*x2;
+            const double alpha1_ = -a_hat1*phi1_a_ - x1*c1;
+            const double z2_ = x2 - alpha1_;
+            const double dphi1_a_dx1_ = 2.0*x1;
+            const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
+            const double w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_;
+            const double dalpha1_da_hat1_ = -phi1_a_;
+            const double alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1;
+            lg_out[0][lg_k] = alpha2_;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        adaptive2_control(lg_x + lg_i * 2, lg_xi + lg_i * 4, lg_r, lg_gains, lg_u + lg_i * 1);
     }
 }

@@ -36,6 +36,7 @@ GAINS = {'c1': 1.5, 'c2': 1.5, 'gamma_1_1': 2.0, 'gamma_1_2': 0.5, 'gamma_2_1': 
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -60,8 +61,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -69,43 +93,56 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 4, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    a_hat1 = lg_xi[..., 0]
-    a_hat2 = lg_xi[..., 2]
-    b_hat2 = lg_xi[..., 3]
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 2), (1, 3))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     c2 = lg_g[1]
     gamma_1_1 = lg_g[2]
-    phi1_a_ = x1*x1
-    phi2_a_ = np.sin(x1)
-    phi2_b_ = x1*x2
-    alpha1_ = -a_hat1*phi1_a_ - x1*c1
-    z2_ = x2 - alpha1_
-    dphi1_a_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_
-    w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_
-    dalpha1_da_hat1_ = -phi1_a_
-    alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = alpha2_
-    return lg_res
+    lg_s0 = -c1
+    return (c1, c2, gamma_1_1, lg_s0)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 26 operations on 4 work rows."""
+    x1, x2, a_hat1, a_hat2, b_hat2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, = lg_o
+    c1, c2, gamma_1_1, lg_s0 = lg_s
+    lg_multiply(x1, 2.0, lg_w0)
+    lg_multiply(a_hat1, lg_w0, lg_w0)
+    lg_subtract(lg_s0, lg_w0, lg_w0)
+    lg_multiply(lg_w0, x2, lg_w1)
+    lg_multiply(x1, x1, lg_w2)
+    lg_negative(lg_w2, lg_w3)
+    lg_multiply(lg_w3, lg_w2, lg_w3)
+    lg_multiply(lg_w3, x1, lg_w3)
+    lg_multiply(lg_w3, gamma_1_1, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_subtract(lg_w1, x1, lg_w1)
+    lg_sin(x1, lg_w3)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_subtract(lg_w3, lg_w0, lg_w3)
+    lg_multiply(a_hat2, lg_w3, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_multiply(x1, x2, lg_w3)
+    lg_multiply(b_hat2, lg_w3, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_multiply(a_hat1, lg_w2, lg_w2)
+    lg_multiply(x1, c1, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_negative(lg_w2, lg_w2)
+    lg_subtract(x2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, c2, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -113,45 +150,56 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (4,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 4)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _xi_dot_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 5, 4)
+    return lg_out.reshape(lg_shape + (4,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    a_hat1 = lg_xi[..., 0]
+
+_XI_DOT_COLUMNS = ((0, 0), (0, 1), (1, 0))
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     gamma_1_1 = lg_g[2]
     gamma_1_2 = lg_g[3]
     gamma_2_1 = lg_g[4]
     gamma_2_2 = lg_g[5]
-    phi1_a_ = x1*x1
-    phi2_a_ = np.sin(x1)
-    phi2_b_ = x1*x2
-    alpha1_ = -a_hat1*phi1_a_ - x1*c1
-    z2_ = x2 - alpha1_
-    dphi1_a_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_
-    w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_
-    cse0_ = phi1_a_*x1
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (4,))
-    lg_res[..., 0] = cse0_*gamma_1_1
-    lg_res[..., 1] = cse0_*gamma_2_1
-    lg_res[..., 2] = z2_*(gamma_1_1*w2_a_ + gamma_1_2*phi2_b_)
-    lg_res[..., 3] = z2_*(gamma_2_1*w2_a_ + gamma_2_2*phi2_b_)
-    return lg_res
+    lg_s0 = -c1
+    return (c1, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2, lg_s0)
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 24 operations on 5 work rows."""
+    x1, x2, a_hat1 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    c1, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2, lg_s0 = lg_s
+    lg_multiply(x1, x1, lg_w0)
+    lg_multiply(lg_w0, x1, lg_w1)
+    lg_multiply(lg_w1, gamma_1_1, lg_o0)
+    lg_multiply(lg_w1, gamma_2_1, lg_o1)
+    lg_multiply(a_hat1, lg_w0, lg_w1)
+    lg_multiply(x1, c1, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_negative(lg_w1, lg_w1)
+    lg_subtract(x2, lg_w1, lg_w1)
+    lg_sin(x1, lg_w2)
+    lg_multiply(x1, 2.0, lg_w3)
+    lg_multiply(a_hat1, lg_w3, lg_w3)
+    lg_subtract(lg_s0, lg_w3, lg_w3)
+    lg_multiply(lg_w3, lg_w0, lg_w3)
+    lg_subtract(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w2, gamma_1_1, lg_w3)
+    lg_multiply(x1, x2, lg_w0)
+    lg_multiply(lg_w0, gamma_1_2, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w1, lg_w3, lg_o2)
+    lg_multiply(lg_w2, gamma_2_1, lg_w2)
+    lg_multiply(lg_w0, gamma_2_2, lg_w0)
+    lg_add(lg_w2, lg_w0, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_o3)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -160,46 +208,71 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 2, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 5, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    a_hat1 = lg_xi[..., 0]
-    b_hat1 = lg_xi[..., 1]
-    a_hat2 = lg_xi[..., 2]
-    b_hat2 = lg_xi[..., 3]
-    a = lg_theta[..., 0]
-    b = lg_theta[..., 1]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1), (1, 2), (1, 3), (3, 0), (3, 1))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     gamma_1_1 = lg_g[2]
     gamma_1_2 = lg_g[3]
     gamma_2_1 = lg_g[4]
     gamma_2_2 = lg_g[5]
-    cse0_ = x1*x1
-    alpha1_ = -a_hat1*cse0_ - x1*c1
-    z2_ = x2 - alpha1_
-    cse1_ = a - a_hat1
-    cse2_ = b - b_hat1
     cse3_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1)
     cse4_ = cse3_*gamma_2_1
-    cse5_ = a - a_hat2
-    cse6_ = b - b_hat2
     cse7_ = cse3_*gamma_1_1
     cse8_ = cse3_*gamma_1_2
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = cse0_/2.0 + z2_*z2_/2.0 + cse1_*(-cse2_*cse4_ + cse1_*cse3_*gamma_2_2)/2.0 + cse2_*(cse2_*cse7_ - cse1_*cse8_)/2.0 + cse5_*(-cse4_*cse6_ + cse3_*cse5_*gamma_2_2)/2.0 + cse6_*(cse6_*cse7_ - cse5_*cse8_)/2.0
-    return lg_res
+    lg_s0 = cse3_*gamma_2_2
+    return (c1, cse4_, cse7_, cse8_, lg_s0)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 38 operations on 5 work rows."""
+    x1, x2, a_hat1, b_hat1, a_hat2, b_hat2, a, b = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_o0, = lg_o
+    c1, cse4_, cse7_, cse8_, lg_s0 = lg_s
+    lg_multiply(x1, x1, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w1)
+    lg_multiply(a_hat1, lg_w0, lg_w0)
+    lg_multiply(x1, c1, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_subtract(x2, lg_w0, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_subtract(a, a_hat1, lg_w0)
+    lg_multiply(lg_w0, lg_s0, lg_w2)
+    lg_subtract(b, b_hat1, lg_w3)
+    lg_multiply(lg_w3, cse4_, lg_w4)
+    lg_subtract(lg_w2, lg_w4, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w2)
+    lg_multiply(lg_w2, 0.5, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w3, cse7_, lg_w2)
+    lg_multiply(lg_w0, cse8_, lg_w0)
+    lg_subtract(lg_w2, lg_w0, lg_w2)
+    lg_multiply(lg_w3, lg_w2, lg_w3)
+    lg_multiply(lg_w3, 0.5, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_subtract(a, a_hat2, lg_w3)
+    lg_multiply(lg_w3, lg_s0, lg_w2)
+    lg_subtract(b, b_hat2, lg_w0)
+    lg_multiply(lg_w0, cse4_, lg_w4)
+    lg_subtract(lg_w2, lg_w4, lg_w2)
+    lg_multiply(lg_w3, lg_w2, lg_w2)
+    lg_multiply(lg_w2, 0.5, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w0, cse7_, lg_w2)
+    lg_multiply(lg_w3, cse8_, lg_w3)
+    lg_subtract(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_o0)

@@ -13,6 +13,8 @@
 
 #include "arm1_payload.h"
 
+#define LG_BLOCK 8
+
 static const double arm1_payload_default_gains[3] = { 5.0, 4.0, 5.0 };
 
 void arm1_payload_control(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -78,14 +80,49 @@ double arm1_payload_lyapunov(const double *lg_x, const double *lg_xi, const doub
     return D11_*s1_*s1_/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma);
 }
 
-void arm1_payload_control_batch(size_t count, const double *x, const double *xi,
-                                const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void arm1_payload_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                                const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        arm1_payload_control(x + lg_i * 2,
-                             xi + lg_i * 1,
-                             r + lg_i * 3,
-                             gains, u + lg_i * 1);
+    const double *lg_g = lg_gains ? lg_gains : arm1_payload_default_gains;
+    const double Lambda = lg_g[0];
+    const double K = lg_g[1];
+    double lg_in[6][LG_BLOCK];
+    double lg_out[1][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 2 + 0];
+            lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
+            lg_in[2][lg_k] = lg_xi[(lg_i + lg_k) * 1 + 0];
+            lg_in[3][lg_k] = lg_r[(lg_i + lg_k) * 3 + 0];
+            lg_in[4][lg_k] = lg_r[(lg_i + lg_k) * 3 + 1];
+            lg_in[5][lg_k] = lg_r[(lg_i + lg_k) * 3 + 2];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double q1 = lg_in[0][lg_k];
+            const double q1_dot = lg_in[1][lg_k];
+            const double mp_hat = lg_in[2][lg_k];
+            const double q1_d = lg_in[3][lg_k];
+            const double q1_d_d1 = lg_in[4][lg_k];
+            const double q1_d_d2 = lg_in[5][lg_k];
+            const double e1_ = q1 - q1_d;
+            const double qr1_d1_ = q1_d_d1 - e1_*Lambda;
+            const double qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1);
+            const double s1_ = q1_dot - qr1_d1_;
+            const double cse0_ = sin(q1);
+            const double Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0;
+            const double Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0;
+            const double u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K;
+            lg_out[0][lg_k] = u1_;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        arm1_payload_control(lg_x + lg_i * 2, lg_xi + lg_i * 1, lg_r + lg_i * 3, lg_gains, lg_u + lg_i * 1);
     }
 }

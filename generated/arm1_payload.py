@@ -42,6 +42,7 @@ GAINS = {'Lambda': 5.0, 'K': 4.0, 'gamma': 5.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -66,8 +67,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -75,41 +99,46 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 3, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 4, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    q1 = lg_x[..., 0]
-    q1_dot = lg_x[..., 1]
-    mp_hat = lg_xi[..., 0]
-    q1_d = lg_r[..., 0]
-    q1_d_d1 = lg_r[..., 1]
-    q1_d_d2 = lg_r[..., 2]
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (1, 0), (2, 0), (2, 1), (2, 2))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     Lambda = lg_g[0]
     K = lg_g[1]
-    e1_ = q1 - q1_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda
-    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
-    s1_ = q1_dot - qr1_d1_
-    cse0_ = np.sin(q1)
-    Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0
-    Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0
-    u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = u1_
-    return lg_res
+    return (K, Lambda)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 18 operations on 4 work rows."""
+    q1, q1_dot, mp_hat, q1_d, q1_d_d1, q1_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, = lg_o
+    K, Lambda = lg_s
+    lg_subtract(q1_dot, q1_d_d1, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w0)
+    lg_subtract(q1_d_d2, lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.12, lg_w1)
+    lg_sin(q1, lg_w2)
+    lg_multiply(lg_w2, 2.943, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_multiply(lg_w0, 0.36, lg_w0)
+    lg_multiply(lg_w2, 5.886, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w0, mp_hat, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_subtract(q1, q1_d, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w0)
+    lg_subtract(q1_d_d1, lg_w0, lg_w0)
+    lg_subtract(q1_dot, lg_w0, lg_w0)
+    lg_multiply(lg_w0, K, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -117,37 +146,42 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 3, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _xi_dot_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 2, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
-    q1 = lg_x[..., 0]
-    q1_dot = lg_x[..., 1]
-    q1_d = lg_r[..., 0]
-    q1_d_d1 = lg_r[..., 1]
-    q1_d_d2 = lg_r[..., 2]
+
+_XI_DOT_COLUMNS = ((0, 0), (0, 1), (2, 0), (2, 1), (2, 2))
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
     Lambda = lg_g[0]
     gamma = lg_g[2]
-    e1_ = q1 - q1_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda
-    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
-    s1_ = q1_dot - qr1_d1_
-    Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*np.sin(q1)/500.0
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = -Y1_1_*s1_*gamma
-    return lg_res
+    lg_s0 = -gamma
+    return (Lambda, lg_s0)
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 13 operations on 2 work rows."""
+    q1, q1_dot, q1_d, q1_d_d1, q1_d_d2 = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, = lg_o
+    Lambda, lg_s0 = lg_s
+    lg_subtract(q1_dot, q1_d_d1, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w0)
+    lg_subtract(q1_d_d2, lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.36, lg_w0)
+    lg_sin(q1, lg_w1)
+    lg_multiply(lg_w1, 5.886, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_subtract(q1, q1_d, lg_w1)
+    lg_multiply(lg_w1, Lambda, lg_w1)
+    lg_subtract(q1_d_d1, lg_w1, lg_w1)
+    lg_subtract(q1_dot, lg_w1, lg_w1)
+    lg_multiply(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_w0, lg_s0, lg_o0)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -156,35 +190,39 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 3, "r", REFERENCE)
     lg_theta = _array(theta, 1, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 2, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    q1 = lg_x[..., 0]
-    q1_dot = lg_x[..., 1]
-    mp_hat = lg_xi[..., 0]
-    q1_d = lg_r[..., 0]
-    q1_d_d1 = lg_r[..., 1]
-    mp = lg_theta[..., 0]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (1, 0), (2, 0), (2, 1), (3, 0))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     Lambda = lg_g[0]
     gamma = lg_g[2]
-    e1_ = q1 - q1_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda
-    s1_ = q1_dot - qr1_d1_
-    D11_ = 0.12 + 9.0*mp/25.0
-    lyapunov_b0_ = mp - mp_hat
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = D11_*s1_*s1_/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma)
-    return lg_res
+    lg_s0 = 1.0/(2.0*gamma)
+    return (Lambda, lg_s0)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 13 operations on 2 work rows."""
+    q1, q1_dot, mp_hat, q1_d, q1_d_d1, mp = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, = lg_o
+    Lambda, lg_s0 = lg_s
+    lg_multiply(mp, 0.36, lg_w0)
+    lg_add(lg_w0, 0.12, lg_w0)
+    lg_subtract(q1, q1_d, lg_w1)
+    lg_multiply(lg_w1, Lambda, lg_w1)
+    lg_subtract(q1_d_d1, lg_w1, lg_w1)
+    lg_subtract(q1_dot, lg_w1, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w1)
+    lg_multiply(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w0)
+    lg_subtract(mp, mp_hat, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w1)
+    lg_multiply(lg_w1, lg_s0, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)

@@ -13,6 +13,8 @@
 
 #include "arm2.h"
 
+#define LG_BLOCK 8
+
 static const double arm2_default_gains[5] = { 5.0, 5.0, 10.0, 10.0, 2.0 };
 
 void arm2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -139,14 +141,79 @@ double arm2_lyapunov(const double *lg_x, const double *lg_xi, const double *lg_r
     return cse2_*lyapunov_b0_*lyapunov_b0_ + cse2_*lyapunov_b1_*lyapunov_b1_ + s1_*(D11_*s1_ + D12_*s2_)/2.0 + s2_*(D12_*s1_ + cse1_*s2_)/2.0;
 }
 
-void arm2_control_batch(size_t count, const double *x, const double *xi,
-                        const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void arm2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                        const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        arm2_control(x + lg_i * 4,
-                     xi + lg_i * 2,
-                     r + lg_i * 6,
-                     gains, u + lg_i * 2);
+    const double *lg_g = lg_gains ? lg_gains : arm2_default_gains;
+    const double Lambda1 = lg_g[0];
+    const double Lambda2 = lg_g[1];
+    const double K1 = lg_g[2];
+    const double K2 = lg_g[3];
+    double lg_in[12][LG_BLOCK];
+    double lg_out[2][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 4 + 0];
+            lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 4 + 1];
+            lg_in[2][lg_k] = lg_x[(lg_i + lg_k) * 4 + 2];
+            lg_in[3][lg_k] = lg_x[(lg_i + lg_k) * 4 + 3];
+            lg_in[4][lg_k] = lg_xi[(lg_i + lg_k) * 2 + 0];
+            lg_in[5][lg_k] = lg_xi[(lg_i + lg_k) * 2 + 1];
+            lg_in[6][lg_k] = lg_r[(lg_i + lg_k) * 6 + 0];
+            lg_in[7][lg_k] = lg_r[(lg_i + lg_k) * 6 + 1];
+            lg_in[8][lg_k] = lg_r[(lg_i + lg_k) * 6 + 2];
+            lg_in[9][lg_k] = lg_r[(lg_i + lg_k) * 6 + 3];
+            lg_in[10][lg_k] = lg_r[(lg_i + lg_k) * 6 + 4];
+            lg_in[11][lg_k] = lg_r[(lg_i + lg_k) * 6 + 5];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double q1 = lg_in[0][lg_k];
+            const double q2 = lg_in[1][lg_k];
+            const double q1_dot = lg_in[2][lg_k];
+            const double q2_dot = lg_in[3][lg_k];
+            const double m1_hat = lg_in[4][lg_k];
+            const double m2_hat = lg_in[5][lg_k];
+            const double q1_d = lg_in[6][lg_k];
+            const double q2_d = lg_in[7][lg_k];
+            const double q1_d_d1 = lg_in[8][lg_k];
+            const double q2_d_d1 = lg_in[9][lg_k];
+            const double q1_d_d2 = lg_in[10][lg_k];
+            const double q2_d_d2 = lg_in[11][lg_k];
+            const double e1_ = q1 - q1_d;
+            const double e2_ = q2 - q2_d;
+            const double qr1_d1_ = q1_d_d1 - e1_*Lambda1;
+            const double qr2_d1_ = q2_d_d1 - e2_*Lambda2;
+            const double qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1);
+            const double qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1);
+            const double s1_ = q1_dot - qr1_d1_;
+            const double s2_ = q2_dot - qr2_d1_;
+            const double cse0_ = cos(q1);
+            const double cse1_ = 981.0*cse0_/100.0;
+            const double Y1_1_ = cse1_ + qr1_d2_;
+            const double cse2_ = cos(q2);
+            const double cse3_ = 4.0*cse2_/5.0;
+            const double cse4_ = sin(q2);
+            const double cse5_ = 4.0*cse4_/5.0;
+            const double cse6_ = cse5_*qr2_d1_;
+            const double cse7_ = cse5_*qr1_d1_;
+            const double cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0;
+            const double Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0;
+            const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot;
+            const double u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1;
+            const double u2_ = Y2_2_*m2_hat - s2_*K2;
+            lg_out[0][lg_k] = u1_;
+            lg_out[1][lg_k] = u2_;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
+            lg_u[(lg_i + lg_k) * 2 + 1] = lg_out[1][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        arm2_control(lg_x + lg_i * 4, lg_xi + lg_i * 2, lg_r + lg_i * 6, lg_gains, lg_u + lg_i * 2);
     }
 }

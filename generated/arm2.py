@@ -43,6 +43,7 @@ GAINS = {'Lambda1': 5.0, 'Lambda2': 5.0, 'K1': 10.0, 'K2': 10.0, 'gamma': 2.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -67,8 +68,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -76,64 +100,89 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 6, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (2,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 2)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 9, 2)
+    return lg_out.reshape(lg_shape + (2,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q1_dot = lg_x[..., 2]
-    q2_dot = lg_x[..., 3]
-    m1_hat = lg_xi[..., 0]
-    m2_hat = lg_xi[..., 1]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
-    q1_d_d1 = lg_r[..., 2]
-    q2_d_d1 = lg_r[..., 3]
-    q1_d_d2 = lg_r[..., 4]
-    q2_d_d2 = lg_r[..., 5]
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     Lambda1 = lg_g[0]
     Lambda2 = lg_g[1]
     K1 = lg_g[2]
     K2 = lg_g[3]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda1
-    qr2_d1_ = q2_d_d1 - e2_*Lambda2
-    qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1)
-    qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1)
-    s1_ = q1_dot - qr1_d1_
-    s2_ = q2_dot - qr2_d1_
-    cse0_ = np.cos(q1)
-    cse1_ = 981.0*cse0_/100.0
-    Y1_1_ = cse1_ + qr1_d2_
-    cse2_ = np.cos(q2)
-    cse3_ = 4.0*cse2_/5.0
-    cse4_ = np.sin(q2)
-    cse5_ = 4.0*cse4_/5.0
-    cse6_ = cse5_*qr2_d1_
-    cse7_ = cse5_*qr1_d1_
-    cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*np.sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0
-    Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0
-    Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot
-    u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1
-    u2_ = Y2_2_*m2_hat - s2_*K2
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (2,))
-    lg_res[..., 0] = u1_
-    lg_res[..., 1] = u2_
-    return lg_res
+    return (K1, K2, Lambda1, Lambda2)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 59 operations on 9 work rows."""
+    q1, q2, q1_dot, q2_dot, m1_hat, m2_hat, q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
+    lg_o0, lg_o1 = lg_o
+    K1, K2, Lambda1, Lambda2 = lg_s
+    lg_cos(q1, lg_w0)
+    lg_multiply(lg_w0, 9.81, lg_w1)
+    lg_subtract(q1_dot, q1_d_d1, lg_w2)
+    lg_multiply(lg_w2, Lambda1, lg_w2)
+    lg_subtract(q1_d_d2, lg_w2, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w3)
+    lg_multiply(lg_w3, m1_hat, lg_w3)
+    lg_subtract(q2_dot, q2_d_d1, lg_w4)
+    lg_multiply(lg_w4, Lambda2, lg_w4)
+    lg_subtract(q2_d_d2, lg_w4, lg_w4)
+    lg_multiply(lg_w4, 0.64, lg_w5)
+    lg_cos(q2, lg_w6)
+    lg_multiply(lg_w0, lg_w6, lg_w0)
+    lg_multiply(lg_w0, 7.848, lg_w0)
+    lg_add(lg_w5, lg_w0, lg_w5)
+    lg_sin(q2, lg_w0)
+    lg_sin(q1, lg_w7)
+    lg_multiply(lg_w0, lg_w7, lg_w7)
+    lg_multiply(lg_w7, 7.848, lg_w7)
+    lg_subtract(lg_w5, lg_w7, lg_w5)
+    lg_add(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w2, 1.64, lg_w7)
+    lg_add(lg_w1, lg_w7, lg_w1)
+    lg_multiply(lg_w6, 0.8, lg_w7)
+    lg_multiply(lg_w7, lg_w4, lg_w4)
+    lg_add(lg_w1, lg_w4, lg_w1)
+    lg_multiply(lg_w6, lg_w2, lg_w6)
+    lg_multiply(lg_w6, 1.6, lg_w6)
+    lg_add(lg_w1, lg_w6, lg_w1)
+    lg_multiply(lg_w0, 0.8, lg_w0)
+    lg_subtract(q2, q2_d, lg_w6)
+    lg_multiply(lg_w6, Lambda2, lg_w6)
+    lg_subtract(q2_d_d1, lg_w6, lg_w6)
+    lg_multiply(lg_w0, lg_w6, lg_w4)
+    lg_multiply(lg_w4, q1_dot, lg_w8)
+    lg_subtract(lg_w1, lg_w8, lg_w1)
+    lg_multiply(lg_w4, q2_dot, lg_w4)
+    lg_subtract(lg_w1, lg_w4, lg_w1)
+    lg_subtract(q1, q1_d, lg_w4)
+    lg_multiply(lg_w4, Lambda1, lg_w4)
+    lg_subtract(q1_d_d1, lg_w4, lg_w4)
+    lg_multiply(lg_w0, lg_w4, lg_w0)
+    lg_multiply(lg_w0, q2_dot, lg_w8)
+    lg_subtract(lg_w1, lg_w8, lg_w1)
+    lg_multiply(lg_w1, m2_hat, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_subtract(q1_dot, lg_w4, lg_w4)
+    lg_multiply(lg_w4, K1, lg_w4)
+    lg_subtract(lg_w3, lg_w4, lg_o0)
+    lg_multiply(lg_w2, 0.64, lg_w4)
+    lg_add(lg_w5, lg_w4, lg_w5)
+    lg_multiply(lg_w7, lg_w2, lg_w7)
+    lg_add(lg_w5, lg_w7, lg_w5)
+    lg_multiply(lg_w0, q1_dot, lg_w0)
+    lg_add(lg_w5, lg_w0, lg_w5)
+    lg_multiply(lg_w5, m2_hat, lg_w5)
+    lg_subtract(q2_dot, lg_w6, lg_w6)
+    lg_multiply(lg_w6, K2, lg_w6)
+    lg_subtract(lg_w5, lg_w6, lg_o1)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -141,60 +190,88 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 6, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (2,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 2)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _xi_dot_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 10, 2)
+    return lg_out.reshape(lg_shape + (2,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q1_dot = lg_x[..., 2]
-    q2_dot = lg_x[..., 3]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
-    q1_d_d1 = lg_r[..., 2]
-    q2_d_d1 = lg_r[..., 3]
-    q1_d_d2 = lg_r[..., 4]
-    q2_d_d2 = lg_r[..., 5]
+
+_XI_DOT_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5))
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
     Lambda1 = lg_g[0]
     Lambda2 = lg_g[1]
     gamma = lg_g[4]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda1
-    qr2_d1_ = q2_d_d1 - e2_*Lambda2
-    qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1)
-    qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1)
-    s1_ = q1_dot - qr1_d1_
-    s2_ = q2_dot - qr2_d1_
-    cse0_ = np.cos(q1)
-    cse1_ = 981.0*cse0_/100.0
-    Y1_1_ = cse1_ + qr1_d2_
-    cse2_ = np.cos(q2)
-    cse3_ = 4.0*cse2_/5.0
-    cse4_ = np.sin(q2)
-    cse5_ = 4.0*cse4_/5.0
-    cse6_ = cse5_*qr2_d1_
-    cse7_ = cse5_*qr1_d1_
-    cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*np.sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0
-    Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0
-    Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot
-    cse9_ = s1_*gamma
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (2,))
-    lg_res[..., 0] = -Y1_1_*cse9_
-    lg_res[..., 1] = -Y1_2_*cse9_ - Y2_2_*s2_*gamma
-    return lg_res
+    return (Lambda1, Lambda2, gamma)
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 59 operations on 10 work rows."""
+    q1, q2, q1_dot, q2_dot, q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9 = lg_w
+    lg_o0, lg_o1 = lg_o
+    Lambda1, Lambda2, gamma = lg_s
+    lg_cos(q1, lg_w0)
+    lg_multiply(lg_w0, 9.81, lg_w1)
+    lg_subtract(q1_dot, q1_d_d1, lg_w2)
+    lg_multiply(lg_w2, Lambda1, lg_w2)
+    lg_subtract(q1_d_d2, lg_w2, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w3)
+    lg_subtract(q1, q1_d, lg_w4)
+    lg_multiply(lg_w4, Lambda1, lg_w4)
+    lg_subtract(q1_d_d1, lg_w4, lg_w4)
+    lg_subtract(q1_dot, lg_w4, lg_w5)
+    lg_multiply(lg_w5, gamma, lg_w5)
+    lg_multiply(lg_w3, lg_w5, lg_w3)
+    lg_negative(lg_w3, lg_o0)
+    lg_subtract(q2_dot, q2_d_d1, lg_w3)
+    lg_multiply(lg_w3, Lambda2, lg_w3)
+    lg_subtract(q2_d_d2, lg_w3, lg_w3)
+    lg_multiply(lg_w3, 0.64, lg_w6)
+    lg_cos(q2, lg_w7)
+    lg_multiply(lg_w0, lg_w7, lg_w0)
+    lg_multiply(lg_w0, 7.848, lg_w0)
+    lg_add(lg_w6, lg_w0, lg_w6)
+    lg_sin(q2, lg_w0)
+    lg_sin(q1, lg_w8)
+    lg_multiply(lg_w0, lg_w8, lg_w8)
+    lg_multiply(lg_w8, 7.848, lg_w8)
+    lg_subtract(lg_w6, lg_w8, lg_w6)
+    lg_add(lg_w1, lg_w6, lg_w1)
+    lg_multiply(lg_w2, 1.64, lg_w8)
+    lg_add(lg_w1, lg_w8, lg_w1)
+    lg_multiply(lg_w7, 0.8, lg_w8)
+    lg_multiply(lg_w8, lg_w3, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_multiply(lg_w7, lg_w2, lg_w7)
+    lg_multiply(lg_w7, 1.6, lg_w7)
+    lg_add(lg_w1, lg_w7, lg_w1)
+    lg_multiply(lg_w0, 0.8, lg_w0)
+    lg_subtract(q2, q2_d, lg_w7)
+    lg_multiply(lg_w7, Lambda2, lg_w7)
+    lg_subtract(q2_d_d1, lg_w7, lg_w7)
+    lg_multiply(lg_w0, lg_w7, lg_w3)
+    lg_multiply(lg_w3, q1_dot, lg_w9)
+    lg_subtract(lg_w1, lg_w9, lg_w1)
+    lg_multiply(lg_w3, q2_dot, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_multiply(lg_w0, lg_w4, lg_w0)
+    lg_multiply(lg_w0, q2_dot, lg_w4)
+    lg_subtract(lg_w1, lg_w4, lg_w1)
+    lg_multiply(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w2, 0.64, lg_w5)
+    lg_add(lg_w6, lg_w5, lg_w6)
+    lg_multiply(lg_w8, lg_w2, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w6)
+    lg_multiply(lg_w0, q1_dot, lg_w0)
+    lg_add(lg_w6, lg_w0, lg_w6)
+    lg_subtract(q2_dot, lg_w7, lg_w7)
+    lg_multiply(lg_w6, lg_w7, lg_w6)
+    lg_multiply(lg_w6, gamma, lg_w6)
+    lg_add(lg_w1, lg_w6, lg_w1)
+    lg_negative(lg_w1, lg_o1)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -203,50 +280,63 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 6, "r", REFERENCE)
     lg_theta = _array(theta, 2, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 7, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q1_dot = lg_x[..., 2]
-    q2_dot = lg_x[..., 3]
-    m1_hat = lg_xi[..., 0]
-    m2_hat = lg_xi[..., 1]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
-    q1_d_d1 = lg_r[..., 2]
-    q2_d_d1 = lg_r[..., 3]
-    m1 = lg_theta[..., 0]
-    m2 = lg_theta[..., 1]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (2, 3), (3, 0), (3, 1))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     Lambda1 = lg_g[0]
     Lambda2 = lg_g[1]
     gamma = lg_g[4]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda1
-    qr2_d1_ = q2_d_d1 - e2_*Lambda2
-    s1_ = q1_dot - qr1_d1_
-    s2_ = q2_dot - qr2_d1_
-    cse0_ = m2*np.cos(q2)
-    D11_ = m1 + 8.0*cse0_/5.0 + 41.0*m2/25.0
-    cse1_ = 16.0*m2/25.0
-    D12_ = cse1_ + 4.0*cse0_/5.0
     cse2_ = 1.0/(2.0*gamma)
-    lyapunov_b0_ = m1 - m1_hat
-    lyapunov_b1_ = m2 - m2_hat
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = cse2_*lyapunov_b0_*lyapunov_b0_ + cse2_*lyapunov_b1_*lyapunov_b1_ + s1_*(D11_*s1_ + D12_*s2_)/2.0 + s2_*(D12_*s1_ + cse1_*s2_)/2.0
-    return lg_res
+    return (Lambda1, Lambda2, cse2_)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 36 operations on 7 work rows."""
+    q1, q2, q1_dot, q2_dot, m1_hat, m2_hat, q1_d, q2_d, q1_d_d1, q2_d_d1, m1, m2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6 = lg_w
+    lg_o0, = lg_o
+    Lambda1, Lambda2, cse2_ = lg_s
+    lg_subtract(m1, m1_hat, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w0)
+    lg_multiply(lg_w0, cse2_, lg_w0)
+    lg_subtract(m2, m2_hat, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w1)
+    lg_multiply(lg_w1, cse2_, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_subtract(q1, q1_d, lg_w1)
+    lg_multiply(lg_w1, Lambda1, lg_w1)
+    lg_subtract(q1_d_d1, lg_w1, lg_w1)
+    lg_subtract(q1_dot, lg_w1, lg_w1)
+    lg_cos(q2, lg_w2)
+    lg_multiply(m2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, 1.6, lg_w3)
+    lg_add(m1, lg_w3, lg_w3)
+    lg_multiply(m2, 1.64, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w3, lg_w1, lg_w3)
+    lg_multiply(m2, 0.64, lg_w4)
+    lg_multiply(lg_w2, 0.8, lg_w2)
+    lg_add(lg_w4, lg_w2, lg_w2)
+    lg_subtract(q2, q2_d, lg_w5)
+    lg_multiply(lg_w5, Lambda2, lg_w5)
+    lg_subtract(q2_d_d1, lg_w5, lg_w5)
+    lg_subtract(q2_dot, lg_w5, lg_w5)
+    lg_multiply(lg_w2, lg_w5, lg_w6)
+    lg_add(lg_w3, lg_w6, lg_w3)
+    lg_multiply(lg_w1, lg_w3, lg_w3)
+    lg_multiply(lg_w3, 0.5, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w0)
+    lg_multiply(lg_w2, lg_w1, lg_w2)
+    lg_multiply(lg_w4, lg_w5, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w2)
+    lg_multiply(lg_w5, lg_w2, lg_w5)
+    lg_multiply(lg_w5, 0.5, lg_w5)
+    lg_add(lg_w0, lg_w5, lg_o0)

@@ -13,6 +13,8 @@
 
 #include "arm2_pd.h"
 
+#define LG_BLOCK 8
+
 static const double arm2_pd_default_gains[4] = { 60.0, 40.0, 15.0, 10.0 };
 
 void arm2_pd_control(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -75,14 +77,55 @@ double arm2_pd_lyapunov(const double *lg_x, const double *lg_xi, const double *l
     return q1_dot*(D11_*q1_dot + D12_*q2_dot)/2.0 + q2_dot*(16.0*q2_dot/25.0 + D12_*q1_dot)/2.0 + Kp1*e1_*e1_/2.0 + Kp2*e2_*e2_/2.0;
 }
 
-void arm2_pd_control_batch(size_t count, const double *x, const double *xi,
-                           const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void arm2_pd_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                           const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        arm2_pd_control(x + lg_i * 4,
-                        xi,
-                        r + lg_i * 2,
-                        gains, u + lg_i * 2);
+    const double *lg_g = lg_gains ? lg_gains : arm2_pd_default_gains;
+    const double Kp1 = lg_g[0];
+    const double Kp2 = lg_g[1];
+    const double Kd1 = lg_g[2];
+    const double Kd2 = lg_g[3];
+    (void)lg_xi;
+    double lg_in[6][LG_BLOCK];
+    double lg_out[2][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 4 + 0];
+            lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 4 + 1];
+            lg_in[2][lg_k] = lg_x[(lg_i + lg_k) * 4 + 2];
+            lg_in[3][lg_k] = lg_x[(lg_i + lg_k) * 4 + 3];
+            lg_in[4][lg_k] = lg_r[(lg_i + lg_k) * 2 + 0];
+            lg_in[5][lg_k] = lg_r[(lg_i + lg_k) * 2 + 1];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double q1 = lg_in[0][lg_k];
+            const double q2 = lg_in[1][lg_k];
+            const double q1_dot = lg_in[2][lg_k];
+            const double q2_dot = lg_in[3][lg_k];
+            const double q1_d = lg_in[4][lg_k];
+            const double q2_d = lg_in[5][lg_k];
+            const double e1_ = q1 - q1_d;
+            const double e2_ = q2 - q2_d;
+            const double cse0_ = cos(q1);
+            const double cse1_ = 157.0*sin(q1)*sin(q2)/20.0;
+            const double cse2_ = cos(q2);
+            const double G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0;
+            const double G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0;
+            const double u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1;
+            const double u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2;
+            lg_out[0][lg_k] = u1_;
+            lg_out[1][lg_k] = u2_;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
+            lg_u[(lg_i + lg_k) * 2 + 1] = lg_out[1][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        arm2_pd_control(lg_x + lg_i * 4, lg_xi, lg_r + lg_i * 2, lg_gains, lg_u + lg_i * 2);
     }
 }

@@ -43,6 +43,7 @@ GAINS = {'Kp1': 60.0, 'Kp2': 40.0, 'Kd1': 15.0, 'Kd2': 10.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -67,8 +68,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -76,45 +100,54 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (2,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 2)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 5, 2)
+    return lg_out.reshape(lg_shape + (2,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q1_dot = lg_x[..., 2]
-    q2_dot = lg_x[..., 3]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (2, 0), (2, 1))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     Kp1 = lg_g[0]
     Kp2 = lg_g[1]
     Kd1 = lg_g[2]
     Kd2 = lg_g[3]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    cse0_ = np.cos(q1)
-    cse1_ = 157.0*np.sin(q1)*np.sin(q2)/20.0
-    cse2_ = np.cos(q2)
-    G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0
-    G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0
-    u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1
-    u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (2,))
-    lg_res[..., 0] = u1_
-    lg_res[..., 1] = u2_
-    return lg_res
+    return (Kd1, Kd2, Kp1, Kp2)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 24 operations on 5 work rows."""
+    q1, q2, q1_dot, q2_dot, q1_d, q2_d = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_o0, lg_o1 = lg_o
+    Kd1, Kd2, Kp1, Kp2 = lg_s
+    lg_cos(q1, lg_w0)
+    lg_multiply(lg_w0, 21.6, lg_w1)
+    lg_cos(q2, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w3)
+    lg_multiply(lg_w3, 7.85, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_sin(q1, lg_w3)
+    lg_sin(q2, lg_w4)
+    lg_multiply(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w3, 7.85, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_subtract(q1, q1_d, lg_w4)
+    lg_multiply(lg_w4, Kp1, lg_w4)
+    lg_subtract(lg_w1, lg_w4, lg_w1)
+    lg_multiply(q1_dot, Kd1, lg_w4)
+    lg_subtract(lg_w1, lg_w4, lg_o0)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w0, 7.85, lg_w0)
+    lg_subtract(lg_w0, lg_w3, lg_w0)
+    lg_subtract(q2, q2_d, lg_w3)
+    lg_multiply(lg_w3, Kp2, lg_w3)
+    lg_subtract(lg_w0, lg_w3, lg_w0)
+    lg_multiply(q2_dot, Kd2, lg_w3)
+    lg_subtract(lg_w0, lg_w3, lg_o1)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -122,14 +155,23 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (0,))
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 0, 0)
+    return lg_out.reshape(lg_shape + (0,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
+
+_XI_DOT_COLUMNS = ()
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
+    return ()
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
+    """One chunk: 0 operations on 0 work rows."""
     pass
-    return np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (0,))
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -138,35 +180,51 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 3, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q1_dot = lg_x[..., 2]
-    q2_dot = lg_x[..., 3]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (2, 0), (2, 1))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     Kp1 = lg_g[0]
     Kp2 = lg_g[1]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    cse0_ = np.cos(q2)
-    D11_ = 2.6 + 8.0*cse0_/5.0
-    D12_ = 0.64 + 4.0*cse0_/5.0
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = q1_dot*(D11_*q1_dot + D12_*q2_dot)/2.0 + q2_dot*(16.0*q2_dot/25.0 + D12_*q1_dot)/2.0 + Kp1*e1_*e1_/2.0 + Kp2*e2_*e2_/2.0
-    return lg_res
+    lg_s0 = Kp1/2.0
+    lg_s1 = Kp2/2.0
+    return (lg_s0, lg_s1)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 24 operations on 3 work rows."""
+    q1, q2, q1_dot, q2_dot, q1_d, q2_d = lg_in
+    lg_w0, lg_w1, lg_w2 = lg_w
+    lg_o0, = lg_o
+    lg_s0, lg_s1 = lg_s
+    lg_cos(q2, lg_w0)
+    lg_multiply(lg_w0, 1.6, lg_w1)
+    lg_add(lg_w1, 2.6, lg_w1)
+    lg_multiply(lg_w1, q1_dot, lg_w1)
+    lg_multiply(lg_w0, 0.8, lg_w0)
+    lg_add(lg_w0, 0.64, lg_w0)
+    lg_multiply(lg_w0, q2_dot, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(q1_dot, lg_w1, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_multiply(q2_dot, 0.64, lg_w2)
+    lg_multiply(lg_w0, q1_dot, lg_w0)
+    lg_add(lg_w2, lg_w0, lg_w2)
+    lg_multiply(q2_dot, lg_w2, lg_w2)
+    lg_multiply(lg_w2, 0.5, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(q1, q1_d, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, lg_s0, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(q2, q2_d, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, lg_s1, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_o0)

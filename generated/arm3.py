@@ -46,6 +46,7 @@ GAINS = {'Lambda': 4.0, 'K1': 8.0, 'K2': 6.0, 'K3': 4.0, 'gamma': 1.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -70,8 +71,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -79,110 +103,260 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 6, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 9, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (3,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 3)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 34, 3)
+    return lg_out.reshape(lg_shape + (3,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q3 = lg_x[..., 2]
-    q1_dot = lg_x[..., 3]
-    q2_dot = lg_x[..., 4]
-    q3_dot = lg_x[..., 5]
-    theta1_hat = lg_xi[..., 0]
-    I2_hat = lg_xi[..., 1]
-    I3_hat = lg_xi[..., 2]
-    m2_hat = lg_xi[..., 3]
-    m3_hat = lg_xi[..., 4]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
-    q3_d = lg_r[..., 2]
-    q1_d_d1 = lg_r[..., 3]
-    q2_d_d1 = lg_r[..., 4]
-    q3_d_d1 = lg_r[..., 5]
-    q1_d_d2 = lg_r[..., 6]
-    q2_d_d2 = lg_r[..., 7]
-    q3_d_d2 = lg_r[..., 8]
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5), (2, 6), (2, 7), (2, 8))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     Lambda = lg_g[0]
     K1 = lg_g[1]
     K2 = lg_g[2]
     K3 = lg_g[3]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    e3_ = q3 - q3_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda
-    qr2_d1_ = q2_d_d1 - e2_*Lambda
-    qr3_d1_ = q3_d_d1 - e3_*Lambda
-    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
-    qr2_d2_ = q2_d_d2 - Lambda*(q2_dot - q2_d_d1)
-    qr3_d2_ = q3_d_d2 - Lambda*(q3_dot - q3_d_d1)
-    s1_ = q1_dot - qr1_d1_
-    s2_ = q2_dot - qr2_d1_
-    s3_ = q3_dot - qr3_d1_
-    cse0_ = qr1_d2_ + qr2_d2_
-    cse1_ = cse0_ + qr3_d2_
-    cse2_ = 4.0*qr2_d2_/25.0
-    cse3_ = np.cos(q2)
-    cse4_ = 2.0*qr2_d2_/5.0
-    cse5_ = 4.0*cse3_*qr1_d2_/5.0
-    cse6_ = np.sin(q2)
-    cse7_ = 2.0*cse6_/5.0
-    cse8_ = q1_dot*qr2_d1_
-    cse9_ = cse7_*q2_dot
-    Y1_4_ = cse2_ + cse5_ + 29.0*qr1_d2_/25.0 + cse3_*cse4_ - cse7_*cse8_ - cse9_*qr1_d1_ - cse9_*qr2_d1_
-    cse10_ = np.cos(q3)
-    cse11_ = np.sin(q3)
-    cse12_ = cse11_*cse6_
-    cse13_ = cse12_*qr1_d2_
-    cse14_ = cse12_/4.0
-    cse16_ = q1_dot*qr3_d1_
-    cse15_ = cse11_/5.0
-    cse17_ = cse15_*cse16_
-    cse18_ = cse15_*qr3_d1_
-    cse19_ = cse18_*q2_dot
-    cse20_ = cse15_*q3_dot
-    cse21_ = cse20_*qr1_d1_
-    cse22_ = cse20_*qr2_d1_
-    cse23_ = cse18_*q3_dot
-    cse24_ = 4.0*cse6_/5.0
-    cse25_ = cse24_*q2_dot
-    cse26_ = cse11_*cse3_/4.0
-    cse27_ = cse10_*cse6_/4.0
-    cse28_ = q2_dot*qr1_d1_
-    cse29_ = q2_dot*qr2_d1_
-    cse30_ = q2_dot*qr3_d1_
-    cse31_ = q3_dot*qr1_d1_
-    cse32_ = q3_dot*qr2_d1_
-    cse33_ = q3_dot*qr3_d1_
-    Y1_5_ = -cse17_ - cse19_ - cse21_ - cse22_ - cse23_ - cse13_/2.0 + qr3_d2_/16.0 + 281.0*qr2_d2_/400.0 + 681.0*qr1_d2_/400.0 - cse14_*qr2_d2_ - cse14_*qr3_d2_ - cse16_*cse26_ - cse16_*cse27_ - cse24_*cse8_ - cse25_*qr1_d1_ - cse25_*qr2_d1_ - cse26_*cse28_ - cse26_*cse29_ - cse26_*cse30_ - cse26_*cse31_ - cse26_*cse32_ - cse26_*cse33_ - cse26_*cse8_ - cse27_*cse28_ - cse27_*cse29_ - cse27_*cse30_ - cse27_*cse31_ - cse27_*cse32_ - cse27_*cse33_ - cse27_*cse8_ + cse10_*qr3_d2_/5.0 + 2.0*cse10_*qr1_d2_/5.0 + 2.0*cse10_*qr2_d2_/5.0 + 4.0*cse3_*qr2_d2_/5.0 + 8.0*cse3_*qr1_d2_/5.0 + cse10_*cse3_*qr1_d2_/2.0 + cse10_*cse3_*qr2_d2_/4.0 + cse10_*cse3_*qr3_d2_/4.0
-    cse34_ = 2.0*qr1_d2_/5.0
-    cse35_ = q1_dot*qr1_d1_
-    Y2_4_ = cse2_ + 4.0*qr1_d2_/25.0 + cse34_*cse3_ + cse35_*cse7_
-    cse36_ = cse10_/5.0
-    cse37_ = -cse13_/4.0 + qr3_d2_/16.0 + cse26_*cse35_ + cse27_*cse35_ + cse10_*cse3_*qr1_d2_/4.0
-    Y2_5_ = cse37_ + cse5_ - cse17_ - cse19_ - cse21_ - cse22_ - cse23_ + 281.0*qr1_d2_/400.0 + 281.0*qr2_d2_/400.0 + cse10_*cse34_ + cse10_*cse4_ + cse24_*cse35_ + cse36_*qr3_d2_
-    cse38_ = cse15_*q2_dot
-    Y3_5_ = cse37_ + qr1_d2_/16.0 + qr2_d2_/16.0 + cse15_*cse35_ + cse15_*cse8_ + cse36_*qr1_d2_ + cse36_*qr2_d2_ + cse38_*qr1_d1_ + cse38_*qr2_d1_
-    u1_ = I2_hat*cse0_ + I3_hat*cse1_ + Y1_4_*m2_hat + Y1_5_*m3_hat + qr1_d2_*theta1_hat - s1_*K1
-    u2_ = I2_hat*cse0_ + I3_hat*cse1_ + Y2_4_*m2_hat + Y2_5_*m3_hat - s2_*K2
-    u3_ = I3_hat*cse1_ + Y3_5_*m3_hat - s3_*K3
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (3,))
-    lg_res[..., 0] = u1_
-    lg_res[..., 1] = u2_
-    lg_res[..., 2] = u3_
-    return lg_res
+    return (K1, K2, K3, Lambda)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 230 operations on 34 work rows."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot, theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat, q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, q1_d_d2, q2_d_d2, q3_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27, lg_w28, lg_w29, lg_w30, lg_w31, lg_w32, lg_w33 = lg_w
+    lg_o0, lg_o1, lg_o2 = lg_o
+    K1, K2, K3, Lambda = lg_s
+    lg_subtract(q1_dot, q1_d_d1, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w0)
+    lg_subtract(q1_d_d2, lg_w0, lg_w0)
+    lg_subtract(q2_dot, q2_d_d1, lg_w1)
+    lg_multiply(lg_w1, Lambda, lg_w1)
+    lg_subtract(q2_d_d2, lg_w1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w2)
+    lg_multiply(I2_hat, lg_w2, lg_w3)
+    lg_subtract(q3_dot, q3_d_d1, lg_w4)
+    lg_multiply(lg_w4, Lambda, lg_w4)
+    lg_subtract(q3_d_d2, lg_w4, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w5)
+    lg_multiply(I3_hat, lg_w5, lg_w6)
+    lg_add(lg_w3, lg_w6, lg_w3)
+    lg_multiply(lg_w1, 0.16, lg_w6)
+    lg_cos(q2, lg_w7)
+    lg_multiply(lg_w7, lg_w0, lg_w8)
+    lg_multiply(lg_w8, 0.8, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w9)
+    lg_multiply(lg_w0, 1.16, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(lg_w1, 0.4, lg_w10)
+    lg_multiply(lg_w7, lg_w10, lg_w11)
+    lg_add(lg_w9, lg_w11, lg_w9)
+    lg_sin(q2, lg_w11)
+    lg_multiply(lg_w11, 0.4, lg_w12)
+    lg_subtract(q2, q2_d, lg_w13)
+    lg_multiply(lg_w13, Lambda, lg_w13)
+    lg_subtract(q2_d_d1, lg_w13, lg_w13)
+    lg_multiply(q1_dot, lg_w13, lg_w14)
+    lg_multiply(lg_w12, lg_w14, lg_w15)
+    lg_subtract(lg_w9, lg_w15, lg_w9)
+    lg_multiply(lg_w12, q2_dot, lg_w15)
+    lg_subtract(q1, q1_d, lg_w16)
+    lg_multiply(lg_w16, Lambda, lg_w16)
+    lg_subtract(q1_d_d1, lg_w16, lg_w16)
+    lg_multiply(lg_w15, lg_w16, lg_w17)
+    lg_subtract(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w15, lg_w13, lg_w15)
+    lg_subtract(lg_w9, lg_w15, lg_w9)
+    lg_multiply(lg_w9, m2_hat, lg_w9)
+    lg_add(lg_w3, lg_w9, lg_w3)
+    lg_multiply(lg_w4, 0.0625, lg_w9)
+    lg_multiply(lg_w1, 0.7025, lg_w15)
+    lg_add(lg_w9, lg_w15, lg_w9)
+    lg_multiply(lg_w0, 1.7025, lg_w15)
+    lg_add(lg_w9, lg_w15, lg_w9)
+    lg_cos(q3, lg_w15)
+    lg_multiply(lg_w15, lg_w4, lg_w17)
+    lg_multiply(lg_w17, 0.2, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w15, lg_w0, lg_w17)
+    lg_multiply(lg_w17, 0.4, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w15, lg_w1, lg_w17)
+    lg_multiply(lg_w17, 0.4, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w7, lg_w1, lg_w17)
+    lg_multiply(lg_w17, 0.8, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w7, lg_w0, lg_w17)
+    lg_multiply(lg_w17, 1.6, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w15, lg_w7, lg_w17)
+    lg_multiply(lg_w17, lg_w0, lg_w17)
+    lg_multiply(lg_w17, 0.5, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w15, lg_w7, lg_w17)
+    lg_multiply(lg_w17, lg_w1, lg_w17)
+    lg_multiply(lg_w17, 0.25, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w15, lg_w7, lg_w17)
+    lg_multiply(lg_w17, lg_w4, lg_w17)
+    lg_multiply(lg_w17, 0.25, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_sin(q3, lg_w17)
+    lg_multiply(lg_w17, 0.2, lg_w18)
+    lg_subtract(q3, q3_d, lg_w19)
+    lg_multiply(lg_w19, Lambda, lg_w19)
+    lg_subtract(q3_d_d1, lg_w19, lg_w19)
+    lg_multiply(q1_dot, lg_w19, lg_w20)
+    lg_multiply(lg_w18, lg_w20, lg_w21)
+    lg_subtract(lg_w9, lg_w21, lg_w9)
+    lg_multiply(lg_w18, lg_w19, lg_w22)
+    lg_multiply(lg_w22, q2_dot, lg_w23)
+    lg_subtract(lg_w9, lg_w23, lg_w9)
+    lg_multiply(lg_w18, q3_dot, lg_w24)
+    lg_multiply(lg_w24, lg_w16, lg_w25)
+    lg_subtract(lg_w9, lg_w25, lg_w9)
+    lg_multiply(lg_w24, lg_w13, lg_w24)
+    lg_subtract(lg_w9, lg_w24, lg_w9)
+    lg_multiply(lg_w22, q3_dot, lg_w22)
+    lg_subtract(lg_w9, lg_w22, lg_w9)
+    lg_multiply(lg_w17, lg_w11, lg_w26)
+    lg_multiply(lg_w26, lg_w0, lg_w27)
+    lg_multiply(lg_w27, 0.5, lg_w28)
+    lg_subtract(lg_w9, lg_w28, lg_w9)
+    lg_multiply(lg_w26, 0.25, lg_w26)
+    lg_multiply(lg_w26, lg_w1, lg_w28)
+    lg_subtract(lg_w9, lg_w28, lg_w9)
+    lg_multiply(lg_w26, lg_w4, lg_w26)
+    lg_subtract(lg_w9, lg_w26, lg_w9)
+    lg_multiply(lg_w17, lg_w7, lg_w17)
+    lg_multiply(lg_w17, 0.25, lg_w17)
+    lg_multiply(lg_w20, lg_w17, lg_w26)
+    lg_subtract(lg_w9, lg_w26, lg_w9)
+    lg_multiply(lg_w15, lg_w11, lg_w26)
+    lg_multiply(lg_w26, 0.25, lg_w26)
+    lg_multiply(lg_w20, lg_w26, lg_w20)
+    lg_subtract(lg_w9, lg_w20, lg_w9)
+    lg_multiply(lg_w11, 0.8, lg_w11)
+    lg_multiply(lg_w11, lg_w14, lg_w20)
+    lg_subtract(lg_w9, lg_w20, lg_w9)
+    lg_multiply(lg_w11, q2_dot, lg_w20)
+    lg_multiply(lg_w20, lg_w16, lg_w28)
+    lg_subtract(lg_w9, lg_w28, lg_w9)
+    lg_multiply(lg_w20, lg_w13, lg_w20)
+    lg_subtract(lg_w9, lg_w20, lg_w9)
+    lg_multiply(q2_dot, lg_w16, lg_w20)
+    lg_multiply(lg_w17, lg_w20, lg_w28)
+    lg_subtract(lg_w9, lg_w28, lg_w9)
+    lg_multiply(q2_dot, lg_w13, lg_w28)
+    lg_multiply(lg_w17, lg_w28, lg_w29)
+    lg_subtract(lg_w9, lg_w29, lg_w9)
+    lg_multiply(q2_dot, lg_w19, lg_w29)
+    lg_multiply(lg_w17, lg_w29, lg_w30)
+    lg_subtract(lg_w9, lg_w30, lg_w9)
+    lg_multiply(q3_dot, lg_w16, lg_w30)
+    lg_multiply(lg_w17, lg_w30, lg_w31)
+    lg_subtract(lg_w9, lg_w31, lg_w9)
+    lg_multiply(q3_dot, lg_w13, lg_w31)
+    lg_multiply(lg_w17, lg_w31, lg_w32)
+    lg_subtract(lg_w9, lg_w32, lg_w9)
+    lg_multiply(q3_dot, lg_w19, lg_w32)
+    lg_multiply(lg_w17, lg_w32, lg_w33)
+    lg_subtract(lg_w9, lg_w33, lg_w9)
+    lg_multiply(lg_w17, lg_w14, lg_w33)
+    lg_subtract(lg_w9, lg_w33, lg_w9)
+    lg_multiply(lg_w26, lg_w20, lg_w20)
+    lg_subtract(lg_w9, lg_w20, lg_w9)
+    lg_multiply(lg_w26, lg_w28, lg_w28)
+    lg_subtract(lg_w9, lg_w28, lg_w9)
+    lg_multiply(lg_w26, lg_w29, lg_w29)
+    lg_subtract(lg_w9, lg_w29, lg_w9)
+    lg_multiply(lg_w26, lg_w30, lg_w30)
+    lg_subtract(lg_w9, lg_w30, lg_w9)
+    lg_multiply(lg_w26, lg_w31, lg_w31)
+    lg_subtract(lg_w9, lg_w31, lg_w9)
+    lg_multiply(lg_w26, lg_w32, lg_w32)
+    lg_subtract(lg_w9, lg_w32, lg_w9)
+    lg_multiply(lg_w26, lg_w14, lg_w32)
+    lg_subtract(lg_w9, lg_w32, lg_w9)
+    lg_multiply(lg_w9, m3_hat, lg_w9)
+    lg_add(lg_w3, lg_w9, lg_w3)
+    lg_multiply(lg_w0, theta1_hat, lg_w9)
+    lg_add(lg_w3, lg_w9, lg_w3)
+    lg_subtract(q1_dot, lg_w16, lg_w9)
+    lg_multiply(lg_w9, K1, lg_w9)
+    lg_subtract(lg_w3, lg_w9, lg_o0)
+    lg_multiply(I2_hat, lg_w2, lg_w2)
+    lg_multiply(I3_hat, lg_w5, lg_w9)
+    lg_add(lg_w2, lg_w9, lg_w2)
+    lg_multiply(lg_w0, 0.16, lg_w9)
+    lg_add(lg_w6, lg_w9, lg_w6)
+    lg_multiply(lg_w0, 0.4, lg_w9)
+    lg_multiply(lg_w9, lg_w7, lg_w3)
+    lg_add(lg_w6, lg_w3, lg_w6)
+    lg_multiply(q1_dot, lg_w16, lg_w3)
+    lg_multiply(lg_w3, lg_w12, lg_w12)
+    lg_add(lg_w6, lg_w12, lg_w6)
+    lg_multiply(lg_w6, m2_hat, lg_w6)
+    lg_add(lg_w2, lg_w6, lg_w2)
+    lg_multiply(lg_w4, 0.0625, lg_w6)
+    lg_multiply(lg_w17, lg_w3, lg_w17)
+    lg_add(lg_w6, lg_w17, lg_w6)
+    lg_multiply(lg_w26, lg_w3, lg_w26)
+    lg_add(lg_w6, lg_w26, lg_w6)
+    lg_multiply(lg_w15, lg_w7, lg_w7)
+    lg_multiply(lg_w7, lg_w0, lg_w7)
+    lg_multiply(lg_w7, 0.25, lg_w7)
+    lg_add(lg_w6, lg_w7, lg_w6)
+    lg_multiply(lg_w27, 0.25, lg_w27)
+    lg_subtract(lg_w6, lg_w27, lg_w6)
+    lg_add(lg_w6, lg_w8, lg_w8)
+    lg_multiply(lg_w0, 0.7025, lg_w27)
+    lg_add(lg_w8, lg_w27, lg_w8)
+    lg_multiply(lg_w1, 0.7025, lg_w27)
+    lg_add(lg_w8, lg_w27, lg_w8)
+    lg_multiply(lg_w15, lg_w9, lg_w9)
+    lg_add(lg_w8, lg_w9, lg_w8)
+    lg_multiply(lg_w15, lg_w10, lg_w10)
+    lg_add(lg_w8, lg_w10, lg_w8)
+    lg_multiply(lg_w11, lg_w3, lg_w11)
+    lg_add(lg_w8, lg_w11, lg_w8)
+    lg_multiply(lg_w15, 0.2, lg_w15)
+    lg_multiply(lg_w15, lg_w4, lg_w4)
+    lg_add(lg_w8, lg_w4, lg_w8)
+    lg_subtract(lg_w8, lg_w21, lg_w8)
+    lg_subtract(lg_w8, lg_w23, lg_w8)
+    lg_subtract(lg_w8, lg_w25, lg_w8)
+    lg_subtract(lg_w8, lg_w24, lg_w8)
+    lg_subtract(lg_w8, lg_w22, lg_w8)
+    lg_multiply(lg_w8, m3_hat, lg_w8)
+    lg_add(lg_w2, lg_w8, lg_w2)
+    lg_subtract(q2_dot, lg_w13, lg_w8)
+    lg_multiply(lg_w8, K2, lg_w8)
+    lg_subtract(lg_w2, lg_w8, lg_o1)
+    lg_multiply(I3_hat, lg_w5, lg_w5)
+    lg_multiply(lg_w0, 0.0625, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w6)
+    lg_multiply(lg_w1, 0.0625, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w6)
+    lg_multiply(lg_w18, lg_w3, lg_w3)
+    lg_add(lg_w6, lg_w3, lg_w6)
+    lg_multiply(lg_w18, lg_w14, lg_w14)
+    lg_add(lg_w6, lg_w14, lg_w6)
+    lg_multiply(lg_w15, lg_w0, lg_w0)
+    lg_add(lg_w6, lg_w0, lg_w6)
+    lg_multiply(lg_w15, lg_w1, lg_w15)
+    lg_add(lg_w6, lg_w15, lg_w6)
+    lg_multiply(lg_w18, q2_dot, lg_w18)
+    lg_multiply(lg_w18, lg_w16, lg_w16)
+    lg_add(lg_w6, lg_w16, lg_w6)
+    lg_multiply(lg_w18, lg_w13, lg_w18)
+    lg_add(lg_w6, lg_w18, lg_w6)
+    lg_multiply(lg_w6, m3_hat, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w5)
+    lg_subtract(q3_dot, lg_w19, lg_w19)
+    lg_multiply(lg_w19, K3, lg_w19)
+    lg_subtract(lg_w5, lg_w19, lg_o2)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -190,105 +364,258 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 6, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 9, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (5,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 5)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _xi_dot_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 33, 5)
+    return lg_out.reshape(lg_shape + (5,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q3 = lg_x[..., 2]
-    q1_dot = lg_x[..., 3]
-    q2_dot = lg_x[..., 4]
-    q3_dot = lg_x[..., 5]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
-    q3_d = lg_r[..., 2]
-    q1_d_d1 = lg_r[..., 3]
-    q2_d_d1 = lg_r[..., 4]
-    q3_d_d1 = lg_r[..., 5]
-    q1_d_d2 = lg_r[..., 6]
-    q2_d_d2 = lg_r[..., 7]
-    q3_d_d2 = lg_r[..., 8]
+
+_XI_DOT_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5), (2, 6), (2, 7), (2, 8))
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
     Lambda = lg_g[0]
     gamma = lg_g[4]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    e3_ = q3 - q3_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda
-    qr2_d1_ = q2_d_d1 - e2_*Lambda
-    qr3_d1_ = q3_d_d1 - e3_*Lambda
-    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
-    qr2_d2_ = q2_d_d2 - Lambda*(q2_dot - q2_d_d1)
-    qr3_d2_ = q3_d_d2 - Lambda*(q3_dot - q3_d_d1)
-    s1_ = q1_dot - qr1_d1_
-    s2_ = q2_dot - qr2_d1_
-    s3_ = q3_dot - qr3_d1_
-    cse0_ = qr1_d2_ + qr2_d2_
-    cse1_ = cse0_ + qr3_d2_
-    cse2_ = 4.0*qr2_d2_/25.0
-    cse3_ = np.cos(q2)
-    cse4_ = 2.0*qr2_d2_/5.0
-    cse5_ = 4.0*cse3_*qr1_d2_/5.0
-    cse6_ = np.sin(q2)
-    cse7_ = 2.0*cse6_/5.0
-    cse8_ = q1_dot*qr2_d1_
-    cse9_ = cse7_*q2_dot
-    Y1_4_ = cse2_ + cse5_ + 29.0*qr1_d2_/25.0 + cse3_*cse4_ - cse7_*cse8_ - cse9_*qr1_d1_ - cse9_*qr2_d1_
-    cse10_ = np.cos(q3)
-    cse11_ = np.sin(q3)
-    cse12_ = cse11_*cse6_
-    cse13_ = cse12_*qr1_d2_
-    cse14_ = cse12_/4.0
-    cse16_ = q1_dot*qr3_d1_
-    cse15_ = cse11_/5.0
-    cse17_ = cse15_*cse16_
-    cse18_ = cse15_*qr3_d1_
-    cse19_ = cse18_*q2_dot
-    cse20_ = cse15_*q3_dot
-    cse21_ = cse20_*qr1_d1_
-    cse22_ = cse20_*qr2_d1_
-    cse23_ = cse18_*q3_dot
-    cse24_ = 4.0*cse6_/5.0
-    cse25_ = cse24_*q2_dot
-    cse26_ = cse11_*cse3_/4.0
-    cse27_ = cse10_*cse6_/4.0
-    cse28_ = q2_dot*qr1_d1_
-    cse29_ = q2_dot*qr2_d1_
-    cse30_ = q2_dot*qr3_d1_
-    cse31_ = q3_dot*qr1_d1_
-    cse32_ = q3_dot*qr2_d1_
-    cse33_ = q3_dot*qr3_d1_
-    Y1_5_ = -cse17_ - cse19_ - cse21_ - cse22_ - cse23_ - cse13_/2.0 + qr3_d2_/16.0 + 281.0*qr2_d2_/400.0 + 681.0*qr1_d2_/400.0 - cse14_*qr2_d2_ - cse14_*qr3_d2_ - cse16_*cse26_ - cse16_*cse27_ - cse24_*cse8_ - cse25_*qr1_d1_ - cse25_*qr2_d1_ - cse26_*cse28_ - cse26_*cse29_ - cse26_*cse30_ - cse26_*cse31_ - cse26_*cse32_ - cse26_*cse33_ - cse26_*cse8_ - cse27_*cse28_ - cse27_*cse29_ - cse27_*cse30_ - cse27_*cse31_ - cse27_*cse32_ - cse27_*cse33_ - cse27_*cse8_ + cse10_*qr3_d2_/5.0 + 2.0*cse10_*qr1_d2_/5.0 + 2.0*cse10_*qr2_d2_/5.0 + 4.0*cse3_*qr2_d2_/5.0 + 8.0*cse3_*qr1_d2_/5.0 + cse10_*cse3_*qr1_d2_/2.0 + cse10_*cse3_*qr2_d2_/4.0 + cse10_*cse3_*qr3_d2_/4.0
-    cse34_ = 2.0*qr1_d2_/5.0
-    cse35_ = q1_dot*qr1_d1_
-    Y2_4_ = cse2_ + 4.0*qr1_d2_/25.0 + cse34_*cse3_ + cse35_*cse7_
-    cse36_ = cse10_/5.0
-    cse37_ = -cse13_/4.0 + qr3_d2_/16.0 + cse26_*cse35_ + cse27_*cse35_ + cse10_*cse3_*qr1_d2_/4.0
-    Y2_5_ = cse37_ + cse5_ - cse17_ - cse19_ - cse21_ - cse22_ - cse23_ + 281.0*qr1_d2_/400.0 + 281.0*qr2_d2_/400.0 + cse10_*cse34_ + cse10_*cse4_ + cse24_*cse35_ + cse36_*qr3_d2_
-    cse38_ = cse15_*q2_dot
-    Y3_5_ = cse37_ + qr1_d2_/16.0 + qr2_d2_/16.0 + cse15_*cse35_ + cse15_*cse8_ + cse36_*qr1_d2_ + cse36_*qr2_d2_ + cse38_*qr1_d1_ + cse38_*qr2_d1_
-    cse39_ = s1_*gamma
-    cse40_ = s2_*gamma
-    cse41_ = s3_*gamma
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (5,))
-    lg_res[..., 0] = -cse39_*qr1_d2_
-    lg_res[..., 1] = -cse0_*cse39_ - cse0_*cse40_
-    lg_res[..., 2] = -cse1_*cse39_ - cse1_*cse40_ - cse1_*cse41_
-    lg_res[..., 3] = -Y1_4_*cse39_ - Y2_4_*cse40_
-    lg_res[..., 4] = -Y1_5_*cse39_ - Y2_5_*cse40_ - Y3_5_*cse41_
-    return lg_res
+    return (Lambda, gamma)
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 230 operations on 33 work rows."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot, q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, q1_d_d2, q2_d_d2, q3_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27, lg_w28, lg_w29, lg_w30, lg_w31, lg_w32 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4 = lg_o
+    Lambda, gamma = lg_s
+    lg_subtract(q1, q1_d, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w0)
+    lg_subtract(q1_d_d1, lg_w0, lg_w0)
+    lg_subtract(q1_dot, lg_w0, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w1)
+    lg_subtract(q1_dot, q1_d_d1, lg_w2)
+    lg_multiply(lg_w2, Lambda, lg_w2)
+    lg_subtract(q1_d_d2, lg_w2, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w3)
+    lg_negative(lg_w3, lg_o0)
+    lg_subtract(q2_dot, q2_d_d1, lg_w3)
+    lg_multiply(lg_w3, Lambda, lg_w3)
+    lg_subtract(q2_d_d2, lg_w3, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w4)
+    lg_multiply(lg_w4, lg_w1, lg_w5)
+    lg_subtract(q2, q2_d, lg_w6)
+    lg_multiply(lg_w6, Lambda, lg_w6)
+    lg_subtract(q2_d_d1, lg_w6, lg_w6)
+    lg_subtract(q2_dot, lg_w6, lg_w7)
+    lg_multiply(lg_w7, gamma, lg_w7)
+    lg_multiply(lg_w4, lg_w7, lg_w8)
+    lg_add(lg_w5, lg_w8, lg_w5)
+    lg_negative(lg_w5, lg_o1)
+    lg_subtract(q3_dot, q3_d_d1, lg_w5)
+    lg_multiply(lg_w5, Lambda, lg_w5)
+    lg_subtract(q3_d_d2, lg_w5, lg_w5)
+    lg_add(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w4, lg_w1, lg_w8)
+    lg_multiply(lg_w4, lg_w7, lg_w9)
+    lg_add(lg_w8, lg_w9, lg_w8)
+    lg_subtract(q3, q3_d, lg_w9)
+    lg_multiply(lg_w9, Lambda, lg_w9)
+    lg_subtract(q3_d_d1, lg_w9, lg_w9)
+    lg_subtract(q3_dot, lg_w9, lg_w10)
+    lg_multiply(lg_w10, gamma, lg_w10)
+    lg_multiply(lg_w4, lg_w10, lg_w4)
+    lg_add(lg_w8, lg_w4, lg_w8)
+    lg_negative(lg_w8, lg_o2)
+    lg_multiply(lg_w3, 0.16, lg_w8)
+    lg_cos(q2, lg_w4)
+    lg_multiply(lg_w4, lg_w2, lg_w11)
+    lg_multiply(lg_w11, 0.8, lg_w11)
+    lg_add(lg_w8, lg_w11, lg_w12)
+    lg_multiply(lg_w2, 1.16, lg_w13)
+    lg_add(lg_w12, lg_w13, lg_w12)
+    lg_multiply(lg_w3, 0.4, lg_w13)
+    lg_multiply(lg_w4, lg_w13, lg_w14)
+    lg_add(lg_w12, lg_w14, lg_w12)
+    lg_sin(q2, lg_w14)
+    lg_multiply(lg_w14, 0.4, lg_w15)
+    lg_multiply(q1_dot, lg_w6, lg_w16)
+    lg_multiply(lg_w15, lg_w16, lg_w17)
+    lg_subtract(lg_w12, lg_w17, lg_w12)
+    lg_multiply(lg_w15, q2_dot, lg_w17)
+    lg_multiply(lg_w17, lg_w0, lg_w18)
+    lg_subtract(lg_w12, lg_w18, lg_w12)
+    lg_multiply(lg_w17, lg_w6, lg_w17)
+    lg_subtract(lg_w12, lg_w17, lg_w12)
+    lg_multiply(lg_w12, lg_w1, lg_w12)
+    lg_multiply(lg_w2, 0.16, lg_w17)
+    lg_add(lg_w8, lg_w17, lg_w8)
+    lg_multiply(lg_w2, 0.4, lg_w17)
+    lg_multiply(lg_w17, lg_w4, lg_w18)
+    lg_add(lg_w8, lg_w18, lg_w8)
+    lg_multiply(q1_dot, lg_w0, lg_w18)
+    lg_multiply(lg_w18, lg_w15, lg_w15)
+    lg_add(lg_w8, lg_w15, lg_w8)
+    lg_multiply(lg_w8, lg_w7, lg_w8)
+    lg_add(lg_w12, lg_w8, lg_w12)
+    lg_negative(lg_w12, lg_o3)
+    lg_multiply(lg_w5, 0.0625, lg_w12)
+    lg_multiply(lg_w3, 0.7025, lg_w8)
+    lg_add(lg_w12, lg_w8, lg_w12)
+    lg_multiply(lg_w2, 1.7025, lg_w8)
+    lg_add(lg_w12, lg_w8, lg_w12)
+    lg_cos(q3, lg_w8)
+    lg_multiply(lg_w8, lg_w5, lg_w15)
+    lg_multiply(lg_w15, 0.2, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w8, lg_w2, lg_w15)
+    lg_multiply(lg_w15, 0.4, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w8, lg_w3, lg_w15)
+    lg_multiply(lg_w15, 0.4, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w4, lg_w3, lg_w15)
+    lg_multiply(lg_w15, 0.8, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w4, lg_w2, lg_w15)
+    lg_multiply(lg_w15, 1.6, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w8, lg_w4, lg_w15)
+    lg_multiply(lg_w15, lg_w2, lg_w15)
+    lg_multiply(lg_w15, 0.5, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w8, lg_w4, lg_w15)
+    lg_multiply(lg_w15, lg_w3, lg_w15)
+    lg_multiply(lg_w15, 0.25, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w8, lg_w4, lg_w15)
+    lg_multiply(lg_w15, lg_w5, lg_w15)
+    lg_multiply(lg_w15, 0.25, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_sin(q3, lg_w15)
+    lg_multiply(lg_w15, 0.2, lg_w19)
+    lg_multiply(q1_dot, lg_w9, lg_w20)
+    lg_multiply(lg_w19, lg_w20, lg_w21)
+    lg_subtract(lg_w12, lg_w21, lg_w12)
+    lg_multiply(lg_w19, lg_w9, lg_w22)
+    lg_multiply(lg_w22, q2_dot, lg_w23)
+    lg_subtract(lg_w12, lg_w23, lg_w12)
+    lg_multiply(lg_w19, q3_dot, lg_w24)
+    lg_multiply(lg_w24, lg_w0, lg_w25)
+    lg_subtract(lg_w12, lg_w25, lg_w12)
+    lg_multiply(lg_w24, lg_w6, lg_w24)
+    lg_subtract(lg_w12, lg_w24, lg_w12)
+    lg_multiply(lg_w22, q3_dot, lg_w22)
+    lg_subtract(lg_w12, lg_w22, lg_w12)
+    lg_multiply(lg_w15, lg_w14, lg_w26)
+    lg_multiply(lg_w26, lg_w2, lg_w27)
+    lg_multiply(lg_w27, 0.5, lg_w28)
+    lg_subtract(lg_w12, lg_w28, lg_w12)
+    lg_multiply(lg_w26, 0.25, lg_w26)
+    lg_multiply(lg_w26, lg_w3, lg_w28)
+    lg_subtract(lg_w12, lg_w28, lg_w12)
+    lg_multiply(lg_w26, lg_w5, lg_w26)
+    lg_subtract(lg_w12, lg_w26, lg_w12)
+    lg_multiply(lg_w15, lg_w4, lg_w15)
+    lg_multiply(lg_w15, 0.25, lg_w15)
+    lg_multiply(lg_w20, lg_w15, lg_w26)
+    lg_subtract(lg_w12, lg_w26, lg_w12)
+    lg_multiply(lg_w8, lg_w14, lg_w26)
+    lg_multiply(lg_w26, 0.25, lg_w26)
+    lg_multiply(lg_w20, lg_w26, lg_w20)
+    lg_subtract(lg_w12, lg_w20, lg_w12)
+    lg_multiply(lg_w14, 0.8, lg_w14)
+    lg_multiply(lg_w14, lg_w16, lg_w20)
+    lg_subtract(lg_w12, lg_w20, lg_w12)
+    lg_multiply(lg_w14, q2_dot, lg_w20)
+    lg_multiply(lg_w20, lg_w0, lg_w28)
+    lg_subtract(lg_w12, lg_w28, lg_w12)
+    lg_multiply(lg_w20, lg_w6, lg_w20)
+    lg_subtract(lg_w12, lg_w20, lg_w12)
+    lg_multiply(q2_dot, lg_w0, lg_w20)
+    lg_multiply(lg_w15, lg_w20, lg_w28)
+    lg_subtract(lg_w12, lg_w28, lg_w12)
+    lg_multiply(q2_dot, lg_w6, lg_w28)
+    lg_multiply(lg_w15, lg_w28, lg_w29)
+    lg_subtract(lg_w12, lg_w29, lg_w12)
+    lg_multiply(q2_dot, lg_w9, lg_w29)
+    lg_multiply(lg_w15, lg_w29, lg_w30)
+    lg_subtract(lg_w12, lg_w30, lg_w12)
+    lg_multiply(q3_dot, lg_w0, lg_w30)
+    lg_multiply(lg_w15, lg_w30, lg_w31)
+    lg_subtract(lg_w12, lg_w31, lg_w12)
+    lg_multiply(q3_dot, lg_w6, lg_w31)
+    lg_multiply(lg_w15, lg_w31, lg_w32)
+    lg_subtract(lg_w12, lg_w32, lg_w12)
+    lg_multiply(q3_dot, lg_w9, lg_w9)
+    lg_multiply(lg_w15, lg_w9, lg_w32)
+    lg_subtract(lg_w12, lg_w32, lg_w12)
+    lg_multiply(lg_w15, lg_w16, lg_w32)
+    lg_subtract(lg_w12, lg_w32, lg_w12)
+    lg_multiply(lg_w26, lg_w20, lg_w20)
+    lg_subtract(lg_w12, lg_w20, lg_w12)
+    lg_multiply(lg_w26, lg_w28, lg_w28)
+    lg_subtract(lg_w12, lg_w28, lg_w12)
+    lg_multiply(lg_w26, lg_w29, lg_w29)
+    lg_subtract(lg_w12, lg_w29, lg_w12)
+    lg_multiply(lg_w26, lg_w30, lg_w30)
+    lg_subtract(lg_w12, lg_w30, lg_w12)
+    lg_multiply(lg_w26, lg_w31, lg_w31)
+    lg_subtract(lg_w12, lg_w31, lg_w12)
+    lg_multiply(lg_w26, lg_w9, lg_w9)
+    lg_subtract(lg_w12, lg_w9, lg_w12)
+    lg_multiply(lg_w26, lg_w16, lg_w9)
+    lg_subtract(lg_w12, lg_w9, lg_w12)
+    lg_multiply(lg_w12, lg_w1, lg_w12)
+    lg_multiply(lg_w5, 0.0625, lg_w1)
+    lg_multiply(lg_w15, lg_w18, lg_w15)
+    lg_add(lg_w1, lg_w15, lg_w1)
+    lg_multiply(lg_w26, lg_w18, lg_w26)
+    lg_add(lg_w1, lg_w26, lg_w1)
+    lg_multiply(lg_w8, lg_w4, lg_w4)
+    lg_multiply(lg_w4, lg_w2, lg_w4)
+    lg_multiply(lg_w4, 0.25, lg_w4)
+    lg_add(lg_w1, lg_w4, lg_w1)
+    lg_multiply(lg_w27, 0.25, lg_w27)
+    lg_subtract(lg_w1, lg_w27, lg_w1)
+    lg_add(lg_w1, lg_w11, lg_w11)
+    lg_multiply(lg_w2, 0.7025, lg_w27)
+    lg_add(lg_w11, lg_w27, lg_w11)
+    lg_multiply(lg_w3, 0.7025, lg_w27)
+    lg_add(lg_w11, lg_w27, lg_w11)
+    lg_multiply(lg_w8, lg_w17, lg_w17)
+    lg_add(lg_w11, lg_w17, lg_w11)
+    lg_multiply(lg_w8, lg_w13, lg_w13)
+    lg_add(lg_w11, lg_w13, lg_w11)
+    lg_multiply(lg_w14, lg_w18, lg_w14)
+    lg_add(lg_w11, lg_w14, lg_w11)
+    lg_multiply(lg_w8, 0.2, lg_w8)
+    lg_multiply(lg_w8, lg_w5, lg_w5)
+    lg_add(lg_w11, lg_w5, lg_w11)
+    lg_subtract(lg_w11, lg_w21, lg_w11)
+    lg_subtract(lg_w11, lg_w23, lg_w11)
+    lg_subtract(lg_w11, lg_w25, lg_w11)
+    lg_subtract(lg_w11, lg_w24, lg_w11)
+    lg_subtract(lg_w11, lg_w22, lg_w11)
+    lg_multiply(lg_w11, lg_w7, lg_w11)
+    lg_add(lg_w12, lg_w11, lg_w12)
+    lg_multiply(lg_w2, 0.0625, lg_w11)
+    lg_add(lg_w1, lg_w11, lg_w1)
+    lg_multiply(lg_w3, 0.0625, lg_w11)
+    lg_add(lg_w1, lg_w11, lg_w1)
+    lg_multiply(lg_w19, lg_w18, lg_w18)
+    lg_add(lg_w1, lg_w18, lg_w1)
+    lg_multiply(lg_w19, lg_w16, lg_w16)
+    lg_add(lg_w1, lg_w16, lg_w1)
+    lg_multiply(lg_w8, lg_w2, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w8, lg_w3, lg_w8)
+    lg_add(lg_w1, lg_w8, lg_w1)
+    lg_multiply(lg_w19, q2_dot, lg_w19)
+    lg_multiply(lg_w19, lg_w0, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(lg_w19, lg_w6, lg_w19)
+    lg_add(lg_w1, lg_w19, lg_w1)
+    lg_multiply(lg_w1, lg_w10, lg_w1)
+    lg_add(lg_w12, lg_w1, lg_w12)
+    lg_negative(lg_w12, lg_o4)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -297,77 +624,126 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 9, "r", REFERENCE)
     lg_theta = _array(theta, 6, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 11, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    q1 = lg_x[..., 0]
-    q2 = lg_x[..., 1]
-    q3 = lg_x[..., 2]
-    q1_dot = lg_x[..., 3]
-    q2_dot = lg_x[..., 4]
-    q3_dot = lg_x[..., 5]
-    theta1_hat = lg_xi[..., 0]
-    I2_hat = lg_xi[..., 1]
-    I3_hat = lg_xi[..., 2]
-    m2_hat = lg_xi[..., 3]
-    m3_hat = lg_xi[..., 4]
-    q1_d = lg_r[..., 0]
-    q2_d = lg_r[..., 1]
-    q3_d = lg_r[..., 2]
-    q1_d_d1 = lg_r[..., 3]
-    q2_d_d1 = lg_r[..., 4]
-    q3_d_d1 = lg_r[..., 5]
-    m1 = lg_theta[..., 0]
-    m2 = lg_theta[..., 1]
-    m3 = lg_theta[..., 2]
-    I1 = lg_theta[..., 3]
-    I2 = lg_theta[..., 4]
-    I3 = lg_theta[..., 5]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5), (3, 0), (3, 1), (3, 2), (3, 3), (3, 4), (3, 5))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     Lambda = lg_g[0]
     gamma = lg_g[4]
-    e1_ = q1 - q1_d
-    e2_ = q2 - q2_d
-    e3_ = q3 - q3_d
-    qr1_d1_ = q1_d_d1 - e1_*Lambda
-    qr2_d1_ = q2_d_d1 - e2_*Lambda
-    qr3_d1_ = q3_d_d1 - e3_*Lambda
-    s1_ = q1_dot - qr1_d1_
-    s2_ = q2_dot - qr2_d1_
-    s3_ = q3_dot - qr3_d1_
-    cse0_ = np.cos(q2)
-    cse1_ = cse0_*m2
-    cse2_ = cse0_*m3
-    cse3_ = m3*np.cos(q3)
-    cse4_ = cse0_*cse3_
-    cse5_ = m3*np.sin(q2)*np.sin(q3)
-    cse6_ = I1 + m1/4.0
-    cse7_ = I2 + I3 + 2.0*cse3_/5.0
-    D11_ = cse6_ + cse7_ + cse4_/2.0 - cse5_/2.0 + 4.0*cse1_/5.0 + 8.0*cse2_/5.0 + 29.0*m2/25.0 + 681.0*m3/400.0
-    cse8_ = -cse5_/4.0 + cse4_/4.0
-    cse9_ = cse7_ + 4.0*m2/25.0 + 281.0*m3/400.0
-    D12_ = cse8_ + cse9_ + 2.0*cse1_/5.0 + 4.0*cse2_/5.0
-    cse10_ = I3 + m3/16.0
-    cse11_ = cse10_ + cse3_/5.0
-    D13_ = cse11_ + cse8_
     cse12_ = 1.0/(2.0*gamma)
-    lyapunov_b0_ = cse6_ - theta1_hat
-    lyapunov_b1_ = I2 - I2_hat
-    lyapunov_b2_ = I3 - I3_hat
-    lyapunov_b3_ = m2 - m2_hat
-    lyapunov_b4_ = m3 - m3_hat
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = cse12_*lyapunov_b0_*lyapunov_b0_ + cse12_*lyapunov_b1_*lyapunov_b1_ + cse12_*lyapunov_b2_*lyapunov_b2_ + cse12_*lyapunov_b3_*lyapunov_b3_ + cse12_*lyapunov_b4_*lyapunov_b4_ + s1_*(D11_*s1_ + D12_*s2_ + D13_*s3_)/2.0 + s2_*(D12_*s1_ + cse11_*s3_ + cse9_*s2_)/2.0 + s3_*(D13_*s1_ + cse10_*s3_ + cse11_*s2_)/2.0
-    return lg_res
+    return (Lambda, cse12_)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 100 operations on 11 work rows."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot, theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat, q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, m1, m2, m3, I1, I2, I3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10 = lg_w
+    lg_o0, = lg_o
+    Lambda, cse12_ = lg_s
+    lg_multiply(m1, 0.25, lg_w0)
+    lg_add(I1, lg_w0, lg_w0)
+    lg_subtract(lg_w0, theta1_hat, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w1)
+    lg_multiply(lg_w1, cse12_, lg_w1)
+    lg_subtract(I2, I2_hat, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, cse12_, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(I3, I3_hat, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, cse12_, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(m2, m2_hat, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, cse12_, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(m3, m3_hat, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, cse12_, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(q1, q1_d, lg_w2)
+    lg_multiply(lg_w2, Lambda, lg_w2)
+    lg_subtract(q1_d_d1, lg_w2, lg_w2)
+    lg_subtract(q1_dot, lg_w2, lg_w2)
+    lg_add(I2, I3, lg_w3)
+    lg_cos(q3, lg_w4)
+    lg_multiply(m3, lg_w4, lg_w4)
+    lg_multiply(lg_w4, 0.4, lg_w5)
+    lg_add(lg_w3, lg_w5, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w0)
+    lg_cos(q2, lg_w5)
+    lg_multiply(lg_w5, lg_w4, lg_w6)
+    lg_multiply(lg_w6, 0.5, lg_w7)
+    lg_add(lg_w0, lg_w7, lg_w0)
+    lg_multiply(lg_w5, m2, lg_w7)
+    lg_multiply(lg_w7, 0.8, lg_w8)
+    lg_add(lg_w0, lg_w8, lg_w0)
+    lg_multiply(lg_w5, m3, lg_w5)
+    lg_multiply(lg_w5, 1.6, lg_w8)
+    lg_add(lg_w0, lg_w8, lg_w0)
+    lg_multiply(m2, 1.16, lg_w8)
+    lg_add(lg_w0, lg_w8, lg_w0)
+    lg_multiply(m3, 1.7025, lg_w8)
+    lg_add(lg_w0, lg_w8, lg_w0)
+    lg_sin(q2, lg_w8)
+    lg_multiply(m3, lg_w8, lg_w8)
+    lg_sin(q3, lg_w9)
+    lg_multiply(lg_w8, lg_w9, lg_w8)
+    lg_multiply(lg_w8, 0.5, lg_w9)
+    lg_subtract(lg_w0, lg_w9, lg_w0)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w6, 0.25, lg_w6)
+    lg_multiply(lg_w8, 0.25, lg_w8)
+    lg_subtract(lg_w6, lg_w8, lg_w6)
+    lg_multiply(m2, 0.16, lg_w8)
+    lg_add(lg_w3, lg_w8, lg_w3)
+    lg_multiply(m3, 0.7025, lg_w8)
+    lg_add(lg_w3, lg_w8, lg_w3)
+    lg_add(lg_w6, lg_w3, lg_w8)
+    lg_multiply(lg_w7, 0.4, lg_w7)
+    lg_add(lg_w8, lg_w7, lg_w8)
+    lg_multiply(lg_w5, 0.8, lg_w5)
+    lg_add(lg_w8, lg_w5, lg_w8)
+    lg_subtract(q2, q2_d, lg_w5)
+    lg_multiply(lg_w5, Lambda, lg_w5)
+    lg_subtract(q2_d_d1, lg_w5, lg_w5)
+    lg_subtract(q2_dot, lg_w5, lg_w5)
+    lg_multiply(lg_w8, lg_w5, lg_w7)
+    lg_add(lg_w0, lg_w7, lg_w0)
+    lg_multiply(m3, 0.0625, lg_w7)
+    lg_add(I3, lg_w7, lg_w7)
+    lg_multiply(lg_w4, 0.2, lg_w4)
+    lg_add(lg_w7, lg_w4, lg_w4)
+    lg_add(lg_w4, lg_w6, lg_w6)
+    lg_subtract(q3, q3_d, lg_w9)
+    lg_multiply(lg_w9, Lambda, lg_w9)
+    lg_subtract(q3_d_d1, lg_w9, lg_w9)
+    lg_subtract(q3_dot, lg_w9, lg_w9)
+    lg_multiply(lg_w6, lg_w9, lg_w10)
+    lg_add(lg_w0, lg_w10, lg_w0)
+    lg_multiply(lg_w2, lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(lg_w8, lg_w2, lg_w8)
+    lg_multiply(lg_w4, lg_w9, lg_w0)
+    lg_add(lg_w8, lg_w0, lg_w8)
+    lg_multiply(lg_w3, lg_w5, lg_w3)
+    lg_add(lg_w8, lg_w3, lg_w8)
+    lg_multiply(lg_w5, lg_w8, lg_w8)
+    lg_multiply(lg_w8, 0.5, lg_w8)
+    lg_add(lg_w1, lg_w8, lg_w1)
+    lg_multiply(lg_w6, lg_w2, lg_w6)
+    lg_multiply(lg_w7, lg_w9, lg_w7)
+    lg_add(lg_w6, lg_w7, lg_w6)
+    lg_multiply(lg_w4, lg_w5, lg_w4)
+    lg_add(lg_w6, lg_w4, lg_w6)
+    lg_multiply(lg_w9, lg_w6, lg_w9)
+    lg_multiply(lg_w9, 0.5, lg_w9)
+    lg_add(lg_w1, lg_w9, lg_o0)

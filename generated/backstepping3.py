@@ -35,6 +35,7 @@ GAINS = {'c1': 2.0, 'c2': 2.0, 'c3': 2.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -59,8 +60,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -68,73 +92,139 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 17, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    x3 = lg_x[..., 2]
-    yr = lg_r[..., 0]
-    yr_d1 = lg_r[..., 1]
-    yr_d2 = lg_r[..., 2]
-    yr_d3 = lg_r[..., 3]
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (0, 2), (2, 0), (2, 1), (2, 2), (2, 3))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     c2 = lg_g[1]
     c3 = lg_g[2]
-    cse0_ = np.sin(x1)
-    cse1_ = cse0_/2.0
-    f2_ = x1*x2
-    f3_ = x2*x2/2.0
-    cse2_ = np.cos(x1)
-    g1_ = 2.0 + cse2_
-    g3_ = 1.0 + x1*x1
-    z1_ = x1 - yr
-    cse3_ = 1.0/g1_
-    cse4_ = yr_d1 - cse1_ - z1_*c1
-    alpha1_ = cse3_*cse4_
-    cse5_ = -x2
-    z2_ = -alpha1_ - cse5_
-    df1_dx1_ = cse2_/2.0
-    dg1_dx1_ = -cse0_
-    cse6_ = cse3_*c1
-    cse7_ = 1.0/(g1_*g1_)
-    cse8_ = cse7_*dg1_dx1_
-    dalpha1_dx1_ = -cse6_ - cse3_*df1_dx1_ - cse4_*cse8_
-    cse9_ = cse1_ + g1_*x2
-    alpha2_ = -f2_ + cse3_*yr_d2 + cse6_*yr_d1 + cse9_*dalpha1_dx1_ - g1_*z1_ - z2_*c2
-    z3_ = x3 - alpha2_
-    df1_dx1_dx1_ = -cse1_
-    dg1_dx1_dx1_ = -cse2_
-    cse10_ = cse7_*df1_dx1_
-    cse11_ = cse7_*c1
-    cse12_ = cse11_*dg1_dx1_
-    dalpha1_dx1_dx1_ = cse12_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse11_ + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse7_*dg1_dx1_dx1_
-    dalpha1_dx1_dyr_ = -cse12_
-    dalpha1_dx1_dyr_d1_ = -cse8_
-    dz2_dx1_ = -dalpha1_dx1_
-    dalpha2_dx1_ = cse5_ - g1_ + cse9_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2
-    dalpha2_dx2_ = -x1 - c2 + dalpha1_dx1_*g1_
-    dz2_dyr_ = -cse6_
-    dalpha2_dyr_ = g1_ + cse9_*dalpha1_dx1_dyr_ - dz2_dyr_*c2
-    dz2_dyr_d1_ = -cse3_
-    dalpha2_dyr_d1_ = cse6_ + cse9_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2
-    alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse9_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = alpha3_
-    return lg_res
+    lg_s0 = -c2
+    return (c1, c2, c3, lg_s0)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 109 operations on 17 work rows."""
+    x1, x2, x3, yr, yr_d1, yr_d2, yr_d3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16 = lg_w
+    lg_o0, = lg_o
+    c1, c2, c3, lg_s0 = lg_s
+    lg_cos(x1, lg_w0)
+    lg_add(lg_w0, 2.0, lg_w1)
+    lg_divide(1.0, lg_w1, lg_w2)
+    lg_multiply(lg_w2, yr_d3, lg_w3)
+    lg_sin(x1, lg_w4)
+    lg_multiply(lg_w4, 0.5, lg_w5)
+    lg_multiply(lg_w1, x2, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w6)
+    lg_negative(x2, lg_w7)
+    lg_multiply(lg_w1, lg_w1, lg_w8)
+    lg_divide(1.0, lg_w8, lg_w8)
+    lg_multiply(lg_w8, c1, lg_w9)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(lg_w9, lg_w4, lg_w10)
+    lg_multiply(lg_w0, 0.5, lg_w11)
+    lg_multiply(lg_w8, lg_w11, lg_w12)
+    lg_multiply(lg_w12, lg_w4, lg_w13)
+    lg_add(lg_w10, lg_w13, lg_w13)
+    lg_add(lg_w12, lg_w9, lg_w12)
+    lg_subtract(yr_d1, lg_w5, lg_w9)
+    lg_subtract(x1, yr, lg_w14)
+    lg_multiply(lg_w14, c1, lg_w15)
+    lg_subtract(lg_w9, lg_w15, lg_w9)
+    lg_multiply(lg_w9, lg_w4, lg_w15)
+    lg_multiply(lg_w1, lg_w1, lg_w16)
+    lg_multiply(lg_w16, lg_w1, lg_w16)
+    lg_divide(lg_w15, lg_w16, lg_w15)
+    lg_multiply(lg_w15, 2.0, lg_w15)
+    lg_add(lg_w12, lg_w15, lg_w12)
+    lg_multiply(lg_w4, lg_w12, lg_w12)
+    lg_add(lg_w13, lg_w12, lg_w13)
+    lg_negative(lg_w5, lg_w5)
+    lg_multiply(lg_w2, lg_w5, lg_w5)
+    lg_subtract(lg_w13, lg_w5, lg_w13)
+    lg_multiply(lg_w9, lg_w8, lg_w5)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(lg_w5, lg_w0, lg_w5)
+    lg_subtract(lg_w13, lg_w5, lg_w13)
+    lg_multiply(lg_w6, lg_w13, lg_w13)
+    lg_add(lg_w7, lg_w13, lg_w13)
+    lg_multiply(lg_w2, c1, lg_w5)
+    lg_multiply(lg_w2, lg_w11, lg_w0)
+    lg_add(lg_w5, lg_w0, lg_w0)
+    lg_multiply(lg_w8, lg_w4, lg_w8)
+    lg_multiply(lg_w9, lg_w8, lg_w12)
+    lg_add(lg_w0, lg_w12, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(lg_w0, lg_w11, lg_w11)
+    lg_add(lg_w13, lg_w11, lg_w13)
+    lg_negative(lg_w10, lg_w10)
+    lg_multiply(lg_w10, yr_d1, lg_w11)
+    lg_add(lg_w13, lg_w11, lg_w13)
+    lg_negative(lg_w8, lg_w8)
+    lg_multiply(lg_w8, yr_d2, lg_w11)
+    lg_add(lg_w13, lg_w11, lg_w13)
+    lg_multiply(lg_w0, x2, lg_w11)
+    lg_subtract(lg_w11, lg_w14, lg_w11)
+    lg_multiply(lg_w4, lg_w11, lg_w4)
+    lg_add(lg_w13, lg_w4, lg_w13)
+    lg_subtract(lg_w13, lg_w1, lg_w13)
+    lg_negative(lg_w0, lg_w4)
+    lg_multiply(lg_w4, c2, lg_w4)
+    lg_subtract(lg_w13, lg_w4, lg_w13)
+    lg_multiply(lg_w6, lg_w13, lg_w13)
+    lg_add(lg_w3, lg_w13, lg_w3)
+    lg_multiply(lg_w0, lg_w1, lg_w13)
+    lg_subtract(lg_w13, x1, lg_w13)
+    lg_add(lg_w13, lg_s0, lg_w13)
+    lg_multiply(x1, x2, lg_w4)
+    lg_add(lg_w4, x3, lg_w11)
+    lg_multiply(lg_w13, lg_w11, lg_w13)
+    lg_add(lg_w3, lg_w13, lg_w3)
+    lg_multiply(lg_w6, lg_w10, lg_w10)
+    lg_add(lg_w1, lg_w10, lg_w10)
+    lg_negative(lg_w5, lg_w13)
+    lg_multiply(lg_w13, c2, lg_w13)
+    lg_subtract(lg_w10, lg_w13, lg_w10)
+    lg_multiply(lg_w10, yr_d1, lg_w10)
+    lg_add(lg_w3, lg_w10, lg_w3)
+    lg_multiply(lg_w6, lg_w8, lg_w8)
+    lg_add(lg_w5, lg_w8, lg_w8)
+    lg_negative(lg_w2, lg_w10)
+    lg_multiply(lg_w10, c2, lg_w10)
+    lg_subtract(lg_w8, lg_w10, lg_w8)
+    lg_multiply(lg_w8, yr_d2, lg_w8)
+    lg_add(lg_w3, lg_w8, lg_w3)
+    lg_multiply(x2, x2, lg_w8)
+    lg_multiply(lg_w8, 0.5, lg_w8)
+    lg_subtract(lg_w3, lg_w8, lg_w3)
+    lg_multiply(lg_w2, lg_w9, lg_w9)
+    lg_add(lg_w9, lg_w7, lg_w9)
+    lg_negative(lg_w9, lg_w9)
+    lg_subtract(lg_w3, lg_w9, lg_w3)
+    lg_multiply(lg_w2, yr_d2, lg_w2)
+    lg_multiply(lg_w5, yr_d1, lg_w5)
+    lg_add(lg_w2, lg_w5, lg_w2)
+    lg_multiply(lg_w6, lg_w0, lg_w6)
+    lg_add(lg_w2, lg_w6, lg_w2)
+    lg_subtract(lg_w2, lg_w4, lg_w2)
+    lg_multiply(lg_w1, lg_w14, lg_w1)
+    lg_subtract(lg_w2, lg_w1, lg_w2)
+    lg_multiply(lg_w9, c2, lg_w9)
+    lg_subtract(lg_w2, lg_w9, lg_w2)
+    lg_subtract(x3, lg_w2, lg_w2)
+    lg_multiply(lg_w2, c3, lg_w2)
+    lg_subtract(lg_w3, lg_w2, lg_w3)
+    lg_multiply(x1, x1, lg_w2)
+    lg_add(lg_w2, 1.0, lg_w2)
+    lg_divide(lg_w3, lg_w2, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -142,14 +232,23 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (0,))
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 0, 0)
+    return lg_out.reshape(lg_shape + (0,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
+
+_XI_DOT_COLUMNS = ()
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
+    return ()
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
+    """One chunk: 0 operations on 0 work rows."""
     pass
-    return np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (0,))
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -158,46 +257,68 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 12, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    x3 = lg_x[..., 2]
-    yr = lg_r[..., 0]
-    yr_d1 = lg_r[..., 1]
-    yr_d2 = lg_r[..., 2]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (0, 2), (2, 0), (2, 1), (2, 2))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     c2 = lg_g[1]
-    cse0_ = np.sin(x1)
-    f1_ = cse0_/2.0
-    f2_ = x1*x2
-    cse1_ = np.cos(x1)
-    g1_ = 2.0 + cse1_
-    z1_ = x1 - yr
-    cse2_ = 1.0/g1_
-    cse3_ = yr_d1 - f1_ - z1_*c1
-    alpha1_ = cse2_*cse3_
-    z2_ = x2 - alpha1_
-    df1_dx1_ = cse1_/2.0
-    dg1_dx1_ = -cse0_
-    cse4_ = cse2_*c1
-    dalpha1_dx1_ = -cse4_ - cse2_*df1_dx1_ - cse3_*dg1_dx1_/(g1_*g1_)
-    alpha2_ = -f2_ + cse2_*yr_d2 + cse4_*yr_d1 + dalpha1_dx1_*(f1_ + g1_*x2) - g1_*z1_ - z2_*c2
-    z3_ = x3 - alpha2_
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0
-    return lg_res
+    return (c1, c2)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 43 operations on 12 work rows."""
+    x1, x2, x3, yr, yr_d1, yr_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11 = lg_w
+    lg_o0, = lg_o
+    c1, c2 = lg_s
+    lg_subtract(x1, yr, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_cos(x1, lg_w2)
+    lg_add(lg_w2, 2.0, lg_w3)
+    lg_divide(1.0, lg_w3, lg_w4)
+    lg_sin(x1, lg_w5)
+    lg_multiply(lg_w5, 0.5, lg_w6)
+    lg_subtract(yr_d1, lg_w6, lg_w7)
+    lg_multiply(lg_w0, c1, lg_w8)
+    lg_subtract(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w4, lg_w7, lg_w8)
+    lg_subtract(x2, lg_w8, lg_w8)
+    lg_multiply(lg_w8, lg_w8, lg_w9)
+    lg_multiply(lg_w9, 0.5, lg_w9)
+    lg_add(lg_w1, lg_w9, lg_w1)
+    lg_multiply(lg_w4, yr_d2, lg_w9)
+    lg_multiply(lg_w4, c1, lg_w10)
+    lg_multiply(lg_w10, yr_d1, lg_w11)
+    lg_add(lg_w9, lg_w11, lg_w9)
+    lg_multiply(lg_w2, 0.5, lg_w2)
+    lg_multiply(lg_w4, lg_w2, lg_w4)
+    lg_add(lg_w10, lg_w4, lg_w10)
+    lg_negative(lg_w5, lg_w5)
+    lg_multiply(lg_w7, lg_w5, lg_w7)
+    lg_multiply(lg_w3, lg_w3, lg_w5)
+    lg_divide(lg_w7, lg_w5, lg_w7)
+    lg_add(lg_w10, lg_w7, lg_w10)
+    lg_negative(lg_w10, lg_w10)
+    lg_multiply(lg_w3, x2, lg_w7)
+    lg_add(lg_w6, lg_w7, lg_w6)
+    lg_multiply(lg_w10, lg_w6, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(x1, x2, lg_w10)
+    lg_subtract(lg_w9, lg_w10, lg_w9)
+    lg_multiply(lg_w3, lg_w0, lg_w3)
+    lg_subtract(lg_w9, lg_w3, lg_w9)
+    lg_multiply(lg_w8, c2, lg_w8)
+    lg_subtract(lg_w9, lg_w8, lg_w9)
+    lg_subtract(x3, lg_w9, lg_w9)
+    lg_multiply(lg_w9, lg_w9, lg_w9)
+    lg_multiply(lg_w9, 0.5, lg_w9)
+    lg_add(lg_w1, lg_w9, lg_o0)

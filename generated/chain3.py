@@ -35,6 +35,7 @@ GAINS = {'c1': 2.0, 'c2': 2.0, 'c3': 2.0, 'gamma': 1.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -59,8 +60,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -68,75 +92,148 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 14, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    x3 = lg_x[..., 2]
-    theta_hat = lg_xi[..., 0]
-    yr = lg_r[..., 0]
-    yr_d1 = lg_r[..., 1]
-    yr_d2 = lg_r[..., 2]
-    yr_d3 = lg_r[..., 3]
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (0, 2), (1, 0), (2, 0), (2, 1), (2, 2), (2, 3))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     c2 = lg_g[1]
     c3 = lg_g[2]
     gamma = lg_g[3]
-    phi1_ = x1*x1
-    phi2_ = x2*x2
-    phi3_ = x3*x3
-    z1_ = x1 - yr
-    tau1_ = phi1_*z1_
-    alpha1_ = -phi1_*theta_hat - z1_*c1
-    z2_ = x2 - alpha1_ - yr_d1
-    dphi1_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat
-    w2_ = phi2_ - dalpha1_dx1_*phi1_
-    tau2_ = tau1_ + w2_*z2_
-    cse0_ = -phi1_
-    cse1_ = cse0_*gamma
-    alpha2_ = -z1_ + cse1_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2
-    z3_ = x3 - alpha2_ - yr_d2
-    dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_
-    dalpha1_dx1_dx1_ = -2.0*theta_hat
-    dtau1_dx1_ = phi1_ + dphi1_dx1_*z1_
-    dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_
-    cse2_ = -dalpha1_dx1_
-    dtau2_dx1_ = dtau1_dx1_ + cse2_*w2_ + dw2_dx1_*z2_
-    dalpha2_dx1_ = -1.0 + dalpha1_dx1_dx1_*x2 - cse2_*c2 - dw2_dx1_*theta_hat + cse0_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma
-    dphi2_dx2_ = 2.0*x2
-    dtau2_dx2_ = w2_ + dphi2_dx2_*z2_
-    dalpha2_dx2_ = -cse2_ - c2 - dphi2_dx2_*theta_hat + cse0_*dtau2_dx2_*gamma
-    w3_ = phi3_ - dalpha2_dx1_*phi1_ - dalpha2_dx2_*phi2_
-    tau3_ = tau2_ + w3_*z3_
+    lg_s0 = -c1
+    lg_s1 = -c2
     dz2_dyr_ = -c1
-    dtau2_dyr_ = cse0_ + dz2_dyr_*w2_
-    dalpha2_dyr_ = 1.0 + cse1_*dtau2_dyr_ - dz2_dyr_*c2
-    dtau2_dyr_d1_ = -w2_
-    dalpha2_dyr_d1_ = c1 + c2 + cse1_*dtau2_dyr_d1_
-    dw2_dtheta_hat_ = -dalpha1_dx1_dtheta_hat_*phi1_
-    dz2_dtheta_hat_ = -cse0_
-    dtau2_dtheta_hat_ = dw2_dtheta_hat_*z2_ + dz2_dtheta_hat_*w2_
-    dalpha2_dtheta_hat_ = -w2_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2 + cse0_*dtau2_dtheta_hat_*gamma
-    alpha3_ = -z2_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse1_*w3_*z2_ + dalpha2_dtheta_hat_*tau3_*gamma
-    u_ = alpha3_ + yr_d3
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = u_
-    return lg_res
+    lg_s2 = 1.0 - dz2_dyr_*c2
+    lg_s3 = c1 + c2
+    return (c1, c2, c3, dz2_dyr_, gamma, lg_s0, lg_s1, lg_s2, lg_s3)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 113 operations on 14 work rows."""
+    x1, x2, x3, theta_hat, yr, yr_d1, yr_d2, yr_d3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13 = lg_w
+    lg_o0, = lg_o
+    c1, c2, c3, dz2_dyr_, gamma, lg_s0, lg_s1, lg_s2, lg_s3 = lg_s
+    lg_multiply(theta_hat, -2.0, lg_w0)
+    lg_multiply(lg_w0, x2, lg_w1)
+    lg_multiply(x1, x1, lg_w2)
+    lg_negative(lg_w2, lg_w3)
+    lg_multiply(x1, 2.0, lg_w4)
+    lg_subtract(x1, yr, lg_w5)
+    lg_multiply(lg_w4, lg_w5, lg_w6)
+    lg_add(lg_w2, lg_w6, lg_w6)
+    lg_multiply(lg_w4, theta_hat, lg_w7)
+    lg_subtract(lg_s0, lg_w7, lg_w7)
+    lg_negative(lg_w7, lg_w8)
+    lg_multiply(x2, x2, lg_w9)
+    lg_multiply(lg_w7, lg_w2, lg_w10)
+    lg_subtract(lg_w9, lg_w10, lg_w10)
+    lg_multiply(lg_w8, lg_w10, lg_w11)
+    lg_add(lg_w6, lg_w11, lg_w6)
+    lg_multiply(lg_w7, lg_w4, lg_w11)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_add(lg_w11, lg_w0, lg_w11)
+    lg_negative(lg_w11, lg_w11)
+    lg_multiply(lg_w2, theta_hat, lg_w0)
+    lg_multiply(lg_w5, c1, lg_w12)
+    lg_add(lg_w0, lg_w12, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_subtract(x2, lg_w0, lg_w0)
+    lg_subtract(lg_w0, yr_d1, lg_w0)
+    lg_multiply(lg_w11, lg_w0, lg_w12)
+    lg_add(lg_w6, lg_w12, lg_w6)
+    lg_multiply(lg_w3, lg_w6, lg_w6)
+    lg_multiply(lg_w6, gamma, lg_w6)
+    lg_add(lg_w1, lg_w6, lg_w1)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(lg_w2, lg_w5, lg_w6)
+    lg_multiply(lg_w10, lg_w0, lg_w12)
+    lg_add(lg_w6, lg_w12, lg_w6)
+    lg_multiply(lg_w4, lg_w6, lg_w12)
+    lg_multiply(lg_w12, gamma, lg_w12)
+    lg_add(lg_w1, lg_w12, lg_w1)
+    lg_multiply(lg_w8, c2, lg_w12)
+    lg_subtract(lg_w1, lg_w12, lg_w1)
+    lg_multiply(lg_w11, theta_hat, lg_w11)
+    lg_subtract(lg_w1, lg_w11, lg_w1)
+    lg_add(lg_w1, -1.0, lg_w1)
+    lg_multiply(lg_w1, x2, lg_w11)
+    lg_multiply(x2, 2.0, lg_w12)
+    lg_multiply(lg_w12, lg_w0, lg_w13)
+    lg_add(lg_w10, lg_w13, lg_w13)
+    lg_multiply(lg_w3, lg_w13, lg_w13)
+    lg_multiply(lg_w13, gamma, lg_w13)
+    lg_subtract(lg_w13, lg_w8, lg_w13)
+    lg_multiply(lg_w12, theta_hat, lg_w12)
+    lg_subtract(lg_w13, lg_w12, lg_w13)
+    lg_add(lg_w13, lg_s1, lg_w13)
+    lg_multiply(lg_w13, x3, lg_w12)
+    lg_add(lg_w11, lg_w12, lg_w11)
+    lg_multiply(lg_w3, gamma, lg_w12)
+    lg_multiply(lg_w10, dz2_dyr_, lg_w8)
+    lg_add(lg_w3, lg_w8, lg_w8)
+    lg_multiply(lg_w12, lg_w8, lg_w8)
+    lg_add(lg_w8, lg_s2, lg_w8)
+    lg_multiply(lg_w8, yr_d1, lg_w8)
+    lg_add(lg_w11, lg_w8, lg_w11)
+    lg_negative(lg_w10, lg_w8)
+    lg_multiply(lg_w12, lg_w8, lg_w8)
+    lg_add(lg_w8, lg_s3, lg_w8)
+    lg_multiply(lg_w8, yr_d2, lg_w8)
+    lg_add(lg_w11, lg_w8, lg_w11)
+    lg_multiply(x3, x3, lg_w8)
+    lg_multiply(lg_w1, lg_w2, lg_w1)
+    lg_subtract(lg_w8, lg_w1, lg_w8)
+    lg_multiply(lg_w13, lg_w9, lg_w13)
+    lg_subtract(lg_w8, lg_w13, lg_w8)
+    lg_multiply(lg_w12, lg_w8, lg_w13)
+    lg_multiply(lg_w13, lg_w0, lg_w13)
+    lg_add(lg_w11, lg_w13, lg_w11)
+    lg_multiply(lg_w4, x2, lg_w13)
+    lg_multiply(lg_w4, lg_w2, lg_w4)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(lg_w4, lg_w0, lg_w2)
+    lg_negative(lg_w3, lg_w9)
+    lg_multiply(lg_w9, lg_w10, lg_w1)
+    lg_add(lg_w2, lg_w1, lg_w2)
+    lg_multiply(lg_w3, lg_w2, lg_w3)
+    lg_multiply(lg_w3, gamma, lg_w3)
+    lg_add(lg_w13, lg_w3, lg_w13)
+    lg_subtract(lg_w13, lg_w10, lg_w13)
+    lg_multiply(lg_w4, theta_hat, lg_w4)
+    lg_subtract(lg_w13, lg_w4, lg_w13)
+    lg_multiply(lg_w9, c2, lg_w9)
+    lg_subtract(lg_w13, lg_w9, lg_w13)
+    lg_multiply(lg_w12, lg_w6, lg_w12)
+    lg_multiply(lg_w7, x2, lg_w7)
+    lg_add(lg_w12, lg_w7, lg_w12)
+    lg_multiply(yr_d1, c1, lg_w7)
+    lg_add(lg_w12, lg_w7, lg_w12)
+    lg_subtract(lg_w12, lg_w5, lg_w12)
+    lg_multiply(theta_hat, lg_w10, lg_w10)
+    lg_subtract(lg_w12, lg_w10, lg_w12)
+    lg_multiply(lg_w0, c2, lg_w10)
+    lg_subtract(lg_w12, lg_w10, lg_w12)
+    lg_subtract(x3, lg_w12, lg_w12)
+    lg_subtract(lg_w12, yr_d2, lg_w12)
+    lg_multiply(lg_w8, lg_w12, lg_w10)
+    lg_add(lg_w6, lg_w10, lg_w6)
+    lg_multiply(lg_w13, lg_w6, lg_w13)
+    lg_multiply(lg_w13, gamma, lg_w13)
+    lg_add(lg_w11, lg_w13, lg_w11)
+    lg_subtract(lg_w11, lg_w0, lg_w11)
+    lg_multiply(theta_hat, lg_w8, lg_w8)
+    lg_subtract(lg_w11, lg_w8, lg_w11)
+    lg_multiply(lg_w12, c3, lg_w12)
+    lg_subtract(lg_w11, lg_w12, lg_w11)
+    lg_add(lg_w11, yr_d3, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -144,61 +241,104 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _xi_dot_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 15, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    x3 = lg_x[..., 2]
-    theta_hat = lg_xi[..., 0]
-    yr = lg_r[..., 0]
-    yr_d1 = lg_r[..., 1]
-    yr_d2 = lg_r[..., 2]
+
+_XI_DOT_COLUMNS = ((0, 0), (0, 1), (0, 2), (1, 0), (2, 0), (2, 1), (2, 2))
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     c2 = lg_g[1]
     gamma = lg_g[3]
-    phi1_ = x1*x1
-    phi2_ = x2*x2
-    phi3_ = x3*x3
-    z1_ = x1 - yr
-    tau1_ = phi1_*z1_
-    alpha1_ = -phi1_*theta_hat - z1_*c1
-    z2_ = x2 - alpha1_ - yr_d1
-    dphi1_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat
-    w2_ = phi2_ - dalpha1_dx1_*phi1_
-    tau2_ = tau1_ + w2_*z2_
-    dalpha1_dtheta_hat_ = -phi1_
-    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2 + dalpha1_dtheta_hat_*tau2_*gamma
-    z3_ = x3 - alpha2_ - yr_d2
-    dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_
-    dalpha1_dx1_dx1_ = -2.0*theta_hat
-    dtau1_dx1_ = phi1_ + dphi1_dx1_*z1_
-    dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_
-    cse0_ = -dalpha1_dx1_
-    dtau2_dx1_ = dtau1_dx1_ + cse0_*w2_ + dw2_dx1_*z2_
-    dalpha2_dx1_ = -1.0 + dalpha1_dx1_dx1_*x2 - cse0_*c2 - dw2_dx1_*theta_hat + dalpha1_dtheta_hat_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma
-    dphi2_dx2_ = 2.0*x2
-    dtau2_dx2_ = w2_ + dphi2_dx2_*z2_
-    dalpha2_dx2_ = -cse0_ - c2 - dphi2_dx2_*theta_hat + dalpha1_dtheta_hat_*dtau2_dx2_*gamma
-    w3_ = phi3_ - dalpha2_dx1_*phi1_ - dalpha2_dx2_*phi2_
-    tau3_ = tau2_ + w3_*z3_
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = tau3_*gamma
-    return lg_res
+    lg_s0 = -c1
+    lg_s1 = -c2
+    return (c1, c2, gamma, lg_s0, lg_s1)
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 73 operations on 15 work rows."""
+    x1, x2, x3, theta_hat, yr, yr_d1, yr_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14 = lg_w
+    lg_o0, = lg_o
+    c1, c2, gamma, lg_s0, lg_s1 = lg_s
+    lg_multiply(x1, x1, lg_w0)
+    lg_subtract(x1, yr, lg_w1)
+    lg_multiply(lg_w0, lg_w1, lg_w2)
+    lg_multiply(x2, x2, lg_w3)
+    lg_multiply(x1, 2.0, lg_w4)
+    lg_multiply(lg_w4, theta_hat, lg_w5)
+    lg_subtract(lg_s0, lg_w5, lg_w5)
+    lg_multiply(lg_w5, lg_w0, lg_w6)
+    lg_subtract(lg_w3, lg_w6, lg_w6)
+    lg_multiply(lg_w0, theta_hat, lg_w7)
+    lg_multiply(lg_w1, c1, lg_w8)
+    lg_add(lg_w7, lg_w8, lg_w7)
+    lg_negative(lg_w7, lg_w7)
+    lg_subtract(x2, lg_w7, lg_w7)
+    lg_subtract(lg_w7, yr_d1, lg_w7)
+    lg_multiply(lg_w6, lg_w7, lg_w8)
+    lg_add(lg_w2, lg_w8, lg_w2)
+    lg_multiply(x3, x3, lg_w8)
+    lg_multiply(theta_hat, -2.0, lg_w9)
+    lg_multiply(lg_w9, x2, lg_w10)
+    lg_negative(lg_w0, lg_w11)
+    lg_multiply(lg_w4, lg_w1, lg_w12)
+    lg_add(lg_w0, lg_w12, lg_w12)
+    lg_negative(lg_w5, lg_w13)
+    lg_multiply(lg_w13, lg_w6, lg_w14)
+    lg_add(lg_w12, lg_w14, lg_w12)
+    lg_multiply(lg_w5, lg_w4, lg_w14)
+    lg_multiply(lg_w9, lg_w0, lg_w9)
+    lg_add(lg_w14, lg_w9, lg_w14)
+    lg_negative(lg_w14, lg_w14)
+    lg_multiply(lg_w14, lg_w7, lg_w9)
+    lg_add(lg_w12, lg_w9, lg_w12)
+    lg_multiply(lg_w11, lg_w12, lg_w12)
+    lg_multiply(lg_w12, gamma, lg_w12)
+    lg_add(lg_w10, lg_w12, lg_w10)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(lg_w4, lg_w2, lg_w4)
+    lg_multiply(lg_w4, gamma, lg_w4)
+    lg_add(lg_w10, lg_w4, lg_w10)
+    lg_multiply(lg_w13, c2, lg_w4)
+    lg_subtract(lg_w10, lg_w4, lg_w10)
+    lg_multiply(lg_w14, theta_hat, lg_w14)
+    lg_subtract(lg_w10, lg_w14, lg_w10)
+    lg_add(lg_w10, -1.0, lg_w10)
+    lg_multiply(lg_w10, lg_w0, lg_w10)
+    lg_subtract(lg_w8, lg_w10, lg_w8)
+    lg_multiply(x2, 2.0, lg_w10)
+    lg_multiply(lg_w10, lg_w7, lg_w0)
+    lg_add(lg_w6, lg_w0, lg_w0)
+    lg_multiply(lg_w11, lg_w0, lg_w0)
+    lg_multiply(lg_w0, gamma, lg_w0)
+    lg_subtract(lg_w0, lg_w13, lg_w0)
+    lg_multiply(lg_w10, theta_hat, lg_w10)
+    lg_subtract(lg_w0, lg_w10, lg_w0)
+    lg_add(lg_w0, lg_s1, lg_w0)
+    lg_multiply(lg_w0, lg_w3, lg_w0)
+    lg_subtract(lg_w8, lg_w0, lg_w8)
+    lg_multiply(lg_w5, x2, lg_w5)
+    lg_multiply(yr_d1, c1, lg_w0)
+    lg_add(lg_w5, lg_w0, lg_w5)
+    lg_multiply(lg_w11, lg_w2, lg_w11)
+    lg_multiply(lg_w11, gamma, lg_w11)
+    lg_add(lg_w5, lg_w11, lg_w5)
+    lg_subtract(lg_w5, lg_w1, lg_w5)
+    lg_multiply(theta_hat, lg_w6, lg_w6)
+    lg_subtract(lg_w5, lg_w6, lg_w5)
+    lg_multiply(lg_w7, c2, lg_w7)
+    lg_subtract(lg_w5, lg_w7, lg_w5)
+    lg_subtract(x3, lg_w5, lg_w5)
+    lg_subtract(lg_w5, yr_d2, lg_w5)
+    lg_multiply(lg_w8, lg_w5, lg_w8)
+    lg_add(lg_w2, lg_w8, lg_w2)
+    lg_multiply(lg_w2, gamma, lg_o0)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -207,47 +347,71 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
     lg_theta = _array(theta, 1, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 9, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    x3 = lg_x[..., 2]
-    theta_hat = lg_xi[..., 0]
-    yr = lg_r[..., 0]
-    yr_d1 = lg_r[..., 1]
-    yr_d2 = lg_r[..., 2]
-    theta = lg_theta[..., 0]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (0, 2), (1, 0), (2, 0), (2, 1), (2, 2), (3, 0))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     c1 = lg_g[0]
     c2 = lg_g[1]
     gamma = lg_g[3]
-    phi1_ = x1*x1
-    phi2_ = x2*x2
-    z1_ = x1 - yr
-    tau1_ = phi1_*z1_
-    alpha1_ = -phi1_*theta_hat - z1_*c1
-    z2_ = x2 - alpha1_ - yr_d1
-    dphi1_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat
-    w2_ = phi2_ - dalpha1_dx1_*phi1_
-    tau2_ = tau1_ + w2_*z2_
-    dalpha1_dtheta_hat_ = -phi1_
-    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2 + dalpha1_dtheta_hat_*tau2_*gamma
-    z3_ = x3 - alpha2_ - yr_d2
-    lyapunov_b0_ = theta - theta_hat
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma)
-    return lg_res
+    lg_s0 = -c1
+    lg_s1 = 1.0/(2.0*gamma)
+    return (c1, c2, gamma, lg_s0, lg_s1)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 43 operations on 9 work rows."""
+    x1, x2, x3, theta_hat, yr, yr_d1, yr_d2, theta = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
+    lg_o0, = lg_o
+    c1, c2, gamma, lg_s0, lg_s1 = lg_s
+    lg_subtract(x1, yr, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_multiply(x1, x1, lg_w2)
+    lg_multiply(lg_w2, theta_hat, lg_w3)
+    lg_multiply(lg_w0, c1, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_negative(lg_w3, lg_w3)
+    lg_subtract(x2, lg_w3, lg_w3)
+    lg_subtract(lg_w3, yr_d1, lg_w3)
+    lg_multiply(lg_w3, lg_w3, lg_w4)
+    lg_multiply(lg_w4, 0.5, lg_w4)
+    lg_add(lg_w1, lg_w4, lg_w1)
+    lg_multiply(x1, 2.0, lg_w4)
+    lg_multiply(lg_w4, theta_hat, lg_w4)
+    lg_subtract(lg_s0, lg_w4, lg_w4)
+    lg_multiply(lg_w4, x2, lg_w5)
+    lg_multiply(yr_d1, c1, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w5)
+    lg_negative(lg_w2, lg_w6)
+    lg_multiply(lg_w2, lg_w0, lg_w7)
+    lg_multiply(x2, x2, lg_w8)
+    lg_multiply(lg_w4, lg_w2, lg_w4)
+    lg_subtract(lg_w8, lg_w4, lg_w8)
+    lg_multiply(lg_w8, lg_w3, lg_w4)
+    lg_add(lg_w7, lg_w4, lg_w7)
+    lg_multiply(lg_w6, lg_w7, lg_w6)
+    lg_multiply(lg_w6, gamma, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w5)
+    lg_subtract(lg_w5, lg_w0, lg_w5)
+    lg_multiply(theta_hat, lg_w8, lg_w8)
+    lg_subtract(lg_w5, lg_w8, lg_w5)
+    lg_multiply(lg_w3, c2, lg_w3)
+    lg_subtract(lg_w5, lg_w3, lg_w5)
+    lg_subtract(x3, lg_w5, lg_w5)
+    lg_subtract(lg_w5, yr_d2, lg_w5)
+    lg_multiply(lg_w5, lg_w5, lg_w5)
+    lg_multiply(lg_w5, 0.5, lg_w5)
+    lg_add(lg_w1, lg_w5, lg_w1)
+    lg_subtract(theta, theta_hat, lg_w5)
+    lg_multiply(lg_w5, lg_w5, lg_w5)
+    lg_multiply(lg_w5, lg_s1, lg_w5)
+    lg_add(lg_w1, lg_w5, lg_o0)

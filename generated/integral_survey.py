@@ -44,6 +44,7 @@ GAINS = {'k': 20.0, 'gamma': 10.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -68,8 +69,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -77,78 +101,153 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 3, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 28, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x = lg_x[..., 0]
-    theta1_hat = lg_xi[..., 0]
-    theta2_hat = lg_xi[..., 1]
-    theta3_hat = lg_xi[..., 2]
-    yr = lg_r[..., 0]
-    yr_d1 = lg_r[..., 1]
+
+_CONTROL_COLUMNS = ((0, 0), (1, 0), (1, 1), (1, 2), (2, 0), (2, 1))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
     k = lg_g[0]
-    e_ = x - yr
-    control_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
-    cse0_ = control_b0_*control_b0_
-    cse1_ = 0.08003916427167321/(1.0 + cse0_)
-    control_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
-    cse2_ = control_b1_*control_b1_
-    cse3_ = 0.08003916427167321/(1.0 + cse2_)
-    control_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
-    cse4_ = control_b2_*control_b2_
-    cse5_ = 0.05346966299765953/(1.0 + cse4_)
-    control_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
-    cse6_ = control_b3_*control_b3_
-    cse7_ = 0.05346966299765953/(1.0 + cse6_)
-    control_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
-    cse8_ = control_b4_*control_b4_
-    cse9_ = 0.1167462682691773/(1.0 + cse8_)
-    control_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
-    cse10_ = control_b5_*control_b5_
-    cse11_ = 0.1167462682691773/(1.0 + cse10_)
-    control_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
-    cse12_ = control_b6_*control_b6_
-    cse13_ = 0.10158371336153287/(1.0 + cse12_)
-    control_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
-    cse14_ = control_b7_*control_b7_
-    cse15_ = 0.10158371336153287/(1.0 + cse14_)
-    control_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
-    cse16_ = control_b8_*control_b8_
-    cse17_ = 0.12457352290670134/(1.0 + cse16_)
-    control_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
-    cse18_ = control_b9_*control_b9_
-    cse19_ = 0.12457352290670134/(1.0 + cse18_)
-    control_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
-    cse20_ = control_b10_*control_b10_
-    cse21_ = 0.023587668193255706/(1.0 + cse20_)
-    control_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
-    cse22_ = control_b11_*control_b11_
-    cse23_ = 0.023587668193255706/(1.0 + cse22_)
-    J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
-    J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
-    cse24_ = x*x
-    alpha_ = np.exp(cse24_)/(1.0 + cse24_)
-    cse25_ = 1.0/alpha_
-    cse26_ = cse25_*yr_d1
-    omega_theta1_ = -J_theta1_*cse26_
-    omega_theta2_ = -J_theta2_*cse26_
-    u_ = -cse24_*theta3_hat - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - cse25_*e_*k
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = u_
-    return lg_res
+    return (k,)
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_exp=np.exp, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 126 operations on 28 work rows."""
+    x, theta1_hat, theta2_hat, theta3_hat, yr, yr_d1 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27 = lg_w
+    lg_o0, = lg_o
+    k, = lg_s
+    lg_multiply(x, x, lg_w0)
+    lg_multiply(lg_w0, theta3_hat, lg_w1)
+    lg_multiply(x, 0.31608425050090994, lg_w2)
+    lg_multiply(yr, 0.6839157494990901, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_add(lg_w2, 1.0, lg_w3)
+    lg_divide(0.1167462682691773, lg_w3, lg_w3)
+    lg_multiply(yr, 0.20634102285669131, lg_w4)
+    lg_multiply(x, 0.7936589771433087, lg_w5)
+    lg_add(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w4, lg_w4, lg_w4)
+    lg_add(lg_w4, 1.0, lg_w5)
+    lg_divide(0.10158371336153287, lg_w5, lg_w5)
+    lg_add(lg_w3, lg_w5, lg_w6)
+    lg_multiply(yr, 0.7936589771433087, lg_w7)
+    lg_multiply(x, 0.20634102285669126, lg_w8)
+    lg_add(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w7, lg_w7, lg_w7)
+    lg_add(lg_w7, 1.0, lg_w8)
+    lg_divide(0.10158371336153287, lg_w8, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w6)
+    lg_multiply(yr, 0.4373832957442656, lg_w9)
+    lg_multiply(x, 0.5626167042557344, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(lg_w9, lg_w9, lg_w9)
+    lg_add(lg_w9, 1.0, lg_w10)
+    lg_divide(0.12457352290670134, lg_w10, lg_w10)
+    lg_add(lg_w6, lg_w10, lg_w6)
+    lg_multiply(x, 0.43738329574426554, lg_w11)
+    lg_multiply(yr, 0.5626167042557345, lg_w12)
+    lg_add(lg_w11, lg_w12, lg_w11)
+    lg_multiply(lg_w11, lg_w11, lg_w11)
+    lg_add(lg_w11, 1.0, lg_w12)
+    lg_divide(0.12457352290670134, lg_w12, lg_w12)
+    lg_add(lg_w6, lg_w12, lg_w6)
+    lg_multiply(yr, 0.1150486629028477, lg_w13)
+    lg_multiply(x, 0.8849513370971523, lg_w14)
+    lg_add(lg_w13, lg_w14, lg_w13)
+    lg_multiply(lg_w13, lg_w13, lg_w13)
+    lg_add(lg_w13, 1.0, lg_w14)
+    lg_divide(0.08003916427167321, lg_w14, lg_w14)
+    lg_add(lg_w6, lg_w14, lg_w6)
+    lg_multiply(yr, 0.009219682876640406, lg_w15)
+    lg_multiply(x, 0.9907803171233596, lg_w16)
+    lg_add(lg_w15, lg_w16, lg_w15)
+    lg_multiply(lg_w15, lg_w15, lg_w15)
+    lg_add(lg_w15, 1.0, lg_w16)
+    lg_divide(0.023587668193255706, lg_w16, lg_w16)
+    lg_add(lg_w6, lg_w16, lg_w6)
+    lg_multiply(yr, 0.9907803171233596, lg_w17)
+    lg_multiply(x, 0.009219682876640378, lg_w18)
+    lg_add(lg_w17, lg_w18, lg_w17)
+    lg_multiply(lg_w17, lg_w17, lg_w17)
+    lg_add(lg_w17, 1.0, lg_w18)
+    lg_divide(0.023587668193255706, lg_w18, lg_w18)
+    lg_add(lg_w6, lg_w18, lg_w6)
+    lg_multiply(yr, 0.8849513370971523, lg_w19)
+    lg_multiply(x, 0.11504866290284765, lg_w20)
+    lg_add(lg_w19, lg_w20, lg_w19)
+    lg_multiply(lg_w19, lg_w19, lg_w19)
+    lg_add(lg_w19, 1.0, lg_w20)
+    lg_divide(0.08003916427167321, lg_w20, lg_w20)
+    lg_add(lg_w6, lg_w20, lg_w6)
+    lg_multiply(x, 0.0479413718147626, lg_w21)
+    lg_multiply(yr, 0.9520586281852375, lg_w22)
+    lg_add(lg_w21, lg_w22, lg_w21)
+    lg_multiply(lg_w21, lg_w21, lg_w21)
+    lg_add(lg_w21, 1.0, lg_w22)
+    lg_divide(0.05346966299765953, lg_w22, lg_w22)
+    lg_add(lg_w6, lg_w22, lg_w6)
+    lg_multiply(yr, 0.047941371814762504, lg_w23)
+    lg_multiply(x, 0.9520586281852375, lg_w24)
+    lg_add(lg_w23, lg_w24, lg_w23)
+    lg_multiply(lg_w23, lg_w23, lg_w23)
+    lg_add(lg_w23, 1.0, lg_w24)
+    lg_divide(0.05346966299765953, lg_w24, lg_w24)
+    lg_add(lg_w6, lg_w24, lg_w6)
+    lg_multiply(yr, 0.3160842505009099, lg_w25)
+    lg_multiply(x, 0.6839157494990901, lg_w26)
+    lg_add(lg_w25, lg_w26, lg_w25)
+    lg_multiply(lg_w25, lg_w25, lg_w25)
+    lg_add(lg_w25, 1.0, lg_w26)
+    lg_divide(0.1167462682691773, lg_w26, lg_w26)
+    lg_add(lg_w6, lg_w26, lg_w6)
+    lg_exp(lg_w0, lg_w27)
+    lg_add(lg_w0, 1.0, lg_w0)
+    lg_divide(lg_w27, lg_w0, lg_w27)
+    lg_divide(1.0, lg_w27, lg_w27)
+    lg_multiply(lg_w27, yr_d1, lg_w0)
+    lg_multiply(lg_w6, lg_w0, lg_w6)
+    lg_negative(lg_w6, lg_w6)
+    lg_multiply(lg_w6, theta1_hat, lg_w6)
+    lg_add(lg_w1, lg_w6, lg_w1)
+    lg_multiply(lg_w13, lg_w14, lg_w13)
+    lg_multiply(lg_w2, lg_w3, lg_w2)
+    lg_add(lg_w13, lg_w2, lg_w13)
+    lg_multiply(lg_w4, lg_w5, lg_w4)
+    lg_add(lg_w13, lg_w4, lg_w13)
+    lg_multiply(lg_w7, lg_w8, lg_w7)
+    lg_add(lg_w13, lg_w7, lg_w13)
+    lg_multiply(lg_w9, lg_w10, lg_w9)
+    lg_add(lg_w13, lg_w9, lg_w13)
+    lg_multiply(lg_w11, lg_w12, lg_w11)
+    lg_add(lg_w13, lg_w11, lg_w13)
+    lg_multiply(lg_w15, lg_w16, lg_w15)
+    lg_add(lg_w13, lg_w15, lg_w13)
+    lg_multiply(lg_w17, lg_w18, lg_w17)
+    lg_add(lg_w13, lg_w17, lg_w13)
+    lg_multiply(lg_w19, lg_w20, lg_w19)
+    lg_add(lg_w13, lg_w19, lg_w13)
+    lg_multiply(lg_w21, lg_w22, lg_w21)
+    lg_add(lg_w13, lg_w21, lg_w13)
+    lg_multiply(lg_w23, lg_w24, lg_w23)
+    lg_add(lg_w13, lg_w23, lg_w13)
+    lg_multiply(lg_w25, lg_w26, lg_w25)
+    lg_add(lg_w13, lg_w25, lg_w13)
+    lg_multiply(lg_w13, lg_w0, lg_w13)
+    lg_negative(lg_w13, lg_w13)
+    lg_multiply(lg_w13, theta2_hat, lg_w13)
+    lg_add(lg_w1, lg_w13, lg_w1)
+    lg_subtract(x, yr, lg_w13)
+    lg_multiply(lg_w27, lg_w13, lg_w27)
+    lg_multiply(lg_w27, k, lg_w27)
+    lg_add(lg_w1, lg_w27, lg_w1)
+    lg_negative(lg_w1, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -156,76 +255,148 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 3, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (3,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 3)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _xi_dot_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 28, 3)
+    return lg_out.reshape(lg_shape + (3,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x = lg_x[..., 0]
-    yr = lg_r[..., 0]
-    yr_d1 = lg_r[..., 1]
+
+_XI_DOT_COLUMNS = ((0, 0), (2, 0), (2, 1))
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
     gamma = lg_g[1]
-    e_ = x - yr
-    xi_dot_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
-    cse0_ = xi_dot_b0_*xi_dot_b0_
-    cse1_ = 0.08003916427167321/(1.0 + cse0_)
-    xi_dot_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
-    cse2_ = xi_dot_b1_*xi_dot_b1_
-    cse3_ = 0.08003916427167321/(1.0 + cse2_)
-    xi_dot_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
-    cse4_ = xi_dot_b2_*xi_dot_b2_
-    cse5_ = 0.05346966299765953/(1.0 + cse4_)
-    xi_dot_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
-    cse6_ = xi_dot_b3_*xi_dot_b3_
-    cse7_ = 0.05346966299765953/(1.0 + cse6_)
-    xi_dot_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
-    cse8_ = xi_dot_b4_*xi_dot_b4_
-    cse9_ = 0.1167462682691773/(1.0 + cse8_)
-    xi_dot_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
-    cse10_ = xi_dot_b5_*xi_dot_b5_
-    cse11_ = 0.1167462682691773/(1.0 + cse10_)
-    xi_dot_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
-    cse12_ = xi_dot_b6_*xi_dot_b6_
-    cse13_ = 0.10158371336153287/(1.0 + cse12_)
-    xi_dot_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
-    cse14_ = xi_dot_b7_*xi_dot_b7_
-    cse15_ = 0.10158371336153287/(1.0 + cse14_)
-    xi_dot_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
-    cse16_ = xi_dot_b8_*xi_dot_b8_
-    cse17_ = 0.12457352290670134/(1.0 + cse16_)
-    xi_dot_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
-    cse18_ = xi_dot_b9_*xi_dot_b9_
-    cse19_ = 0.12457352290670134/(1.0 + cse18_)
-    xi_dot_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
-    cse20_ = xi_dot_b10_*xi_dot_b10_
-    cse21_ = 0.023587668193255706/(1.0 + cse20_)
-    xi_dot_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
-    cse22_ = xi_dot_b11_*xi_dot_b11_
-    cse23_ = 0.023587668193255706/(1.0 + cse22_)
-    J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
-    J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
-    cse24_ = x*x
-    alpha_ = np.exp(cse24_)/(1.0 + cse24_)
-    cse25_ = yr_d1/alpha_
-    omega_theta1_ = -J_theta1_*cse25_
-    omega_theta2_ = -J_theta2_*cse25_
-    cse26_ = alpha_*e_*gamma
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (3,))
-    lg_res[..., 0] = cse26_*omega_theta1_
-    lg_res[..., 1] = cse26_*omega_theta2_
-    lg_res[..., 2] = cse24_*cse26_
-    return lg_res
+    return (gamma,)
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_exp=np.exp, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 121 operations on 28 work rows."""
+    x, yr, yr_d1 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27 = lg_w
+    lg_o0, lg_o1, lg_o2 = lg_o
+    gamma, = lg_s
+    lg_multiply(x, x, lg_w0)
+    lg_exp(lg_w0, lg_w1)
+    lg_add(lg_w0, 1.0, lg_w2)
+    lg_divide(lg_w1, lg_w2, lg_w1)
+    lg_subtract(x, yr, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w2)
+    lg_multiply(lg_w2, gamma, lg_w2)
+    lg_multiply(x, 0.31608425050090994, lg_w3)
+    lg_multiply(yr, 0.6839157494990901, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w3, lg_w3, lg_w3)
+    lg_add(lg_w3, 1.0, lg_w4)
+    lg_divide(0.1167462682691773, lg_w4, lg_w4)
+    lg_multiply(yr, 0.20634102285669131, lg_w5)
+    lg_multiply(x, 0.7936589771433087, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w5)
+    lg_multiply(lg_w5, lg_w5, lg_w5)
+    lg_add(lg_w5, 1.0, lg_w6)
+    lg_divide(0.10158371336153287, lg_w6, lg_w6)
+    lg_add(lg_w4, lg_w6, lg_w7)
+    lg_multiply(yr, 0.7936589771433087, lg_w8)
+    lg_multiply(x, 0.20634102285669126, lg_w9)
+    lg_add(lg_w8, lg_w9, lg_w8)
+    lg_multiply(lg_w8, lg_w8, lg_w8)
+    lg_add(lg_w8, 1.0, lg_w9)
+    lg_divide(0.10158371336153287, lg_w9, lg_w9)
+    lg_add(lg_w7, lg_w9, lg_w7)
+    lg_multiply(yr, 0.4373832957442656, lg_w10)
+    lg_multiply(x, 0.5626167042557344, lg_w11)
+    lg_add(lg_w10, lg_w11, lg_w10)
+    lg_multiply(lg_w10, lg_w10, lg_w10)
+    lg_add(lg_w10, 1.0, lg_w11)
+    lg_divide(0.12457352290670134, lg_w11, lg_w11)
+    lg_add(lg_w7, lg_w11, lg_w7)
+    lg_multiply(x, 0.43738329574426554, lg_w12)
+    lg_multiply(yr, 0.5626167042557345, lg_w13)
+    lg_add(lg_w12, lg_w13, lg_w12)
+    lg_multiply(lg_w12, lg_w12, lg_w12)
+    lg_add(lg_w12, 1.0, lg_w13)
+    lg_divide(0.12457352290670134, lg_w13, lg_w13)
+    lg_add(lg_w7, lg_w13, lg_w7)
+    lg_multiply(yr, 0.1150486629028477, lg_w14)
+    lg_multiply(x, 0.8849513370971523, lg_w15)
+    lg_add(lg_w14, lg_w15, lg_w14)
+    lg_multiply(lg_w14, lg_w14, lg_w14)
+    lg_add(lg_w14, 1.0, lg_w15)
+    lg_divide(0.08003916427167321, lg_w15, lg_w15)
+    lg_add(lg_w7, lg_w15, lg_w7)
+    lg_multiply(yr, 0.009219682876640406, lg_w16)
+    lg_multiply(x, 0.9907803171233596, lg_w17)
+    lg_add(lg_w16, lg_w17, lg_w16)
+    lg_multiply(lg_w16, lg_w16, lg_w16)
+    lg_add(lg_w16, 1.0, lg_w17)
+    lg_divide(0.023587668193255706, lg_w17, lg_w17)
+    lg_add(lg_w7, lg_w17, lg_w7)
+    lg_multiply(yr, 0.9907803171233596, lg_w18)
+    lg_multiply(x, 0.009219682876640378, lg_w19)
+    lg_add(lg_w18, lg_w19, lg_w18)
+    lg_multiply(lg_w18, lg_w18, lg_w18)
+    lg_add(lg_w18, 1.0, lg_w19)
+    lg_divide(0.023587668193255706, lg_w19, lg_w19)
+    lg_add(lg_w7, lg_w19, lg_w7)
+    lg_multiply(yr, 0.8849513370971523, lg_w20)
+    lg_multiply(x, 0.11504866290284765, lg_w21)
+    lg_add(lg_w20, lg_w21, lg_w20)
+    lg_multiply(lg_w20, lg_w20, lg_w20)
+    lg_add(lg_w20, 1.0, lg_w21)
+    lg_divide(0.08003916427167321, lg_w21, lg_w21)
+    lg_add(lg_w7, lg_w21, lg_w7)
+    lg_multiply(x, 0.0479413718147626, lg_w22)
+    lg_multiply(yr, 0.9520586281852375, lg_w23)
+    lg_add(lg_w22, lg_w23, lg_w22)
+    lg_multiply(lg_w22, lg_w22, lg_w22)
+    lg_add(lg_w22, 1.0, lg_w23)
+    lg_divide(0.05346966299765953, lg_w23, lg_w23)
+    lg_add(lg_w7, lg_w23, lg_w7)
+    lg_multiply(yr, 0.047941371814762504, lg_w24)
+    lg_multiply(x, 0.9520586281852375, lg_w25)
+    lg_add(lg_w24, lg_w25, lg_w24)
+    lg_multiply(lg_w24, lg_w24, lg_w24)
+    lg_add(lg_w24, 1.0, lg_w25)
+    lg_divide(0.05346966299765953, lg_w25, lg_w25)
+    lg_add(lg_w7, lg_w25, lg_w7)
+    lg_multiply(yr, 0.3160842505009099, lg_w26)
+    lg_multiply(x, 0.6839157494990901, lg_w27)
+    lg_add(lg_w26, lg_w27, lg_w26)
+    lg_multiply(lg_w26, lg_w26, lg_w26)
+    lg_add(lg_w26, 1.0, lg_w27)
+    lg_divide(0.1167462682691773, lg_w27, lg_w27)
+    lg_add(lg_w7, lg_w27, lg_w7)
+    lg_divide(yr_d1, lg_w1, lg_w1)
+    lg_multiply(lg_w7, lg_w1, lg_w7)
+    lg_negative(lg_w7, lg_w7)
+    lg_multiply(lg_w2, lg_w7, lg_o0)
+    lg_multiply(lg_w14, lg_w15, lg_w14)
+    lg_multiply(lg_w3, lg_w4, lg_w3)
+    lg_add(lg_w14, lg_w3, lg_w14)
+    lg_multiply(lg_w5, lg_w6, lg_w5)
+    lg_add(lg_w14, lg_w5, lg_w14)
+    lg_multiply(lg_w8, lg_w9, lg_w8)
+    lg_add(lg_w14, lg_w8, lg_w14)
+    lg_multiply(lg_w10, lg_w11, lg_w10)
+    lg_add(lg_w14, lg_w10, lg_w14)
+    lg_multiply(lg_w12, lg_w13, lg_w12)
+    lg_add(lg_w14, lg_w12, lg_w14)
+    lg_multiply(lg_w16, lg_w17, lg_w16)
+    lg_add(lg_w14, lg_w16, lg_w14)
+    lg_multiply(lg_w18, lg_w19, lg_w18)
+    lg_add(lg_w14, lg_w18, lg_w14)
+    lg_multiply(lg_w20, lg_w21, lg_w20)
+    lg_add(lg_w14, lg_w20, lg_w14)
+    lg_multiply(lg_w22, lg_w23, lg_w22)
+    lg_add(lg_w14, lg_w22, lg_w14)
+    lg_multiply(lg_w24, lg_w25, lg_w24)
+    lg_add(lg_w14, lg_w24, lg_w14)
+    lg_multiply(lg_w26, lg_w27, lg_w26)
+    lg_add(lg_w14, lg_w26, lg_w14)
+    lg_multiply(lg_w14, lg_w1, lg_w14)
+    lg_negative(lg_w14, lg_w14)
+    lg_multiply(lg_w2, lg_w14, lg_o1)
+    lg_multiply(lg_w0, lg_w2, lg_o2)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -234,40 +405,61 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 3, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
     lg_theta = _array(theta, 3, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 4, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    x = lg_x[..., 0]
-    theta1_hat = lg_xi[..., 0]
-    theta2_hat = lg_xi[..., 1]
-    theta3_hat = lg_xi[..., 2]
-    yr = lg_r[..., 0]
-    theta1 = lg_theta[..., 0]
-    theta2 = lg_theta[..., 1]
-    theta3 = lg_theta[..., 2]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (1, 0), (1, 1), (1, 2), (2, 0), (3, 0), (3, 1), (3, 2))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     gamma = lg_g[1]
-    cse1_ = x - yr
-    cse2_ = cse1_*cse1_
-    cse0_ = 1.0 + yr*yr
-    cse3_ = np.log(cse0_)/2.0 - np.log(cse0_ + cse2_ + 2.0*cse1_*yr)/2.0 + yr*np.arctan(x) - yr*np.arctan(yr)
-    V0_ = theta2*(cse3_ + cse2_/2.0) - cse3_*theta1
     cse4_ = 1.0/(2.0*gamma)
-    lyapunov_b0_ = theta3 - theta3_hat
-    lyapunov_b1_ = theta1 - theta1_hat
-    lyapunov_b2_ = theta2 - theta2_hat
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = V0_ + cse4_*lyapunov_b0_*lyapunov_b0_ + cse4_*lyapunov_b1_*lyapunov_b1_ + cse4_*lyapunov_b2_*lyapunov_b2_
-    return lg_res
+    return (cse4_,)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_arctan=np.arctan, lg_log=np.log, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 36 operations on 4 work rows."""
+    x, theta1_hat, theta2_hat, theta3_hat, yr, theta1, theta2, theta3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, = lg_o
+    cse4_, = lg_s
+    lg_multiply(yr, yr, lg_w0)
+    lg_add(lg_w0, 1.0, lg_w0)
+    lg_log(lg_w0, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_arctan(x, lg_w2)
+    lg_multiply(yr, lg_w2, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(x, yr, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w0)
+    lg_multiply(lg_w2, yr, lg_w2)
+    lg_multiply(lg_w2, 2.0, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w0)
+    lg_log(lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_w1)
+    lg_arctan(yr, lg_w0)
+    lg_multiply(yr, lg_w0, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_w1)
+    lg_multiply(lg_w3, 0.5, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w3)
+    lg_multiply(theta2, lg_w3, lg_w3)
+    lg_multiply(lg_w1, theta1, lg_w1)
+    lg_subtract(lg_w3, lg_w1, lg_w3)
+    lg_subtract(theta3, theta3_hat, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w1)
+    lg_multiply(lg_w1, cse4_, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_subtract(theta1, theta1_hat, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w1)
+    lg_multiply(lg_w1, cse4_, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_subtract(theta2, theta2_hat, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w1)
+    lg_multiply(lg_w1, cse4_, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_o0)

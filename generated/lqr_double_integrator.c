@@ -13,6 +13,8 @@
 
 #include "lqr_double_integrator.h"
 
+#define LG_BLOCK 8
+
 
 void lqr_double_integrator_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                    const double *lg_gains, double *lg_u)
@@ -47,14 +49,32 @@ double lqr_double_integrator_lyapunov(const double *lg_x, const double *lg_xi, c
     return 1.7320508075689*x1*x1 + 1.7320508075689*x2*x2 + 2.0*x1*x2;
 }
 
-void lqr_double_integrator_control_batch(size_t count, const double *x, const double *xi,
-                                         const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void lqr_double_integrator_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                                         const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        lqr_double_integrator_control(x + lg_i * 2,
-                                      xi,
-                                      r,
-                                      gains, u + lg_i * 1);
+    (void)lg_xi;
+    (void)lg_r;
+    double lg_in[2][LG_BLOCK];
+    double lg_out[1][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 2 + 0];
+            lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double x1 = lg_in[0][lg_k];
+            const double x2 = lg_in[1][lg_k];
+            lg_out[0][lg_k] = -1.0*x1 - 1.7320508075689*x2;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        lqr_double_integrator_control(lg_x + lg_i * 2, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
 }

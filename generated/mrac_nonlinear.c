@@ -13,6 +13,8 @@
 
 #include "mrac_nonlinear.h"
 
+#define LG_BLOCK 8
+
 static const double mrac_nonlinear_default_gains[2] = { 4.0, 4.0 };
 
 void mrac_nonlinear_control(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -73,14 +75,38 @@ double mrac_nonlinear_lyapunov(const double *lg_x, const double *lg_xi, const do
     return 0.25*e2_*e2_ + 1.25*e1_*e1_ + lyapunov_b0_*lyapunov_b0_/gamma1 + lyapunov_b1_*lyapunov_b1_/gamma2 + 0.5*e1_*e2_;
 }
 
-void mrac_nonlinear_control_batch(size_t count, const double *x, const double *xi,
-                                  const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void mrac_nonlinear_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                                  const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        mrac_nonlinear_control(x + lg_i * 2,
-                               xi + lg_i * 4,
-                               r + lg_i * 1,
-                               gains, u + lg_i * 1);
+    double lg_in[5][LG_BLOCK];
+    double lg_out[1][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 2 + 0];
+            lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
+            lg_in[2][lg_k] = lg_xi[(lg_i + lg_k) * 4 + 2];
+            lg_in[3][lg_k] = lg_xi[(lg_i + lg_k) * 4 + 3];
+            lg_in[4][lg_k] = lg_r[(lg_i + lg_k) * 1 + 0];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double x1 = lg_in[0][lg_k];
+            const double x2 = lg_in[1][lg_k];
+            const double theta1_hat = lg_in[2][lg_k];
+            const double theta2_hat = lg_in[3][lg_k];
+            const double r = lg_in[4][lg_k];
+            const double phi_theta1_ = x1*x1*x1;
+            const double phi_theta2_ = x2*fabs(x2);
+            lg_out[0][lg_k] = -3.0*x2 - 2.0*x1 + 2.0*r - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        mrac_nonlinear_control(lg_x + lg_i * 2, lg_xi + lg_i * 4, lg_r + lg_i * 1, lg_gains, lg_u + lg_i * 1);
     }
 }

@@ -13,6 +13,8 @@
 
 #include "mrac_second_order.h"
 
+#define LG_BLOCK 8
+
 static const double mrac_second_order_default_gains[1] = { 10.0 };
 
 void mrac_second_order_control(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -75,14 +77,38 @@ double mrac_second_order_lyapunov(const double *lg_x, const double *lg_xi, const
     return 2.3333333333333*e2_*e2_ + 22.333333333333*e1_*e1_ + g*(cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) + 3.3333333333334*e1_*e2_;
 }
 
-void mrac_second_order_control_batch(size_t count, const double *x, const double *xi,
-                                     const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void mrac_second_order_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                                     const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        mrac_second_order_control(x + lg_i * 2,
-                                  xi + lg_i * 5,
-                                  r + lg_i * 1,
-                                  gains, u + lg_i * 1);
+    double lg_in[6][LG_BLOCK];
+    double lg_out[1][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 2 + 0];
+            lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
+            lg_in[2][lg_k] = lg_xi[(lg_i + lg_k) * 5 + 2];
+            lg_in[3][lg_k] = lg_xi[(lg_i + lg_k) * 5 + 3];
+            lg_in[4][lg_k] = lg_xi[(lg_i + lg_k) * 5 + 4];
+            lg_in[5][lg_k] = lg_r[(lg_i + lg_k) * 1 + 0];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double x1 = lg_in[0][lg_k];
+            const double x2 = lg_in[1][lg_k];
+            const double k1_hat = lg_in[2][lg_k];
+            const double k2_hat = lg_in[3][lg_k];
+            const double kr_hat = lg_in[4][lg_k];
+            const double r = lg_in[5][lg_k];
+            lg_out[0][lg_k] = k1_hat*x1 + k2_hat*x2 + kr_hat*r;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        mrac_second_order_control(lg_x + lg_i * 2, lg_xi + lg_i * 5, lg_r + lg_i * 1, lg_gains, lg_u + lg_i * 1);
     }
 }

@@ -41,6 +41,7 @@ GAINS = {'gamma': 10.0}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -65,8 +66,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -74,31 +98,30 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 2, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    k1_hat = lg_xi[..., 2]
-    k2_hat = lg_xi[..., 3]
-    kr_hat = lg_xi[..., 4]
-    r = lg_r[..., 0]
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = k1_hat*x1 + k2_hat*x2 + kr_hat*r
-    return lg_res
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1), (1, 2), (1, 3), (1, 4), (2, 0))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
+    return ()
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply):
+    """One chunk: 5 operations on 2 work rows."""
+    x1, x2, k1_hat, k2_hat, kr_hat, r = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(k1_hat, x1, lg_w0)
+    lg_multiply(k2_hat, x2, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(kr_hat, r, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -106,39 +129,45 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (5,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 5)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _xi_dot_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 2, 5)
+    return lg_out.reshape(lg_shape + (5,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    x1_m = lg_xi[..., 0]
-    x2_m = lg_xi[..., 1]
-    r = lg_r[..., 0]
+
+_XI_DOT_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1), (2, 0))
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
     gamma = lg_g[0]
-    e1_ = x1 - x1_m
-    e2_ = x2 - x2_m
-    ePb_ = 1.6666666666667*e1_ + 2.3333333333333*e2_
-    cse0_ = ePb_*gamma
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (5,))
-    lg_res[..., 0] = x2_m
-    lg_res[..., 1] = -6.0*x1_m - 5.0*x2_m + 6.0*r
-    lg_res[..., 2] = -cse0_*x1
-    lg_res[..., 3] = -cse0_*x2
-    lg_res[..., 4] = -cse0_*r
-    return lg_res
+    return (gamma,)
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 18 operations on 2 work rows."""
+    x1, x2, x1_m, x2_m, r = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4 = lg_o
+    gamma, = lg_s
+    lg_multiply(r, 6.0, lg_w0)
+    lg_multiply(x1_m, 6.0, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
+    lg_multiply(x2_m, 5.0, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_o1)
+    lg_subtract(x1, x1_m, lg_w1)
+    lg_multiply(lg_w1, 1.6666666666667, lg_w1)
+    lg_subtract(x2, x2_m, lg_w0)
+    lg_multiply(lg_w0, 2.3333333333333, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w1)
+    lg_multiply(lg_w1, x1, lg_w0)
+    lg_negative(lg_w0, lg_o2)
+    lg_multiply(lg_w1, x2, lg_w0)
+    lg_negative(lg_w0, lg_o3)
+    lg_multiply(lg_w1, r, lg_w1)
+    lg_negative(lg_w1, lg_o4)
+    np.copyto(lg_o0, x2_m)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -147,40 +176,54 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
     lg_theta = _array(theta, 3, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 6, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    x1_m = lg_xi[..., 0]
-    x2_m = lg_xi[..., 1]
-    k1_hat = lg_xi[..., 2]
-    k2_hat = lg_xi[..., 3]
-    kr_hat = lg_xi[..., 4]
-    a1 = lg_theta[..., 0]
-    a2 = lg_theta[..., 1]
-    g = lg_theta[..., 2]
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (3, 0), (3, 1), (3, 2))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
     gamma = lg_g[0]
-    e1_ = x1 - x1_m
-    e2_ = x2 - x2_m
     cse0_ = 1.0/gamma
-    cse1_ = 1.0/g
-    lyapunov_b0_ = -k1_hat + cse1_*(-6.0 + a1)
-    lyapunov_b1_ = -k2_hat + cse1_*(-5.0 + a2)
-    lyapunov_b2_ = -kr_hat + 6.0*cse1_
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = 2.3333333333333*e2_*e2_ + 22.333333333333*e1_*e1_ + g*(cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) + 3.3333333333334*e1_*e2_
-    return lg_res
+    return (cse0_,)
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 29 operations on 6 work rows."""
+    x1, x2, x1_m, x2_m, k1_hat, k2_hat, kr_hat, a1, a2, g = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5 = lg_w
+    lg_o0, = lg_o
+    cse0_, = lg_s
+    lg_subtract(x2, x2_m, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w1)
+    lg_multiply(lg_w1, 2.3333333333333, lg_w1)
+    lg_subtract(x1, x1_m, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w3)
+    lg_multiply(lg_w3, 22.333333333333, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_divide(1.0, g, lg_w3)
+    lg_add(a1, -6.0, lg_w4)
+    lg_multiply(lg_w3, lg_w4, lg_w4)
+    lg_subtract(lg_w4, k1_hat, lg_w4)
+    lg_multiply(lg_w4, lg_w4, lg_w4)
+    lg_multiply(lg_w4, cse0_, lg_w4)
+    lg_add(a2, -5.0, lg_w5)
+    lg_multiply(lg_w3, lg_w5, lg_w5)
+    lg_subtract(lg_w5, k2_hat, lg_w5)
+    lg_multiply(lg_w5, lg_w5, lg_w5)
+    lg_multiply(lg_w5, cse0_, lg_w5)
+    lg_add(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w3, 6.0, lg_w3)
+    lg_subtract(lg_w3, kr_hat, lg_w3)
+    lg_multiply(lg_w3, lg_w3, lg_w3)
+    lg_multiply(lg_w3, cse0_, lg_w3)
+    lg_add(lg_w4, lg_w3, lg_w4)
+    lg_multiply(g, lg_w4, lg_w4)
+    lg_add(lg_w1, lg_w4, lg_w1)
+    lg_multiply(lg_w2, lg_w0, lg_w2)
+    lg_multiply(lg_w2, 3.3333333333334, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_o0)

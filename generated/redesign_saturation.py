@@ -45,6 +45,7 @@ GAINS = {}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -69,8 +70,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -78,31 +102,41 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 4, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    u0_ = -1.0*x1 - 1.7320508075689*x2
-    LgV0_ = 2.0*x1 + 3.4641016151378*x2
-    Delta_ = 0.5 + np.abs(x1)/2.0
-    LgV0_Delta_ = Delta_*LgV0_
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = u0_ - Delta_*LgV0_Delta_/(0.05 + np.abs(LgV0_Delta_))
-    return lg_res
+
+_CONTROL_COLUMNS = ((0, 0), (0, 1))
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
+    return ()
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 16 operations on 4 work rows."""
+    x1, x2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x1, 1.0, lg_w0)
+    lg_multiply(x2, 1.7320508075689, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_absolute(x1, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_add(lg_w1, 0.5, lg_w1)
+    lg_multiply(x1, 2.0, lg_w2)
+    lg_multiply(x2, 3.4641016151378, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w1)
+    lg_absolute(lg_w2, lg_w2)
+    lg_add(lg_w2, 0.05, lg_w2)
+    lg_divide(lg_w1, lg_w2, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -110,14 +144,23 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (0,))
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 0, 0)
+    return lg_out.reshape(lg_shape + (0,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
+
+_XI_DOT_COLUMNS = ()
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
+    return ()
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
+    """One chunk: 0 operations on 0 work rows."""
     pass
-    return np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (0,))
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -126,24 +169,30 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 2, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    x1 = lg_x[..., 0]
-    x2 = lg_x[..., 1]
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = 1.7320508075689*x1*x1 + 1.7320508075689*x2*x2 + 2.0*x1*x2
-    return lg_res
+
+_LYAPUNOV_COLUMNS = ((0, 0), (0, 1))
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
+    return ()
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply):
+    """One chunk: 8 operations on 2 work rows."""
+    x1, x2 = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x1, x1, lg_w0)
+    lg_multiply(lg_w0, 1.7320508075689, lg_w0)
+    lg_multiply(x2, x2, lg_w1)
+    lg_multiply(lg_w1, 1.7320508075689, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(x1, x2, lg_w1)
+    lg_multiply(lg_w1, 2.0, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)

@@ -13,6 +13,8 @@
 
 #include "selective.h"
 
+#define LG_BLOCK 8
+
 static const double selective_default_gains[1] = { 1.0 };
 
 void selective_control(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -50,14 +52,35 @@ double selective_lyapunov(const double *lg_x, const double *lg_xi, const double 
     return x*x/2.0;
 }
 
-void selective_control_batch(size_t count, const double *x, const double *xi,
-                             const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void selective_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                             const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        selective_control(x + lg_i * 1,
-                          xi,
-                          r,
-                          gains, u + lg_i * 1);
+    const double *lg_g = lg_gains ? lg_gains : selective_default_gains;
+    const double c1 = lg_g[0];
+    (void)lg_xi;
+    (void)lg_r;
+    double lg_in[1][LG_BLOCK];
+    double lg_out[1][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 1 + 0];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double x = lg_in[0][lg_k];
+            const double cse0_ = x*x*x;
+            const double f1_ = -cse0_ + 2.0*cos(x);
+            const double alpha1_ = -cse0_ - f1_ - x*c1;
+            lg_out[0][lg_k] = alpha1_;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        selective_control(lg_x + lg_i * 1, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
 }

@@ -13,6 +13,8 @@
 
 #include "sontag_cubic.h"
 
+#define LG_BLOCK 8
+
 
 void sontag_cubic_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                           const double *lg_gains, double *lg_u)
@@ -49,14 +51,34 @@ double sontag_cubic_lyapunov(const double *lg_x, const double *lg_xi, const doub
     return x*x/2.0;
 }
 
-void sontag_cubic_control_batch(size_t count, const double *x, const double *xi,
-                                const double *r, const double *gains, double *u)
+/* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
+ * loop over the rows of the block, which the compiler vectorises. */
+void sontag_cubic_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
+                                const double *lg_r, const double *lg_gains, double *lg_u)
 {
-    size_t lg_i;
-    for (lg_i = 0; lg_i < count; ++lg_i) {
-        sontag_cubic_control(x + lg_i * 1,
-                             xi,
-                             r,
-                             gains, u + lg_i * 1);
+    (void)lg_xi;
+    (void)lg_r;
+    double lg_in[1][LG_BLOCK];
+    double lg_out[1][LG_BLOCK];
+    size_t lg_i = 0;
+    size_t lg_k;
+    for (; lg_i + LG_BLOCK <= lg_count; lg_i += LG_BLOCK) {
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 1 + 0];
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            const double x = lg_in[0][lg_k];
+            const double LfV_ = -x*x*x*x;
+            const double LgV_sq_ = x*x;
+            const double cse0_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
+            const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse0_ - LfV_)) : ((LfV_ + cse0_)/LgV_sq_)));
+            lg_out[0][lg_k] = -kappa_*x;
+        }
+        for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
+            lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
+        }
+    }
+    for (; lg_i < lg_count; ++lg_i) {
+        sontag_cubic_control(lg_x + lg_i * 1, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
 }

@@ -39,6 +39,7 @@ GAINS = {}
 
 _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
+# rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
 
 
@@ -63,8 +64,31 @@ def _array(value, size, what, names):
     return a
 
 
-def _batch(*arrays):
-    return np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+    """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
+
+    ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
+    them into contiguous input rows, and the kernel writes into ``n_work``
+    preallocated work rows and the output columns.
+    """
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    n = int(np.prod(shape, dtype=np.int64))
+    out = np.empty((n, n_out))
+    if n == 0 or n_out == 0:
+        return out, shape
+    flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    m = min(n, _CHUNK)
+    rows = list(np.empty((len(columns), m)))
+    work = list(np.empty((n_work, m)))
+    for i in range(0, n, m):
+        j = min(i + m, n)
+        if j - i < m:
+            rows = [b[:j - i] for b in rows]
+            work = [b[:j - i] for b in work]
+        for b, (a, c) in zip(rows, columns):
+            np.copyto(b, flat[a][i:j, c])
+        kernel(rows, work, [out[i:j, k] for k in range(n_out)], scalars)
+    return out, shape
 
 
 def control(x, xi, r, gains=None):
@@ -72,30 +96,36 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _control_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out
-    lg_out[...] = _control_kernel(lg_x, lg_xi, lg_r, lg_g)
-    return lg_out
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
+                                 4, 1)
+    return lg_out.reshape(lg_shape + (1,))
 
-def _control_kernel(lg_x, lg_xi, lg_r, lg_g):
-    x = lg_x[..., 0]
-    LfV_ = -x*x*x*x
-    LgV_sq_ = x*x
-    cse0_ = np.sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_)
-    kappa_ = np.where(LgV_sq_ == 0.0, 0.0, np.where(LfV_ <= 0.0, LgV_sq_/np.where(np.logical_and(np.logical_not((LgV_sq_ == 0.0)), LfV_ <= 0.0), (cse0_ - LfV_), 1.0), (LfV_ + cse0_)/np.where(np.logical_not(np.logical_or((LgV_sq_ == 0.0), LfV_ <= 0.0)), LgV_sq_, 1.0)))
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (1,))
-    lg_res[..., 0] = -kappa_*x
-    return lg_res
+
+_CONTROL_COLUMNS = ((0, 0),)
+
+
+def _control_scalars(lg_g):
+    """The quantities of control that depend on the gains only (once per call)."""
+    return ()
+
+
+def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sqrt=np.sqrt):
+    """One chunk: 11 operations on 4 work rows."""
+    x, = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x, x, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(x, x, lg_w1)
+    lg_multiply(lg_w0, lg_w0, lg_w2)
+    lg_multiply(lg_w1, lg_w1, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_sqrt(lg_w2, lg_w2)
+    np.copyto(lg_w0, np.where(lg_w1 == 0.0, 0.0, np.where(lg_w0 <= 0.0, lg_w1/np.where(np.logical_and(np.logical_not((lg_w1 == 0.0)), lg_w0 <= 0.0), (lg_w2 - lg_w0), 1.0), (lg_w0 + lg_w2)/np.where(np.logical_not(np.logical_or((lg_w1 == 0.0), lg_w0 <= 0.0)), lg_w1, 1.0))))
+    lg_multiply(lg_w0, x, lg_w0)
+    lg_negative(lg_w0, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -103,14 +133,23 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
-    lg_shape = _batch(lg_x, lg_xi, lg_r)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (0,))
-    return lg_out
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
+                                 0, 0)
+    return lg_out.reshape(lg_shape + (0,))
 
-def _xi_dot_kernel(lg_x, lg_xi, lg_r, lg_g):
+
+_XI_DOT_COLUMNS = ()
+
+
+def _xi_dot_scalars(lg_g):
+    """The quantities of xi_dot that depend on the gains only (once per call)."""
+    return ()
+
+
+def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
+    """One chunk: 0 operations on 0 work rows."""
     pass
-    return np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]) + (0,))
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -119,23 +158,24 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
-    lg_shape = _batch(lg_x, lg_xi, lg_r, lg_theta)
-    lg_g = _gains(gains)
-    lg_out = np.empty(lg_shape + (1,))
-    lg_n = int(np.prod(lg_shape, dtype=np.int64))
-    if lg_n > _CHUNK and lg_x.ndim > 1:
-        # evaluate cache-sized chunks of the flattened batch
-        lg_flat = lg_out.reshape(lg_n, 1)
-        lg_args = [np.broadcast_to(a, lg_shape + a.shape[-1:]).reshape(lg_n, a.shape[-1])
-                   for a in (lg_x, lg_xi, lg_r, lg_theta)]
-        for lg_i in range(0, lg_n, _CHUNK):
-            lg_flat[lg_i:lg_i + _CHUNK] = _lyapunov_kernel(*(a[lg_i:lg_i + _CHUNK] for a in lg_args), lg_g)
-        return lg_out[..., 0]
-    lg_out[...] = _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g)
-    return lg_out[..., 0]
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+                                 (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
+                                 1, 1)
+    return lg_out.reshape(lg_shape)
 
-def _lyapunov_kernel(lg_x, lg_xi, lg_r, lg_theta, lg_g):
-    x = lg_x[..., 0]
-    lg_res = np.empty(np.broadcast_shapes(lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1], lg_theta.shape[:-1]) + (1,))
-    lg_res[..., 0] = x*x/2.0
-    return lg_res
+
+_LYAPUNOV_COLUMNS = ((0, 0),)
+
+
+def _lyapunov_scalars(lg_g):
+    """The quantities of lyapunov that depend on the gains only (once per call)."""
+    return ()
+
+
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_multiply=np.multiply):
+    """One chunk: 2 operations on 1 work rows."""
+    x, = lg_in
+    lg_w0, = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x, x, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_o0)

@@ -6,9 +6,12 @@ import importlib.resources
 import jinja2
 
 from .ir import ControllerIR, FunctionIR
-from .printers import CPrinter, NumPyPrinter, number_literal
+from .printers import CPrinter, NumPyKernelPrinter, number_literal
 
 _ENV = None
+
+# Rows per chunk of the generated NumPy functions (see benchmarks/evaluate.py).
+NUMPY_CHUNK = 4096
 
 
 def environment() -> jinja2.Environment:
@@ -48,26 +51,39 @@ _DOCS = {
 }
 
 
+def _unpack(names, source) -> str:
+    """``a, b, c = source`` (``a, = source`` for one name; nothing for none)."""
+    if not names:
+        return ""
+    return f"{', '.join(names)}{',' if len(names) == 1 else ''} = {source}"
+
+
 def _numpy_function(ir: ControllerIR, f: FunctionIR) -> dict:
-    pr = NumPyPrinter()
-    arrays = {"x": "lg_x", "xi": "lg_xi", "r": "lg_r", "theta": "lg_theta"}
-    body = []
-    for arr, items in f.reads.items():
-        for i, name in items:
-            body.append(f"{name} = {arrays[arr]}[..., {i}]")
-    for i, name in f.gains:
-        body.append(f"{name} = lg_g[{i}]")
-    for a in f.assignments:
-        body.append(f"{a.name} = {pr.doprint(a.expr)}")
-    outputs = [pr.doprint(e) for e in f.outputs]
-    shape_args = "lg_x.shape[:-1], lg_xi.shape[:-1], lg_r.shape[:-1]"
+    arrays = ["x", "xi", "r"] + (["theta"] if f.name == "lyapunov" else [])
+    k = NumPyKernelPrinter(f, ()).lower()
     if f.name == "lyapunov":
-        shape_args += ", lg_theta.shape[:-1]"
         sig = "lyapunov(x, xi, r, theta, gains=None)"
     else:
         sig = f"{f.name}(x, xi, r, gains=None)"
-    return dict(name=f.name, signature=sig, doc=_DOCS[f.name], body=body or ["pass"],
-                outputs=outputs, n_out=len(outputs), shape_args=shape_args)
+    gains = [f"{name} = lg_g[{i}]" for i, name in f.gains]
+    columns = ", ".join(f"({arrays.index(arr)}, {i})" for arr, i, _ in k.inputs)
+    columns = f"({columns}{',' if len(k.inputs) == 1 else ''})"
+    unpack = [line for line in (
+        _unpack([n for _, _, n in k.inputs], "lg_in"),
+        _unpack([f"lg_w{i}" for i in range(k.n_work)], "lg_w"),
+        _unpack([f"lg_o{i}" for i in range(k.n_out)], "lg_o"),
+        _unpack(k.scalars, "lg_s")) if line]
+    ufuncs = ", ".join(f"lg_{u}=np.{u}" for u in k.ufuncs)
+    return dict(name=f.name, signature=sig, doc=_DOCS[f.name], arrays=arrays,
+                scalar_body=gains + k.scalar_lines, scalars=_tuple_text(k.scalars),
+                columns=columns, n_work=k.n_work, n_out=k.n_out, unpack=unpack,
+                body=k.lines, ufuncs=ufuncs, calls=k.calls)
+
+
+def _tuple_text(names) -> str:
+    if not names:
+        return "()"
+    return "(" + ", ".join(names) + ("," if len(names) == 1 else "") + ")"
 
 
 def render_numpy(ir: ControllerIR) -> str:
@@ -76,7 +92,7 @@ def render_numpy(ir: ControllerIR) -> str:
     gains = "{" + ", ".join(f"{n!r}: {number_literal(v)}" for n, v in ir.gains) + "}"
     funcs = [_numpy_function(ir, f) for f in ir.functions]
     return env.get_template(tpl).render(
-        ir=ir, header=header(ir, tpl, "#"), functions=funcs, gains_repr=gains,
+        ir=ir, header=header(ir, tpl, "#"), functions=funcs, gains_repr=gains, chunk=NUMPY_CHUNK,
         tuple_repr=_tuple_repr, float_tuple=_float_tuple)
 
 
@@ -130,6 +146,46 @@ def _c_function(ir: ControllerIR, f: FunctionIR, p: str) -> dict:
     return dict(signature=sig, prologue=prologue, body=body, outputs=outputs)
 
 
+# Rows per block of the C batch function: the law runs on a block in a loop over its
+# rows, which gcc -O3 vectorises (8 doubles = one AVX-512 register, two AVX2 ones).
+C_BLOCK = 8
+
+
+def _c_batch(ir: ControllerIR, f: FunctionIR, p: str) -> dict:
+    """The block-vectorised ``<name>_control_batch``.
+
+    Each block of C_BLOCK rows is transposed into one small array per input column;
+    the straight-line law then runs in a loop over the block's rows, reading and
+    writing those arrays with unit stride, so the compiler turns every operation into
+    a vector instruction. Rows past the last full block use ``<name>_control``.
+    """
+    pr = CPrinter()
+    sizes = {"x": len(ir.states), "xi": len(ir.controller_states), "r": len(ir.reference)}
+    B = "LG_BLOCK"
+    prologue, load, rows = [], [], []
+    if f.gains:
+        prologue.append(f"const double *lg_g = lg_gains ? lg_gains : {p}_default_gains;")
+    for i, name in f.gains:
+        prologue.append(f"const double {name} = lg_g[{i}];")
+    columns = [(arr, i, name) for arr in ("x", "xi", "r") for i, name in f.reads.get(arr, [])]
+    for arr in ("x", "xi", "r"):
+        if not f.reads.get(arr):
+            prologue.append(f"(void)lg_{arr};")
+    for c, (arr, i, name) in enumerate(columns):
+        load.append(f"lg_in[{c}][lg_k] = lg_{arr}[(lg_i + lg_k) * {sizes[arr]} + {i}];")
+        rows.append(f"const double {name} = lg_in[{c}][lg_k];")
+    rows += [f"const double {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
+    n_out = len(f.outputs)
+    rows += [f"lg_out[{k}][lg_k] = {pr.doprint(e)};" for k, e in enumerate(f.outputs)]
+    store = [f"lg_u[(lg_i + lg_k) * {n_out} + {k}] = lg_out[{k}][lg_k];" for k in range(n_out)]
+    tail = ", ".join([f"lg_x + lg_i * {sizes['x']}",
+                      f"lg_xi + lg_i * {sizes['xi']}" if sizes["xi"] else "lg_xi",
+                      f"lg_r + lg_i * {sizes['r']}" if sizes["r"] else "lg_r",
+                      "lg_gains", f"lg_u + lg_i * {n_out}"])
+    return dict(prologue=prologue, n_in=len(columns), n_out=n_out, load=load, rows=rows,
+                store=store, tail=f"{p}_control({tail});", block=C_BLOCK, B=B)
+
+
 def render_c(ir: ControllerIR) -> tuple:
     env = environment()
     p = ir.name
@@ -141,6 +197,7 @@ def render_c(ir: ControllerIR) -> tuple:
     h = env.get_template("c/controller.h.jinja").render(
         header=header(ir, "c/controller.h.jinja", "/*"), **ctx)
     funcs = [_c_function(ir, f, p) for f in ir.functions]
+    batch = _c_batch(ir, ir.function("control"), p)
     c = env.get_template("c/controller.c.jinja").render(
-        header=header(ir, "c/controller.c.jinja", "/*"), functions=funcs, **ctx)
+        header=header(ir, "c/controller.c.jinja", "/*"), functions=funcs, batch=batch, **ctx)
     return c, h
