@@ -305,9 +305,6 @@ class Kernel:
         self.calls = calls          # ufunc calls per chunk
 
 
-SCHEDULE = True
-
-
 class NumPyKernelPrinter:
     """Lower a FunctionIR to three-address ufunc calls over reusable buffers.
 
@@ -546,8 +543,7 @@ class NumPyKernelPrinter:
         self.ops = order
 
     def _allocate(self, inputs, input_regs, outs) -> Kernel:
-        if SCHEDULE:
-            self._schedule(outs)
+        self._schedule(outs)
         ops = self.ops
         end = len(ops)
         last = {}
