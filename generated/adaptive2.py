@@ -24,6 +24,8 @@ xi (..., 4), r (..., 0), theta (..., 2).
 
 Total ops: 99 (control 27, xi_dot 25, lyapunov 47)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2')
@@ -93,6 +95,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  4, 1)
@@ -109,6 +116,24 @@ def _control_scalars(lg_g):
     gamma_1_1 = lg_g[2]
     lg_s0 = -c1
     return (c1, c2, gamma_1_1, lg_s0)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    a_hat1, _, a_hat2, b_hat2 = lg_xi.tolist()
+    c1, c2, gamma_1_1, _, _, _ = lg_g.tolist()
+    phi1_a_ = x1*x1
+    phi2_a_ = math.sin(x1)
+    phi2_b_ = x1*x2
+    alpha1_ = -a_hat1*phi1_a_ - x1*c1
+    z2_ = x2 - alpha1_
+    dphi1_a_dx1_ = 2.0*x1
+    dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_
+    w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_
+    dalpha1_da_hat1_ = -phi1_a_
+    alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1
+    return [alpha2_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -150,6 +175,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  5, 4)
@@ -168,6 +198,23 @@ def _xi_dot_scalars(lg_g):
     gamma_2_2 = lg_g[5]
     lg_s0 = -c1
     return (c1, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2, lg_s0)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    a_hat1, _, _, _ = lg_xi.tolist()
+    c1, _, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2 = lg_g.tolist()
+    phi1_a_ = x1*x1
+    phi2_a_ = math.sin(x1)
+    phi2_b_ = x1*x2
+    alpha1_ = -a_hat1*phi1_a_ - x1*c1
+    z2_ = x2 - alpha1_
+    dphi1_a_dx1_ = 2.0*x1
+    dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_
+    w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_
+    cse0_ = phi1_a_*x1
+    return [cse0_*gamma_1_1, cse0_*gamma_2_1, z2_*(gamma_1_1*w2_a_ + gamma_1_2*phi2_b_), z2_*(gamma_2_1*w2_a_ + gamma_2_2*phi2_b_)]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -208,6 +255,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 2, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  5, 1)
@@ -230,6 +282,26 @@ def _lyapunov_scalars(lg_g):
     cse8_ = cse3_*gamma_1_2
     lg_s0 = cse3_*gamma_2_2
     return (c1, cse4_, cse7_, cse8_, lg_s0)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    a_hat1, b_hat1, a_hat2, b_hat2 = lg_xi.tolist()
+    a, b = lg_theta.tolist()
+    c1, _, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2 = lg_g.tolist()
+    cse0_ = x1*x1
+    alpha1_ = -a_hat1*cse0_ - x1*c1
+    z2_ = x2 - alpha1_
+    cse1_ = a - a_hat1
+    cse2_ = b - b_hat1
+    cse3_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1)
+    cse4_ = cse3_*gamma_2_1
+    cse5_ = a - a_hat2
+    cse6_ = b - b_hat2
+    cse7_ = cse3_*gamma_1_1
+    cse8_ = cse3_*gamma_1_2
+    return cse0_/2.0 + z2_*z2_/2.0 + cse1_*(-cse2_*cse4_ + cse1_*cse3_*gamma_2_2)/2.0 + cse2_*(cse2_*cse7_ - cse1_*cse8_)/2.0 + cse5_*(-cse4_*cse6_ + cse3_*cse5_*gamma_2_2)/2.0 + cse6_*(cse6_*cse7_ - cse5_*cse8_)/2.0
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):

@@ -30,6 +30,8 @@ xi (..., 1), r (..., 3), theta (..., 1).
 
 Total ops: 54 (control 22, xi_dot 16, lyapunov 16)
 """
+import math
+
 import numpy as np
 
 STATES = ('q1', 'q1_dot')
@@ -99,6 +101,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 3, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  4, 1)
@@ -113,6 +120,23 @@ def _control_scalars(lg_g):
     Lambda = lg_g[0]
     K = lg_g[1]
     return (K, Lambda)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q1_dot = lg_x.tolist()
+    mp_hat, = lg_xi.tolist()
+    q1_d, q1_d_d1, q1_d_d2 = lg_r.tolist()
+    Lambda, K, _ = lg_g.tolist()
+    e1_ = q1 - q1_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    cse0_ = math.sin(q1)
+    Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0
+    Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0
+    u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K
+    return [u1_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -146,6 +170,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 3, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  2, 1)
@@ -161,6 +190,19 @@ def _xi_dot_scalars(lg_g):
     gamma = lg_g[2]
     lg_s0 = -gamma
     return (Lambda, lg_s0)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q1_dot = lg_x.tolist()
+    q1_d, q1_d_d1, q1_d_d2 = lg_r.tolist()
+    Lambda, _, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*math.sin(q1)/500.0
+    return [-Y1_1_*s1_*gamma]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -190,6 +232,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 3, "r", REFERENCE)
     lg_theta = _array(theta, 1, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  2, 1)
@@ -205,6 +252,21 @@ def _lyapunov_scalars(lg_g):
     gamma = lg_g[2]
     lg_s0 = 1.0/(2.0*gamma)
     return (Lambda, lg_s0)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    q1, q1_dot = lg_x.tolist()
+    mp_hat, = lg_xi.tolist()
+    q1_d, q1_d_d1, _ = lg_r.tolist()
+    mp, = lg_theta.tolist()
+    Lambda, _, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    s1_ = q1_dot - qr1_d1_
+    D11_ = 0.12 + 9.0*mp/25.0
+    lyapunov_b0_ = mp - mp_hat
+    return D11_*s1_*s1_/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma)
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):

@@ -31,6 +31,8 @@ xi (..., 2), r (..., 6), theta (..., 2).
 
 Total ops: 178 (control 68, xi_dot 68, lyapunov 42)
 """
+import math
+
 import numpy as np
 
 STATES = ('q1', 'q2', 'q1_dot', 'q2_dot')
@@ -100,6 +102,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 6, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  9, 2)
@@ -116,6 +123,37 @@ def _control_scalars(lg_g):
     K1 = lg_g[2]
     K2 = lg_g[3]
     return (K1, K2, Lambda1, Lambda2)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    m1_hat, m2_hat = lg_xi.tolist()
+    q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2 = lg_r.tolist()
+    Lambda1, Lambda2, K1, K2, _ = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda1
+    qr2_d1_ = q2_d_d1 - e2_*Lambda2
+    qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1)
+    qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    cse0_ = math.cos(q1)
+    cse1_ = 981.0*cse0_/100.0
+    Y1_1_ = cse1_ + qr1_d2_
+    cse2_ = math.cos(q2)
+    cse3_ = 4.0*cse2_/5.0
+    cse4_ = math.sin(q2)
+    cse5_ = 4.0*cse4_/5.0
+    cse6_ = cse5_*qr2_d1_
+    cse7_ = cse5_*qr1_d1_
+    cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*math.sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0
+    Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0
+    Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot
+    u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1
+    u2_ = Y2_2_*m2_hat - s2_*K2
+    return [u1_, u2_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -190,6 +228,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 6, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  10, 2)
@@ -205,6 +248,35 @@ def _xi_dot_scalars(lg_g):
     Lambda2 = lg_g[1]
     gamma = lg_g[4]
     return (Lambda1, Lambda2, gamma)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2 = lg_r.tolist()
+    Lambda1, Lambda2, _, _, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda1
+    qr2_d1_ = q2_d_d1 - e2_*Lambda2
+    qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1)
+    qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    cse0_ = math.cos(q1)
+    cse1_ = 981.0*cse0_/100.0
+    Y1_1_ = cse1_ + qr1_d2_
+    cse2_ = math.cos(q2)
+    cse3_ = 4.0*cse2_/5.0
+    cse4_ = math.sin(q2)
+    cse5_ = 4.0*cse4_/5.0
+    cse6_ = cse5_*qr2_d1_
+    cse7_ = cse5_*qr1_d1_
+    cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*math.sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0
+    Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0
+    Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot
+    cse9_ = s1_*gamma
+    return [-Y1_1_*cse9_, -Y1_2_*cse9_ - Y2_2_*s2_*gamma]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -280,6 +352,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 6, "r", REFERENCE)
     lg_theta = _array(theta, 2, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  7, 1)
@@ -296,6 +373,29 @@ def _lyapunov_scalars(lg_g):
     gamma = lg_g[4]
     cse2_ = 1.0/(2.0*gamma)
     return (Lambda1, Lambda2, cse2_)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    m1_hat, m2_hat = lg_xi.tolist()
+    q1_d, q2_d, q1_d_d1, q2_d_d1, _, _ = lg_r.tolist()
+    m1, m2 = lg_theta.tolist()
+    Lambda1, Lambda2, _, _, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda1
+    qr2_d1_ = q2_d_d1 - e2_*Lambda2
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    cse0_ = m2*math.cos(q2)
+    D11_ = m1 + 8.0*cse0_/5.0 + 41.0*m2/25.0
+    cse1_ = 16.0*m2/25.0
+    D12_ = cse1_ + 4.0*cse0_/5.0
+    cse2_ = 1.0/(2.0*gamma)
+    lyapunov_b0_ = m1 - m1_hat
+    lyapunov_b1_ = m2 - m2_hat
+    return cse2_*lyapunov_b0_*lyapunov_b0_ + cse2_*lyapunov_b1_*lyapunov_b1_ + s1_*(D11_*s1_ + D12_*s2_)/2.0 + s2_*(D12_*s1_ + cse1_*s2_)/2.0
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_subtract=np.subtract):

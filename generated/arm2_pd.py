@@ -31,6 +31,8 @@ xi (..., 0), r (..., 2), theta (..., 0).
 
 Total ops: 59 (control 28, xi_dot 0, lyapunov 31)
 """
+import math
+
 import numpy as np
 
 STATES = ('q1', 'q2', 'q1_dot', 'q2_dot')
@@ -100,6 +102,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  5, 2)
@@ -116,6 +123,23 @@ def _control_scalars(lg_g):
     Kd1 = lg_g[2]
     Kd2 = lg_g[3]
     return (Kd1, Kd2, Kp1, Kp2)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    q1_d, q2_d = lg_r.tolist()
+    Kp1, Kp2, Kd1, Kd2 = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    cse0_ = math.cos(q1)
+    cse1_ = 157.0*math.sin(q1)*math.sin(q2)/20.0
+    cse2_ = math.cos(q2)
+    G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0
+    G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0
+    u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1
+    u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2
+    return [u1_, u2_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -155,6 +179,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 4, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  0, 0)
@@ -169,6 +198,11 @@ def _xi_dot_scalars(lg_g):
     return ()
 
 
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    return []
+
+
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
     """One chunk: 0 operations on 0 work rows."""
     pass
@@ -180,6 +214,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  3, 1)
@@ -196,6 +235,19 @@ def _lyapunov_scalars(lg_g):
     lg_s0 = Kp1/2.0
     lg_s1 = Kp2/2.0
     return (lg_s0, lg_s1)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    q1_d, q2_d = lg_r.tolist()
+    Kp1, Kp2, _, _ = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    cse0_ = math.cos(q2)
+    D11_ = 2.6 + 8.0*cse0_/5.0
+    D12_ = 0.64 + 4.0*cse0_/5.0
+    return q1_dot*(D11_*q1_dot + D12_*q2_dot)/2.0 + q2_dot*(16.0*q2_dot/25.0 + D12_*q1_dot)/2.0 + Kp1*e1_*e1_/2.0 + Kp2*e2_*e2_/2.0
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_subtract=np.subtract):

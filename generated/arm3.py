@@ -34,6 +34,8 @@ xi (..., 5), r (..., 9), theta (..., 6).
 
 Total ops: 603 (control 246, xi_dot 246, lyapunov 111)
 """
+import math
+
 import numpy as np
 
 STATES = ('q1', 'q2', 'q3', 'q1_dot', 'q2_dot', 'q3_dot')
@@ -103,6 +105,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 6, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 9, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  34, 3)
@@ -119,6 +126,74 @@ def _control_scalars(lg_g):
     K2 = lg_g[2]
     K3 = lg_g[3]
     return (K1, K2, K3, Lambda)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot = lg_x.tolist()
+    theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat = lg_xi.tolist()
+    q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, q1_d_d2, q2_d_d2, q3_d_d2 = lg_r.tolist()
+    Lambda, K1, K2, K3, _ = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    e3_ = q3 - q3_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    qr2_d1_ = q2_d_d1 - e2_*Lambda
+    qr3_d1_ = q3_d_d1 - e3_*Lambda
+    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
+    qr2_d2_ = q2_d_d2 - Lambda*(q2_dot - q2_d_d1)
+    qr3_d2_ = q3_d_d2 - Lambda*(q3_dot - q3_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    s3_ = q3_dot - qr3_d1_
+    cse0_ = qr1_d2_ + qr2_d2_
+    cse1_ = cse0_ + qr3_d2_
+    cse2_ = 4.0*qr2_d2_/25.0
+    cse3_ = math.cos(q2)
+    cse4_ = 2.0*qr2_d2_/5.0
+    cse5_ = 4.0*cse3_*qr1_d2_/5.0
+    cse6_ = math.sin(q2)
+    cse7_ = 2.0*cse6_/5.0
+    cse8_ = q1_dot*qr2_d1_
+    cse9_ = cse7_*q2_dot
+    Y1_4_ = cse2_ + cse5_ + 29.0*qr1_d2_/25.0 + cse3_*cse4_ - cse7_*cse8_ - cse9_*qr1_d1_ - cse9_*qr2_d1_
+    cse10_ = math.cos(q3)
+    cse11_ = math.sin(q3)
+    cse12_ = cse11_*cse6_
+    cse13_ = cse12_*qr1_d2_
+    cse14_ = cse12_/4.0
+    cse16_ = q1_dot*qr3_d1_
+    cse15_ = cse11_/5.0
+    cse17_ = cse15_*cse16_
+    cse18_ = cse15_*qr3_d1_
+    cse19_ = cse18_*q2_dot
+    cse20_ = cse15_*q3_dot
+    cse21_ = cse20_*qr1_d1_
+    cse22_ = cse20_*qr2_d1_
+    cse23_ = cse18_*q3_dot
+    cse24_ = 4.0*cse6_/5.0
+    cse25_ = cse24_*q2_dot
+    cse26_ = cse11_*cse3_/4.0
+    cse27_ = cse10_*cse6_/4.0
+    cse28_ = q2_dot*qr1_d1_
+    cse29_ = q2_dot*qr2_d1_
+    cse30_ = q2_dot*qr3_d1_
+    cse31_ = q3_dot*qr1_d1_
+    cse32_ = q3_dot*qr2_d1_
+    cse33_ = q3_dot*qr3_d1_
+    Y1_5_ = -cse17_ - cse19_ - cse21_ - cse22_ - cse23_ - cse13_/2.0 + qr3_d2_/16.0 + 281.0*qr2_d2_/400.0 + 681.0*qr1_d2_/400.0 - cse14_*qr2_d2_ - cse14_*qr3_d2_ - cse16_*cse26_ - cse16_*cse27_ - cse24_*cse8_ - cse25_*qr1_d1_ - cse25_*qr2_d1_ - cse26_*cse28_ - cse26_*cse29_ - cse26_*cse30_ - cse26_*cse31_ - cse26_*cse32_ - cse26_*cse33_ - cse26_*cse8_ - cse27_*cse28_ - cse27_*cse29_ - cse27_*cse30_ - cse27_*cse31_ - cse27_*cse32_ - cse27_*cse33_ - cse27_*cse8_ + cse10_*qr3_d2_/5.0 + 2.0*cse10_*qr1_d2_/5.0 + 2.0*cse10_*qr2_d2_/5.0 + 4.0*cse3_*qr2_d2_/5.0 + 8.0*cse3_*qr1_d2_/5.0 + cse10_*cse3_*qr1_d2_/2.0 + cse10_*cse3_*qr2_d2_/4.0 + cse10_*cse3_*qr3_d2_/4.0
+    cse34_ = 2.0*qr1_d2_/5.0
+    cse35_ = q1_dot*qr1_d1_
+    Y2_4_ = cse2_ + 4.0*qr1_d2_/25.0 + cse34_*cse3_ + cse35_*cse7_
+    cse36_ = cse10_/5.0
+    cse37_ = -cse13_/4.0 + qr3_d2_/16.0 + cse26_*cse35_ + cse27_*cse35_ + cse10_*cse3_*qr1_d2_/4.0
+    Y2_5_ = cse37_ + cse5_ - cse17_ - cse19_ - cse21_ - cse22_ - cse23_ + 281.0*qr1_d2_/400.0 + 281.0*qr2_d2_/400.0 + cse10_*cse34_ + cse10_*cse4_ + cse24_*cse35_ + cse36_*qr3_d2_
+    cse38_ = cse15_*q2_dot
+    Y3_5_ = cse37_ + qr1_d2_/16.0 + qr2_d2_/16.0 + cse15_*cse35_ + cse15_*cse8_ + cse36_*qr1_d2_ + cse36_*qr2_d2_ + cse38_*qr1_d1_ + cse38_*qr2_d1_
+    u1_ = I2_hat*cse0_ + I3_hat*cse1_ + Y1_4_*m2_hat + Y1_5_*m3_hat + qr1_d2_*theta1_hat - s1_*K1
+    u2_ = I2_hat*cse0_ + I3_hat*cse1_ + Y2_4_*m2_hat + Y2_5_*m3_hat - s2_*K2
+    u3_ = I3_hat*cse1_ + Y3_5_*m3_hat - s3_*K3
+    return [u1_, u2_, u3_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -364,6 +439,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 6, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 9, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  33, 5)
@@ -378,6 +458,73 @@ def _xi_dot_scalars(lg_g):
     Lambda = lg_g[0]
     gamma = lg_g[4]
     return (Lambda, gamma)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot = lg_x.tolist()
+    q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, q1_d_d2, q2_d_d2, q3_d_d2 = lg_r.tolist()
+    Lambda, _, _, _, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    e3_ = q3 - q3_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    qr2_d1_ = q2_d_d1 - e2_*Lambda
+    qr3_d1_ = q3_d_d1 - e3_*Lambda
+    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
+    qr2_d2_ = q2_d_d2 - Lambda*(q2_dot - q2_d_d1)
+    qr3_d2_ = q3_d_d2 - Lambda*(q3_dot - q3_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    s3_ = q3_dot - qr3_d1_
+    cse0_ = qr1_d2_ + qr2_d2_
+    cse1_ = cse0_ + qr3_d2_
+    cse2_ = 4.0*qr2_d2_/25.0
+    cse3_ = math.cos(q2)
+    cse4_ = 2.0*qr2_d2_/5.0
+    cse5_ = 4.0*cse3_*qr1_d2_/5.0
+    cse6_ = math.sin(q2)
+    cse7_ = 2.0*cse6_/5.0
+    cse8_ = q1_dot*qr2_d1_
+    cse9_ = cse7_*q2_dot
+    Y1_4_ = cse2_ + cse5_ + 29.0*qr1_d2_/25.0 + cse3_*cse4_ - cse7_*cse8_ - cse9_*qr1_d1_ - cse9_*qr2_d1_
+    cse10_ = math.cos(q3)
+    cse11_ = math.sin(q3)
+    cse12_ = cse11_*cse6_
+    cse13_ = cse12_*qr1_d2_
+    cse14_ = cse12_/4.0
+    cse16_ = q1_dot*qr3_d1_
+    cse15_ = cse11_/5.0
+    cse17_ = cse15_*cse16_
+    cse18_ = cse15_*qr3_d1_
+    cse19_ = cse18_*q2_dot
+    cse20_ = cse15_*q3_dot
+    cse21_ = cse20_*qr1_d1_
+    cse22_ = cse20_*qr2_d1_
+    cse23_ = cse18_*q3_dot
+    cse24_ = 4.0*cse6_/5.0
+    cse25_ = cse24_*q2_dot
+    cse26_ = cse11_*cse3_/4.0
+    cse27_ = cse10_*cse6_/4.0
+    cse28_ = q2_dot*qr1_d1_
+    cse29_ = q2_dot*qr2_d1_
+    cse30_ = q2_dot*qr3_d1_
+    cse31_ = q3_dot*qr1_d1_
+    cse32_ = q3_dot*qr2_d1_
+    cse33_ = q3_dot*qr3_d1_
+    Y1_5_ = -cse17_ - cse19_ - cse21_ - cse22_ - cse23_ - cse13_/2.0 + qr3_d2_/16.0 + 281.0*qr2_d2_/400.0 + 681.0*qr1_d2_/400.0 - cse14_*qr2_d2_ - cse14_*qr3_d2_ - cse16_*cse26_ - cse16_*cse27_ - cse24_*cse8_ - cse25_*qr1_d1_ - cse25_*qr2_d1_ - cse26_*cse28_ - cse26_*cse29_ - cse26_*cse30_ - cse26_*cse31_ - cse26_*cse32_ - cse26_*cse33_ - cse26_*cse8_ - cse27_*cse28_ - cse27_*cse29_ - cse27_*cse30_ - cse27_*cse31_ - cse27_*cse32_ - cse27_*cse33_ - cse27_*cse8_ + cse10_*qr3_d2_/5.0 + 2.0*cse10_*qr1_d2_/5.0 + 2.0*cse10_*qr2_d2_/5.0 + 4.0*cse3_*qr2_d2_/5.0 + 8.0*cse3_*qr1_d2_/5.0 + cse10_*cse3_*qr1_d2_/2.0 + cse10_*cse3_*qr2_d2_/4.0 + cse10_*cse3_*qr3_d2_/4.0
+    cse34_ = 2.0*qr1_d2_/5.0
+    cse35_ = q1_dot*qr1_d1_
+    Y2_4_ = cse2_ + 4.0*qr1_d2_/25.0 + cse34_*cse3_ + cse35_*cse7_
+    cse36_ = cse10_/5.0
+    cse37_ = -cse13_/4.0 + qr3_d2_/16.0 + cse26_*cse35_ + cse27_*cse35_ + cse10_*cse3_*qr1_d2_/4.0
+    Y2_5_ = cse37_ + cse5_ - cse17_ - cse19_ - cse21_ - cse22_ - cse23_ + 281.0*qr1_d2_/400.0 + 281.0*qr2_d2_/400.0 + cse10_*cse34_ + cse10_*cse4_ + cse24_*cse35_ + cse36_*qr3_d2_
+    cse38_ = cse15_*q2_dot
+    Y3_5_ = cse37_ + qr1_d2_/16.0 + qr2_d2_/16.0 + cse15_*cse35_ + cse15_*cse8_ + cse36_*qr1_d2_ + cse36_*qr2_d2_ + cse38_*qr1_d1_ + cse38_*qr2_d1_
+    cse39_ = s1_*gamma
+    cse40_ = s2_*gamma
+    cse41_ = s3_*gamma
+    return [-cse39_*qr1_d2_, -cse0_*cse39_ - cse0_*cse40_, -cse1_*cse39_ - cse1_*cse40_ - cse1_*cse41_, -Y1_4_*cse39_ - Y2_4_*cse40_, -Y1_5_*cse39_ - Y2_5_*cse40_ - Y3_5_*cse41_]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -624,6 +771,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 9, "r", REFERENCE)
     lg_theta = _array(theta, 6, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  11, 1)
@@ -639,6 +791,46 @@ def _lyapunov_scalars(lg_g):
     gamma = lg_g[4]
     cse12_ = 1.0/(2.0*gamma)
     return (Lambda, cse12_)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot = lg_x.tolist()
+    theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat = lg_xi.tolist()
+    q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, _, _, _ = lg_r.tolist()
+    m1, m2, m3, I1, I2, I3 = lg_theta.tolist()
+    Lambda, _, _, _, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    e3_ = q3 - q3_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    qr2_d1_ = q2_d_d1 - e2_*Lambda
+    qr3_d1_ = q3_d_d1 - e3_*Lambda
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    s3_ = q3_dot - qr3_d1_
+    cse0_ = math.cos(q2)
+    cse1_ = cse0_*m2
+    cse2_ = cse0_*m3
+    cse3_ = m3*math.cos(q3)
+    cse4_ = cse0_*cse3_
+    cse5_ = m3*math.sin(q2)*math.sin(q3)
+    cse6_ = I1 + m1/4.0
+    cse7_ = I2 + I3 + 2.0*cse3_/5.0
+    D11_ = cse6_ + cse7_ + cse4_/2.0 - cse5_/2.0 + 4.0*cse1_/5.0 + 8.0*cse2_/5.0 + 29.0*m2/25.0 + 681.0*m3/400.0
+    cse8_ = -cse5_/4.0 + cse4_/4.0
+    cse9_ = cse7_ + 4.0*m2/25.0 + 281.0*m3/400.0
+    D12_ = cse8_ + cse9_ + 2.0*cse1_/5.0 + 4.0*cse2_/5.0
+    cse10_ = I3 + m3/16.0
+    cse11_ = cse10_ + cse3_/5.0
+    D13_ = cse11_ + cse8_
+    cse12_ = 1.0/(2.0*gamma)
+    lyapunov_b0_ = cse6_ - theta1_hat
+    lyapunov_b1_ = I2 - I2_hat
+    lyapunov_b2_ = I3 - I3_hat
+    lyapunov_b3_ = m2 - m2_hat
+    lyapunov_b4_ = m3 - m3_hat
+    return cse12_*lyapunov_b0_*lyapunov_b0_ + cse12_*lyapunov_b1_*lyapunov_b1_ + cse12_*lyapunov_b2_*lyapunov_b2_ + cse12_*lyapunov_b3_*lyapunov_b3_ + cse12_*lyapunov_b4_*lyapunov_b4_ + s1_*(D11_*s1_ + D12_*s2_ + D13_*s3_)/2.0 + s2_*(D12_*s1_ + cse11_*s3_ + cse9_*s2_)/2.0 + s3_*(D13_*s1_ + cse10_*s3_ + cse11_*s2_)/2.0
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):

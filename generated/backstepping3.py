@@ -23,6 +23,8 @@ xi (..., 0), r (..., 4), theta (..., 0).
 
 Total ops: 151 (control 108, xi_dot 0, lyapunov 43)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2', 'x3')
@@ -92,6 +94,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  17, 1)
@@ -108,6 +115,52 @@ def _control_scalars(lg_g):
     c3 = lg_g[2]
     lg_s0 = -c2
     return (c1, c2, c3, lg_s0)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3 = lg_x.tolist()
+    yr, yr_d1, yr_d2, yr_d3 = lg_r.tolist()
+    c1, c2, c3 = lg_g.tolist()
+    cse0_ = math.sin(x1)
+    cse1_ = cse0_/2.0
+    f2_ = x1*x2
+    f3_ = x2*x2/2.0
+    cse2_ = math.cos(x1)
+    g1_ = 2.0 + cse2_
+    g3_ = 1.0 + x1*x1
+    z1_ = x1 - yr
+    cse3_ = 1.0/g1_
+    cse4_ = yr_d1 - cse1_ - z1_*c1
+    alpha1_ = cse3_*cse4_
+    cse5_ = -x2
+    z2_ = -alpha1_ - cse5_
+    df1_dx1_ = cse2_/2.0
+    dg1_dx1_ = -cse0_
+    cse6_ = cse3_*c1
+    cse7_ = 1.0/(g1_*g1_)
+    cse8_ = cse7_*dg1_dx1_
+    dalpha1_dx1_ = -cse6_ - cse3_*df1_dx1_ - cse4_*cse8_
+    cse9_ = cse1_ + g1_*x2
+    alpha2_ = -f2_ + cse3_*yr_d2 + cse6_*yr_d1 + cse9_*dalpha1_dx1_ - g1_*z1_ - z2_*c2
+    z3_ = x3 - alpha2_
+    df1_dx1_dx1_ = -cse1_
+    dg1_dx1_dx1_ = -cse2_
+    cse10_ = cse7_*df1_dx1_
+    cse11_ = cse7_*c1
+    cse12_ = cse11_*dg1_dx1_
+    dalpha1_dx1_dx1_ = cse12_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse11_ + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse7_*dg1_dx1_dx1_
+    dalpha1_dx1_dyr_ = -cse12_
+    dalpha1_dx1_dyr_d1_ = -cse8_
+    dz2_dx1_ = -dalpha1_dx1_
+    dalpha2_dx1_ = cse5_ - g1_ + cse9_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2
+    dalpha2_dx2_ = -x1 - c2 + dalpha1_dx1_*g1_
+    dz2_dyr_ = -cse6_
+    dalpha2_dyr_ = g1_ + cse9_*dalpha1_dx1_dyr_ - dz2_dyr_*c2
+    dz2_dyr_d1_ = -cse3_
+    dalpha2_dyr_d1_ = cse6_ + cse9_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2
+    alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse9_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_
+    return [alpha3_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -232,6 +285,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  0, 0)
@@ -246,6 +304,11 @@ def _xi_dot_scalars(lg_g):
     return ()
 
 
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    return []
+
+
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
     """One chunk: 0 operations on 0 work rows."""
     pass
@@ -257,6 +320,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  12, 1)
@@ -271,6 +339,30 @@ def _lyapunov_scalars(lg_g):
     c1 = lg_g[0]
     c2 = lg_g[1]
     return (c1, c2)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3 = lg_x.tolist()
+    yr, yr_d1, yr_d2, _ = lg_r.tolist()
+    c1, c2, _ = lg_g.tolist()
+    cse0_ = math.sin(x1)
+    f1_ = cse0_/2.0
+    f2_ = x1*x2
+    cse1_ = math.cos(x1)
+    g1_ = 2.0 + cse1_
+    z1_ = x1 - yr
+    cse2_ = 1.0/g1_
+    cse3_ = yr_d1 - f1_ - z1_*c1
+    alpha1_ = cse2_*cse3_
+    z2_ = x2 - alpha1_
+    df1_dx1_ = cse1_/2.0
+    dg1_dx1_ = -cse0_
+    cse4_ = cse2_*c1
+    dalpha1_dx1_ = -cse4_ - cse2_*df1_dx1_ - cse3_*dg1_dx1_/(g1_*g1_)
+    alpha2_ = -f2_ + cse2_*yr_d2 + cse4_*yr_d1 + dalpha1_dx1_*(f1_ + g1_*x2) - g1_*z1_ - z2_*c2
+    z3_ = x3 - alpha2_
+    return z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):

@@ -23,6 +23,8 @@ xi (..., 1), r (..., 4), theta (..., 1).
 
 Total ops: 239 (control 119, xi_dot 75, lyapunov 45)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2', 'x3')
@@ -92,6 +94,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  14, 1)
@@ -113,6 +120,53 @@ def _control_scalars(lg_g):
     lg_s2 = 1.0 - dz2_dyr_*c2
     lg_s3 = c1 + c2
     return (c1, c2, c3, dz2_dyr_, gamma, lg_s0, lg_s1, lg_s2, lg_s3)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3 = lg_x.tolist()
+    theta_hat, = lg_xi.tolist()
+    yr, yr_d1, yr_d2, yr_d3 = lg_r.tolist()
+    c1, c2, c3, gamma = lg_g.tolist()
+    phi1_ = x1*x1
+    phi2_ = x2*x2
+    phi3_ = x3*x3
+    z1_ = x1 - yr
+    tau1_ = phi1_*z1_
+    alpha1_ = -phi1_*theta_hat - z1_*c1
+    z2_ = x2 - alpha1_ - yr_d1
+    dphi1_dx1_ = 2.0*x1
+    dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat
+    w2_ = phi2_ - dalpha1_dx1_*phi1_
+    tau2_ = tau1_ + w2_*z2_
+    cse0_ = -phi1_
+    cse1_ = cse0_*gamma
+    alpha2_ = -z1_ + cse1_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2
+    z3_ = x3 - alpha2_ - yr_d2
+    dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_
+    dalpha1_dx1_dx1_ = -2.0*theta_hat
+    dtau1_dx1_ = phi1_ + dphi1_dx1_*z1_
+    dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_
+    cse2_ = -dalpha1_dx1_
+    dtau2_dx1_ = dtau1_dx1_ + cse2_*w2_ + dw2_dx1_*z2_
+    dalpha2_dx1_ = -1.0 + dalpha1_dx1_dx1_*x2 - cse2_*c2 - dw2_dx1_*theta_hat + cse0_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma
+    dphi2_dx2_ = 2.0*x2
+    dtau2_dx2_ = w2_ + dphi2_dx2_*z2_
+    dalpha2_dx2_ = -cse2_ - c2 - dphi2_dx2_*theta_hat + cse0_*dtau2_dx2_*gamma
+    w3_ = phi3_ - dalpha2_dx1_*phi1_ - dalpha2_dx2_*phi2_
+    tau3_ = tau2_ + w3_*z3_
+    dz2_dyr_ = -c1
+    dtau2_dyr_ = cse0_ + dz2_dyr_*w2_
+    dalpha2_dyr_ = 1.0 + cse1_*dtau2_dyr_ - dz2_dyr_*c2
+    dtau2_dyr_d1_ = -w2_
+    dalpha2_dyr_d1_ = c1 + c2 + cse1_*dtau2_dyr_d1_
+    dw2_dtheta_hat_ = -dalpha1_dx1_dtheta_hat_*phi1_
+    dz2_dtheta_hat_ = -cse0_
+    dtau2_dtheta_hat_ = dw2_dtheta_hat_*z2_ + dz2_dtheta_hat_*w2_
+    dalpha2_dtheta_hat_ = -w2_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2 + cse0_*dtau2_dtheta_hat_*gamma
+    alpha3_ = -z2_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse1_*w3_*z2_ + dalpha2_dtheta_hat_*tau3_*gamma
+    u_ = alpha3_ + yr_d3
+    return [u_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
@@ -241,6 +295,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 3, "x", STATES)
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  15, 1)
@@ -258,6 +317,41 @@ def _xi_dot_scalars(lg_g):
     lg_s0 = -c1
     lg_s1 = -c2
     return (c1, c2, gamma, lg_s0, lg_s1)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3 = lg_x.tolist()
+    theta_hat, = lg_xi.tolist()
+    yr, yr_d1, yr_d2, _ = lg_r.tolist()
+    c1, c2, _, gamma = lg_g.tolist()
+    phi1_ = x1*x1
+    phi2_ = x2*x2
+    phi3_ = x3*x3
+    z1_ = x1 - yr
+    tau1_ = phi1_*z1_
+    alpha1_ = -phi1_*theta_hat - z1_*c1
+    z2_ = x2 - alpha1_ - yr_d1
+    dphi1_dx1_ = 2.0*x1
+    dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat
+    w2_ = phi2_ - dalpha1_dx1_*phi1_
+    tau2_ = tau1_ + w2_*z2_
+    dalpha1_dtheta_hat_ = -phi1_
+    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2 + dalpha1_dtheta_hat_*tau2_*gamma
+    z3_ = x3 - alpha2_ - yr_d2
+    dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_
+    dalpha1_dx1_dx1_ = -2.0*theta_hat
+    dtau1_dx1_ = phi1_ + dphi1_dx1_*z1_
+    dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_
+    cse0_ = -dalpha1_dx1_
+    dtau2_dx1_ = dtau1_dx1_ + cse0_*w2_ + dw2_dx1_*z2_
+    dalpha2_dx1_ = -1.0 + dalpha1_dx1_dx1_*x2 - cse0_*c2 - dw2_dx1_*theta_hat + dalpha1_dtheta_hat_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma
+    dphi2_dx2_ = 2.0*x2
+    dtau2_dx2_ = w2_ + dphi2_dx2_*z2_
+    dalpha2_dx2_ = -cse0_ - c2 - dphi2_dx2_*theta_hat + dalpha1_dtheta_hat_*dtau2_dx2_*gamma
+    w3_ = phi3_ - dalpha2_dx1_*phi1_ - dalpha2_dx2_*phi2_
+    tau3_ = tau2_ + w3_*z3_
+    return [tau3_*gamma]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
@@ -347,6 +441,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 4, "r", REFERENCE)
     lg_theta = _array(theta, 1, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  9, 1)
@@ -364,6 +463,30 @@ def _lyapunov_scalars(lg_g):
     lg_s0 = -c1
     lg_s1 = 1.0/(2.0*gamma)
     return (c1, c2, gamma, lg_s0, lg_s1)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3 = lg_x.tolist()
+    theta_hat, = lg_xi.tolist()
+    yr, yr_d1, yr_d2, _ = lg_r.tolist()
+    theta, = lg_theta.tolist()
+    c1, c2, _, gamma = lg_g.tolist()
+    phi1_ = x1*x1
+    phi2_ = x2*x2
+    z1_ = x1 - yr
+    tau1_ = phi1_*z1_
+    alpha1_ = -phi1_*theta_hat - z1_*c1
+    z2_ = x2 - alpha1_ - yr_d1
+    dphi1_dx1_ = 2.0*x1
+    dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat
+    w2_ = phi2_ - dalpha1_dx1_*phi1_
+    tau2_ = tau1_ + w2_*z2_
+    dalpha1_dtheta_hat_ = -phi1_
+    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2 + dalpha1_dtheta_hat_*tau2_*gamma
+    z3_ = x3 - alpha2_ - yr_d2
+    lyapunov_b0_ = theta - theta_hat
+    return z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma)
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):

@@ -32,6 +32,8 @@ xi (..., 3), r (..., 2), theta (..., 3).
 
 Total ops: 285 (control 126, xi_dot 121, lyapunov 38)
 """
+import math
+
 import numpy as np
 
 STATES = ('x',)
@@ -101,6 +103,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 3, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  28, 1)
@@ -114,6 +121,61 @@ def _control_scalars(lg_g):
     """The quantities of control that depend on the gains only (once per call)."""
     k = lg_g[0]
     return (k,)
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    theta1_hat, theta2_hat, theta3_hat = lg_xi.tolist()
+    yr, yr_d1 = lg_r.tolist()
+    k, _ = lg_g.tolist()
+    e_ = x - yr
+    control_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
+    cse0_ = control_b0_*control_b0_
+    cse1_ = 0.08003916427167321/(1.0 + cse0_)
+    control_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
+    cse2_ = control_b1_*control_b1_
+    cse3_ = 0.08003916427167321/(1.0 + cse2_)
+    control_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
+    cse4_ = control_b2_*control_b2_
+    cse5_ = 0.05346966299765953/(1.0 + cse4_)
+    control_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
+    cse6_ = control_b3_*control_b3_
+    cse7_ = 0.05346966299765953/(1.0 + cse6_)
+    control_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
+    cse8_ = control_b4_*control_b4_
+    cse9_ = 0.1167462682691773/(1.0 + cse8_)
+    control_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
+    cse10_ = control_b5_*control_b5_
+    cse11_ = 0.1167462682691773/(1.0 + cse10_)
+    control_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
+    cse12_ = control_b6_*control_b6_
+    cse13_ = 0.10158371336153287/(1.0 + cse12_)
+    control_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
+    cse14_ = control_b7_*control_b7_
+    cse15_ = 0.10158371336153287/(1.0 + cse14_)
+    control_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
+    cse16_ = control_b8_*control_b8_
+    cse17_ = 0.12457352290670134/(1.0 + cse16_)
+    control_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
+    cse18_ = control_b9_*control_b9_
+    cse19_ = 0.12457352290670134/(1.0 + cse18_)
+    control_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
+    cse20_ = control_b10_*control_b10_
+    cse21_ = 0.023587668193255706/(1.0 + cse20_)
+    control_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
+    cse22_ = control_b11_*control_b11_
+    cse23_ = 0.023587668193255706/(1.0 + cse22_)
+    J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
+    J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
+    cse24_ = x*x
+    alpha_ = math.exp(cse24_)/(1.0 + cse24_)
+    cse25_ = 1.0/alpha_
+    cse26_ = cse25_*yr_d1
+    omega_theta1_ = -J_theta1_*cse26_
+    omega_theta2_ = -J_theta2_*cse26_
+    u_ = -cse24_*theta3_hat - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - cse25_*e_*k
+    return [u_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_exp=np.exp, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
@@ -255,6 +317,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 3, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  28, 3)
@@ -268,6 +335,59 @@ def _xi_dot_scalars(lg_g):
     """The quantities of xi_dot that depend on the gains only (once per call)."""
     gamma = lg_g[1]
     return (gamma,)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    yr, yr_d1 = lg_r.tolist()
+    _, gamma = lg_g.tolist()
+    e_ = x - yr
+    xi_dot_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
+    cse0_ = xi_dot_b0_*xi_dot_b0_
+    cse1_ = 0.08003916427167321/(1.0 + cse0_)
+    xi_dot_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
+    cse2_ = xi_dot_b1_*xi_dot_b1_
+    cse3_ = 0.08003916427167321/(1.0 + cse2_)
+    xi_dot_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
+    cse4_ = xi_dot_b2_*xi_dot_b2_
+    cse5_ = 0.05346966299765953/(1.0 + cse4_)
+    xi_dot_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
+    cse6_ = xi_dot_b3_*xi_dot_b3_
+    cse7_ = 0.05346966299765953/(1.0 + cse6_)
+    xi_dot_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
+    cse8_ = xi_dot_b4_*xi_dot_b4_
+    cse9_ = 0.1167462682691773/(1.0 + cse8_)
+    xi_dot_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
+    cse10_ = xi_dot_b5_*xi_dot_b5_
+    cse11_ = 0.1167462682691773/(1.0 + cse10_)
+    xi_dot_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
+    cse12_ = xi_dot_b6_*xi_dot_b6_
+    cse13_ = 0.10158371336153287/(1.0 + cse12_)
+    xi_dot_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
+    cse14_ = xi_dot_b7_*xi_dot_b7_
+    cse15_ = 0.10158371336153287/(1.0 + cse14_)
+    xi_dot_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
+    cse16_ = xi_dot_b8_*xi_dot_b8_
+    cse17_ = 0.12457352290670134/(1.0 + cse16_)
+    xi_dot_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
+    cse18_ = xi_dot_b9_*xi_dot_b9_
+    cse19_ = 0.12457352290670134/(1.0 + cse18_)
+    xi_dot_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
+    cse20_ = xi_dot_b10_*xi_dot_b10_
+    cse21_ = 0.023587668193255706/(1.0 + cse20_)
+    xi_dot_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
+    cse22_ = xi_dot_b11_*xi_dot_b11_
+    cse23_ = 0.023587668193255706/(1.0 + cse22_)
+    J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
+    J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
+    cse24_ = x*x
+    alpha_ = math.exp(cse24_)/(1.0 + cse24_)
+    cse25_ = yr_d1/alpha_
+    omega_theta1_ = -J_theta1_*cse25_
+    omega_theta2_ = -J_theta2_*cse25_
+    cse26_ = alpha_*e_*gamma
+    return [cse26_*omega_theta1_, cse26_*omega_theta2_, cse24_*cse26_]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_exp=np.exp, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
@@ -405,6 +525,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 3, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 2, "r", REFERENCE)
     lg_theta = _array(theta, 3, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  4, 1)
@@ -419,6 +544,25 @@ def _lyapunov_scalars(lg_g):
     gamma = lg_g[1]
     cse4_ = 1.0/(2.0*gamma)
     return (cse4_,)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    theta1_hat, theta2_hat, theta3_hat = lg_xi.tolist()
+    yr, _ = lg_r.tolist()
+    theta1, theta2, theta3 = lg_theta.tolist()
+    _, gamma = lg_g.tolist()
+    cse1_ = x - yr
+    cse2_ = cse1_*cse1_
+    cse0_ = 1.0 + yr*yr
+    cse3_ = math.log(cse0_)/2.0 - math.log(cse0_ + cse2_ + 2.0*cse1_*yr)/2.0 + yr*math.atan(x) - yr*math.atan(yr)
+    V0_ = theta2*(cse3_ + cse2_/2.0) - cse3_*theta1
+    cse4_ = 1.0/(2.0*gamma)
+    lyapunov_b0_ = theta3 - theta3_hat
+    lyapunov_b1_ = theta1 - theta1_hat
+    lyapunov_b2_ = theta2 - theta2_hat
+    return V0_ + cse4_*lyapunov_b0_*lyapunov_b0_ + cse4_*lyapunov_b1_*lyapunov_b1_ + cse4_*lyapunov_b2_*lyapunov_b2_
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_arctan=np.arctan, lg_log=np.log, lg_multiply=np.multiply, lg_subtract=np.subtract):

@@ -29,6 +29,8 @@ xi (..., 4), r (..., 1), theta (..., 2).
 
 Total ops: 47 (control 12, xi_dot 17, lyapunov 18)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2')
@@ -98,6 +100,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  2, 1)
@@ -110,6 +117,16 @@ _CONTROL_COLUMNS = ((0, 0), (0, 1), (1, 2), (1, 3), (2, 0))
 def _control_scalars(lg_g):
     """The quantities of control that depend on the gains only (once per call)."""
     return ()
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    _, _, theta1_hat, theta2_hat = lg_xi.tolist()
+    r, = lg_r.tolist()
+    phi_theta1_ = x1*x1*x1
+    phi_theta2_ = x2*abs(x2)
+    return [-3.0*x2 - 2.0*x1 + 2.0*r - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_multiply=np.multiply, lg_subtract=np.subtract):
@@ -137,6 +154,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  2, 4)
@@ -151,6 +173,20 @@ def _xi_dot_scalars(lg_g):
     gamma1 = lg_g[0]
     gamma2 = lg_g[1]
     return (gamma1, gamma2)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    x1_m, x2_m, _, _ = lg_xi.tolist()
+    r, = lg_r.tolist()
+    gamma1, gamma2 = lg_g.tolist()
+    e1_ = x1 - x1_m
+    e2_ = x2 - x2_m
+    ePb_ = 0.25*e1_ + 0.25*e2_
+    phi_theta1_ = x1*x1*x1
+    phi_theta2_ = x2*abs(x2)
+    return [x2_m, -3.0*x2_m - 2.0*x1_m + 2.0*r, ePb_*phi_theta1_*gamma1, ePb_*phi_theta2_*gamma2]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):
@@ -186,6 +222,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
     lg_theta = _array(theta, 2, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  4, 1)
@@ -202,6 +243,19 @@ def _lyapunov_scalars(lg_g):
     lg_s0 = 1.0/gamma1
     lg_s1 = 1.0/gamma2
     return (lg_s0, lg_s1)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    x1_m, x2_m, theta1_hat, theta2_hat = lg_xi.tolist()
+    theta1, theta2 = lg_theta.tolist()
+    gamma1, gamma2 = lg_g.tolist()
+    e1_ = x1 - x1_m
+    e2_ = x2 - x2_m
+    lyapunov_b0_ = theta1 - theta1_hat
+    lyapunov_b1_ = theta2 - theta2_hat
+    return 0.25*e2_*e2_ + 1.25*e1_*e1_ + lyapunov_b0_*lyapunov_b0_/gamma1 + lyapunov_b1_*lyapunov_b1_/gamma2 + 0.5*e1_*e2_
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):

@@ -29,6 +29,8 @@ xi (..., 5), r (..., 1), theta (..., 3).
 
 Total ops: 52 (control 5, xi_dot 17, lyapunov 30)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2')
@@ -98,6 +100,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  2, 1)
@@ -110,6 +117,14 @@ _CONTROL_COLUMNS = ((0, 0), (0, 1), (1, 2), (1, 3), (1, 4), (2, 0))
 def _control_scalars(lg_g):
     """The quantities of control that depend on the gains only (once per call)."""
     return ()
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    _, _, k1_hat, k2_hat, kr_hat = lg_xi.tolist()
+    r, = lg_r.tolist()
+    return [k1_hat*x1 + k2_hat*x2 + kr_hat*r]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply):
@@ -129,6 +144,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  2, 5)
@@ -142,6 +162,19 @@ def _xi_dot_scalars(lg_g):
     """The quantities of xi_dot that depend on the gains only (once per call)."""
     gamma = lg_g[0]
     return (gamma,)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    x1_m, x2_m, _, _, _ = lg_xi.tolist()
+    r, = lg_r.tolist()
+    gamma, = lg_g.tolist()
+    e1_ = x1 - x1_m
+    e2_ = x2 - x2_m
+    ePb_ = 1.6666666666667*e1_ + 2.3333333333333*e2_
+    cse0_ = ePb_*gamma
+    return [x2_m, -6.0*x1_m - 5.0*x2_m + 6.0*r, -cse0_*x1, -cse0_*x2, -cse0_*r]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
@@ -176,6 +209,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
     lg_theta = _array(theta, 3, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  6, 1)
@@ -190,6 +228,22 @@ def _lyapunov_scalars(lg_g):
     gamma = lg_g[0]
     cse0_ = 1.0/gamma
     return (cse0_,)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    x1_m, x2_m, k1_hat, k2_hat, kr_hat = lg_xi.tolist()
+    a1, a2, g = lg_theta.tolist()
+    gamma, = lg_g.tolist()
+    e1_ = x1 - x1_m
+    e2_ = x2 - x2_m
+    cse0_ = 1.0/gamma
+    cse1_ = 1.0/g
+    lyapunov_b0_ = -k1_hat + cse1_*(-6.0 + a1)
+    lyapunov_b1_ = -k2_hat + cse1_*(-5.0 + a2)
+    lyapunov_b2_ = -kr_hat + 6.0*cse1_
+    return 2.3333333333333*e2_*e2_ + 22.333333333333*e1_*e1_ + g*(cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) + 3.3333333333334*e1_*e2_
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_subtract=np.subtract):

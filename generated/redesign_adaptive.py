@@ -31,6 +31,8 @@ xi (..., 2), r (..., 0), theta (..., 2).
 
 Total ops: 37 (control 10, xi_dot 9, lyapunov 18)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2')
@@ -100,6 +102,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  2, 1)
@@ -112,6 +119,16 @@ _CONTROL_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1))
 def _control_scalars(lg_g):
     """The quantities of control that depend on the gains only (once per call)."""
     return ()
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    theta1_hat, theta2_hat = lg_xi.tolist()
+    u0_ = -1.0*x1 - 1.7320508075689*x2
+    omega_theta1_ = x1*x1
+    omega_theta2_ = math.sin(x2)
+    return [u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -136,6 +153,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  2, 2)
@@ -150,6 +172,16 @@ def _xi_dot_scalars(lg_g):
     gamma1 = lg_g[0]
     gamma2 = lg_g[1]
     return (gamma1, gamma2)
+
+
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    gamma1, gamma2 = lg_g.tolist()
+    LgV0_ = 2.0*x1 + 3.4641016151378*x2
+    omega_theta1_ = x1*x1
+    omega_theta2_ = math.sin(x2)
+    return [LgV0_*omega_theta1_*gamma1, LgV0_*omega_theta2_*gamma2]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin):
@@ -175,6 +207,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 2, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  2, 1)
@@ -191,6 +228,17 @@ def _lyapunov_scalars(lg_g):
     lg_s0 = 1.0/(2.0*gamma1)
     lg_s1 = 1.0/(2.0*gamma2)
     return (lg_s0, lg_s1)
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    theta1_hat, theta2_hat = lg_xi.tolist()
+    theta1, theta2 = lg_theta.tolist()
+    gamma1, gamma2 = lg_g.tolist()
+    lyapunov_b0_ = theta1 - theta1_hat
+    lyapunov_b1_ = theta2 - theta2_hat
+    return 1.7320508075689*x1*x1 + 1.7320508075689*x2*x2 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma1) + lyapunov_b1_*lyapunov_b1_/(2.0*gamma2) + 2.0*x1*x2
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):

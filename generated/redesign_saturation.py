@@ -33,6 +33,8 @@ xi (..., 0), r (..., 0), theta (..., 0).
 
 Total ops: 26 (control 18, xi_dot 0, lyapunov 8)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2')
@@ -102,6 +104,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  4, 1)
@@ -114,6 +121,16 @@ _CONTROL_COLUMNS = ((0, 0), (0, 1))
 def _control_scalars(lg_g):
     """The quantities of control that depend on the gains only (once per call)."""
     return ()
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    u0_ = -1.0*x1 - 1.7320508075689*x2
+    LgV0_ = 2.0*x1 + 3.4641016151378*x2
+    Delta_ = 0.5 + abs(x1)/2.0
+    LgV0_Delta_ = Delta_*LgV0_
+    return [u0_ - Delta_*LgV0_Delta_/(0.05 + abs(LgV0_Delta_))]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
@@ -144,6 +161,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  0, 0)
@@ -158,6 +180,11 @@ def _xi_dot_scalars(lg_g):
     return ()
 
 
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    return []
+
+
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
     """One chunk: 0 operations on 0 work rows."""
     pass
@@ -169,6 +196,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  2, 1)
@@ -181,6 +213,12 @@ _LYAPUNOV_COLUMNS = ((0, 0), (0, 1))
 def _lyapunov_scalars(lg_g):
     """The quantities of lyapunov that depend on the gains only (once per call)."""
     return ()
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    return 1.7320508075689*x1*x1 + 1.7320508075689*x2*x2 + 2.0*x1*x2
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply):

@@ -27,6 +27,8 @@ xi (..., 0), r (..., 0), theta (..., 0).
 
 Total ops: 16 (control 9, xi_dot 0, lyapunov 7)
 """
+import math
+
 import numpy as np
 
 STATES = ('x1', 'x2')
@@ -96,6 +98,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  2, 1)
@@ -108,6 +115,14 @@ _CONTROL_COLUMNS = ((0, 0), (0, 1))
 def _control_scalars(lg_g):
     """The quantities of control that depend on the gains only (once per call)."""
     return ()
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    u0_ = -x1 - x2 + math.sin(x1)
+    LgV0_ = x1 + 2.0*x2
+    return [u0_ - 2.0*(float((LgV0_) > 0.0) - float((LgV0_) < 0.0))/5.0]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sign=np.sign, lg_sin=np.sin, lg_subtract=np.subtract):
@@ -130,6 +145,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  0, 0)
@@ -144,6 +164,11 @@ def _xi_dot_scalars(lg_g):
     return ()
 
 
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    return []
+
+
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
     """One chunk: 0 operations on 0 work rows."""
     pass
@@ -155,6 +180,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  2, 1)
@@ -167,6 +197,12 @@ _LYAPUNOV_COLUMNS = ((0, 0), (0, 1))
 def _lyapunov_scalars(lg_g):
     """The quantities of lyapunov that depend on the gains only (once per call)."""
     return ()
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    return x2*x2 + 3.0*x1*x1/2.0 + x1*x2
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply):

@@ -27,6 +27,8 @@ xi (..., 0), r (..., 0), theta (..., 0).
 
 Total ops: 17 (control 15, xi_dot 0, lyapunov 2)
 """
+import math
+
 import numpy as np
 
 STATES = ('x',)
@@ -96,6 +98,11 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
                                  4, 1)
@@ -108,6 +115,16 @@ _CONTROL_COLUMNS = ((0, 0),)
 def _control_scalars(lg_g):
     """The quantities of control that depend on the gains only (once per call)."""
     return ()
+
+
+def _control_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    LfV_ = -x*x*x*x
+    LgV_sq_ = x*x
+    cse0_ = math.sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_)
+    kappa_ = ((0.0) if (LgV_sq_ == 0.0) else ((LgV_sq_/(cse0_ - LfV_)) if (LfV_ <= 0.0) else ((LfV_ + cse0_)/LgV_sq_)))
+    return [-kappa_*x]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sqrt=np.sqrt):
@@ -133,6 +150,11 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 1, "x", STATES)
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
                                  0, 0)
@@ -147,6 +169,11 @@ def _xi_dot_scalars(lg_g):
     return ()
 
 
+def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    return []
+
+
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s):
     """One chunk: 0 operations on 0 work rows."""
     pass
@@ -158,6 +185,11 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 0, "r", REFERENCE)
     lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
                                  1, 1)
@@ -170,6 +202,12 @@ _LYAPUNOV_COLUMNS = ((0, 0),)
 def _lyapunov_scalars(lg_g):
     """The quantities of lyapunov that depend on the gains only (once per call)."""
     return ()
+
+
+def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    return x*x/2.0
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_multiply=np.multiply):

@@ -262,6 +262,54 @@ class CPrinter(_Printer):
         return out
 
 
+class MathPrinter(_Printer):
+    """Python floats and the ``math`` module: the single-state fast path.
+
+    Like C, a conditional evaluates only its selected branch.
+    """
+
+    lang = "Python math"
+    functions = {"sin": "math.sin", "cos": "math.cos", "tan": "math.tan", "exp": "math.exp",
+                 "log": "math.log", "sqrt": "math.sqrt", "tanh": "math.tanh", "sinh": "math.sinh",
+                 "cosh": "math.cosh", "atan": "math.atan", "atan2": "math.atan2",
+                 "asin": "math.asin", "acos": "math.acos", "Abs": "abs", "pow": "math.pow"}
+
+    def pi(self):
+        return "math.pi"
+
+    def call(self, name, args):
+        return f"{self.functions[name]}({', '.join(args)})"
+
+    def _p(self, e):
+        if isinstance(e, sp.sign):
+            a = self.doprint(e.args[0])
+            return f"(float(({a}) > 0.0) - float(({a}) < 0.0))", _PREC_ATOM
+        return super()._p(e)
+
+    def minmax(self, e):
+        fn = "min" if isinstance(e, sp.Min) else "max"
+        return f"{fn}({', '.join(self.doprint(a) for a in e.args)})"
+
+    def logic(self, e):
+        if e is sp.true:
+            return "True"
+        if e is sp.false:
+            return "False"
+        if isinstance(e, sp.Not):
+            return f"(not ({self.doprint(e.args[0])}))"
+        op = " and " if isinstance(e, sp.And) else " or "
+        return "(" + op.join(f"({self.doprint(a)})" for a in e.args) + ")"
+
+    def piecewise(self, e):
+        pieces = list(e.args)
+        if pieces[-1][1] is not sp.true:
+            raise ValueError("a Piecewise in a law needs a final unconditional branch")
+        out = f"({self.doprint(pieces[-1][0])})"
+        for expr, c in reversed(pieces[:-1]):
+            out = f"(({self.doprint(expr)}) if ({self.doprint(c)}) else {out})"
+        return out
+
+
 # -- three-address NumPy kernels ---------------------------------------------------
 #
 # A generated NumPy function evaluates its law on cache-sized chunks of the batch.

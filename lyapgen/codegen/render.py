@@ -6,7 +6,7 @@ import importlib.resources
 import jinja2
 
 from .ir import ControllerIR, FunctionIR
-from .printers import CPrinter, NumPyKernelPrinter, number_literal
+from .printers import MathPrinter, CPrinter, NumPyKernelPrinter, number_literal
 
 _ENV = None
 
@@ -74,7 +74,25 @@ def _numpy_function(ir: ControllerIR, f: FunctionIR) -> dict:
         _unpack([f"lg_o{i}" for i in range(k.n_out)], "lg_o"),
         _unpack(k.scalars, "lg_s")) if line]
     ufuncs = ", ".join(f"lg_{u}=np.{u}" for u in k.ufuncs)
+    # single state: Python floats and math (no per-operation NumPy call overhead)
+    mp = MathPrinter()
+    point = []
+    for arr in arrays:
+        names = [None] * len({"x": ir.states, "xi": ir.controller_states, "r": ir.reference,
+                              "theta": ir.parameters}[arr])
+        for i, name in f.reads.get(arr, []):
+            names[i] = name
+        if any(names):
+            point.append(_unpack([n or "_" for n in names], f"lg_{arr}.tolist()"))
+    if f.gains:
+        gnames = ["_"] * len(ir.gains)
+        for i, name in f.gains:
+            gnames[i] = name
+        point.append(_unpack(gnames, "lg_g.tolist()"))
+    point += [f"{a.name} = {mp.doprint(a.expr)}" for a in f.assignments]
+    point_out = [mp.doprint(e) for e in f.outputs]
     return dict(name=f.name, signature=sig, doc=_DOCS[f.name], arrays=arrays,
+                point_body=point, point_out=point_out,
                 scalar_body=gains + k.scalar_lines, scalars=_tuple_text(k.scalars),
                 columns=columns, n_work=k.n_work, n_out=k.n_out, unpack=unpack,
                 body=k.lines, ufuncs=ufuncs, calls=k.calls)

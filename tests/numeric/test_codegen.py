@@ -95,10 +95,13 @@ def test_batch_equals_single_calls(built):
     assert U.shape == (1000, len(d.inputs))
     assert XD.shape == (1000, len(d.controller_states))
     assert V.shape == (1000,)
+    # a single state takes the Python-float path, a batch the NumPy kernels: they agree
+    # to rounding (different operation orders)
     for i in range(0, 1000, 37):
-        np.testing.assert_allclose(U[i], mod.control(x[i], xi[i], r[i]), rtol=1e-13, atol=1e-14)
-        np.testing.assert_allclose(XD[i], mod.xi_dot(x[i], xi[i], r[i]), rtol=1e-13, atol=1e-14)
-        np.testing.assert_allclose(V[i], mod.lyapunov(x[i], xi[i], r[i], th[i]), rtol=1e-13)
+        np.testing.assert_allclose(U[i], mod.control(x[i], xi[i], r[i]), rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(XD[i], mod.xi_dot(x[i], xi[i], r[i]), rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(V[i], mod.lyapunov(x[i], xi[i], r[i], th[i]), rtol=1e-11,
+                                   atol=1e-14)
     # a large batch takes the chunked path and must agree too
     xb = np.tile(x, (10, 1))
     np.testing.assert_allclose(mod.control(xb, np.tile(xi, (10, 1)), np.tile(r, (10, 1)))[:1000], U,

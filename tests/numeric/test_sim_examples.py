@@ -63,11 +63,14 @@ def test_example_passes_its_checks_with_numpy_and_c_and_they_agree(path):
 
 
 def _flip_control_sign(text: str) -> str:
-    """Negate the first control output in the generated module's kernel."""
-    kernel = text.index("def _control_kernel")
-    m = re.compile(r"^(\s*lg_res\[\.\.\., 0\] = )(.+)$", re.M).search(text, kernel)
-    assert m, "generated module layout changed: no control output assignment found"
-    return text[:m.start()] + m.group(1) + "-(" + m.group(2) + ")" + text[m.end():]
+    """Negate the first control output of the generated module (every evaluation path)."""
+    assert "\ndef control(x, xi, r, gains=None):" in text, "generated module layout changed"
+    return text + (
+        "\n\n_lg_unflipped_control = control\n\n\n"
+        "def control(x, xi, r, gains=None):\n"
+        "    u = np.array(_lg_unflipped_control(x, xi, r, gains), dtype=float)\n"
+        "    u[..., 0] = -u[..., 0]\n"
+        "    return u\n")
 
 
 @pytest.mark.parametrize("name", ["lqr_double_integrator", "adaptive2"])
