@@ -45,6 +45,8 @@ _GAIN_INDEX = {name: i for i, name in enumerate(GAINS)}
 _DEFAULT_GAINS = np.array(list(GAINS.values()), dtype=float)
 # rows per chunk: a chunk's work buffers stay in the CPU caches
 _CHUNK = 4096
+# batches up to this many rows take the Python-float path row by row
+_SMALL = 8
 
 
 def _gains(gains):
@@ -68,7 +70,7 @@ def _array(value, size, what, names):
     return a
 
 
-def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
+def _evaluate(kernel, scalars, arrays, columns, n_work, n_out, point=None, g=None):
     """Run ``kernel`` over chunks of the broadcast batch; returns (rows, n_out), batch shape.
 
     ``columns`` lists the (array, column) pairs the kernel reads; each chunk copies
@@ -81,6 +83,14 @@ def _evaluate(kernel, scalars, arrays, columns, n_work, n_out):
     if n == 0 or n_out == 0:
         return out, shape
     flat = [np.broadcast_to(a, shape + a.shape[-1:]).reshape(n, a.shape[-1]) for a in arrays]
+    if point is not None and n <= _SMALL:
+        # a handful of rows: the Python-float path is cheaper than a chunk of ufunc calls
+        try:
+            for i in range(n):
+                out[i] = point(*(a[i] for a in flat), g)
+            return out, shape
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: NumPy gives inf/nan as for a batch
     m = min(n, _CHUNK)
     rows = list(np.empty((len(columns), m)))
     work = list(np.empty((n_work, m)))
@@ -100,14 +110,15 @@ def control(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
+    lg_g = _gains(gains)
     if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
         try:
-            return np.array(_control_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+            return np.array(_control_point(lg_x, lg_xi, lg_r, lg_g), dtype=float)
         except (ArithmeticError, ValueError):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
-    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(_gains(gains)),
+    lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
-                                 2, 1)
+                                 2, 1, _control_point, lg_g)
     return lg_out.reshape(lg_shape + (1,))
 
 
@@ -144,14 +155,15 @@ def xi_dot(x, xi, r, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
+    lg_g = _gains(gains)
     if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
         try:
-            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, _gains(gains)), dtype=float)
+            return np.array(_xi_dot_point(lg_x, lg_xi, lg_r, lg_g), dtype=float)
         except (ArithmeticError, ValueError):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
-    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(_gains(gains)),
+    lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
-                                 2, 5)
+                                 2, 5, _xi_dot_point, lg_g)
     return lg_out.reshape(lg_shape + (5,))
 
 
@@ -208,15 +220,16 @@ def lyapunov(x, xi, r, theta, gains=None):
     lg_x = _array(x, 2, "x", STATES)
     lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
     lg_r = _array(r, 1, "r", REFERENCE)
+    lg_g = _gains(gains)
     lg_theta = _array(theta, 3, "theta", PARAMETERS)
     if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1 and lg_theta.ndim == 1:
         try:
-            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, _gains(gains)))
+            return np.float64(_lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g))
         except (ArithmeticError, ValueError):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
-    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(_gains(gains)),
+    lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
-                                 6, 1)
+                                 6, 1, _lyapunov_point, lg_g)
     return lg_out.reshape(lg_shape)
 
 
