@@ -196,6 +196,23 @@ def _estimates(plant: Plant, suffix: str):
     return syms, tuple(p.nominal for p in unknown)
 
 
+def _adaptive_claim_and_plan(s: _Setup, z, alpha, slack, gsubs):
+    """V' = −Σ c_i z_i² and its z-coordinate proof plan, shared by both adaptive methods."""
+    x, n, yr, p = s.x, s.n, s.yr, len(s.sf.theta)
+    V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
+    claim = Claim(V_dot, _claim_text(slack),
+                  slack=tuple(slack), assumptions=("Γ = Γᵀ > 0", "β(x) ≠ 0"), proof_subs=gsubs)
+    rates = {x[k]: (x[k + 1] if k < n - 1 else s.g[-1] * s.u)
+             + sum((s.phi[k][j] * s.sf.theta[j] for j in range(p)), sp.Integer(0)) + s.f[k]
+             for k in range(n)}
+    plan = ProofPlan(rates=rates,
+                     subs={x[k + 1]: z[k + 1] + yr[k + 1] + alpha[k] for k in range(n - 1)},
+                     keep=_opaque(s, z), keep_derivatives_of=_opaque(s, alpha),
+                     description="exact symbolic identity in the z-coordinates "
+                                 "(x_{i+1} = z_{i+1} + y_r^(i) + α_i; partial derivatives kept as symbols)")
+    return claim, plan
+
+
 def tuning_functions(plant: Plant) -> Design:
     """Adaptive backstepping with tuning functions: one estimate θ̂ (THEORY §2).
 
@@ -247,17 +264,7 @@ def tuning_functions(plant: Plant) -> Design:
     err = theta - TH
     V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z]) + \
         sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
-    V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
-    claim = Claim(V_dot, _claim_text(slack),
-                  slack=tuple(slack), assumptions=("Γ = Γᵀ > 0", "β(x) ≠ 0"), proof_subs=gsubs)
-    rates = {x[k]: (x[k + 1] if k < n - 1 else s.g[-1] * s.u)
-             + sum((s.phi[k][j] * s.sf.theta[j] for j in range(p)), sp.Integer(0)) + s.f[k]
-             for k in range(n)}
-    plan = ProofPlan(rates=rates,
-                     subs={x[k + 1]: z[k + 1] + yr[k + 1] + alpha[k] for k in range(n - 1)},
-                     keep=_opaque(s, z), keep_derivatives_of=_opaque(s, alpha),
-                     description="exact symbolic identity in the z-coordinates "
-                                 "(x_{i+1} = z_{i+1} + y_r^(i) + α_i; partial derivatives kept as symbols)")
+    claim, plan = _adaptive_claim_and_plan(s, z, alpha, slack, gsubs)
     return _finish(s, "tuning_functions", (u,), th_hat, xi_dot, V, claim, plan,
                    dict(z=tuple(z), alpha=tuple(alpha), w=tuple(tuple(c) for c in w),
                         tau=tuple(tuple(c) for c in tau)), xi0=nominal)
@@ -311,16 +318,6 @@ def adaptive_backstepping(plant: Plant) -> Design:
     for i in range(n):
         err = theta - TH[i]
         V += sp.Rational(1, 2) * (err.T * Ginv * err)[0]
-    V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
-    claim = Claim(V_dot, _claim_text(slack),
-                  slack=tuple(slack), assumptions=("Γ = Γᵀ > 0", "β(x) ≠ 0"), proof_subs=gsubs)
-    rates = {x[k]: (x[k + 1] if k < n - 1 else s.g[-1] * s.u)
-             + sum((s.phi[k][j] * s.sf.theta[j] for j in range(p)), sp.Integer(0)) + s.f[k]
-             for k in range(n)}
-    plan = ProofPlan(rates=rates,
-                     subs={x[k + 1]: z[k + 1] + yr[k + 1] + alpha[k] for k in range(n - 1)},
-                     keep=_opaque(s, z), keep_derivatives_of=_opaque(s, alpha),
-                     description="exact symbolic identity in the z-coordinates "
-                                 "(x_{i+1} = z_{i+1} + y_r^(i) + α_i; partial derivatives kept as symbols)")
+    claim, plan = _adaptive_claim_and_plan(s, z, alpha, slack, gsubs)
     return _finish(s, "adaptive_backstepping", (u,), xi, xi_dot, V, claim, plan,
                    dict(z=tuple(z), alpha=tuple(alpha), w=tuple(tuple(c) for c in w)), xi0=xi0)
