@@ -28,5 +28,5 @@ METHODS = {m.name: m for m in (
     MethodInfo("lqr", "state", _COMMON + ("Q", "R"), ()),
     MethodInfo("robot_pd", "mechanical", _COMMON + ("setpoint",), ("Kp", "Kd")),
     MethodInfo("robot_adaptive", "mechanical", _COMMON, ("Lambda", "K", "gamma")),
-    MethodInfo("integral_adaptive", "state", _COMMON + ("inertia", "force", "weighting"), ("k", "gamma")),
+    MethodInfo("integral_adaptive", "state", _COMMON + ("inertia", "force", "weighting"), ("k", "gamma", "Lambda")),
 )}
