@@ -133,10 +133,10 @@ def _propagate_copies(assigns, outputs):
 
 def build_function(design: Design, name: str, outputs, arrays: dict, cse: bool = True) -> FunctionIR:
     G = design.graph
-    outputs = [exact_float(sp.sympify(e)) for e in outputs]
+    outputs = [sp.sympify(e) for e in outputs]
     pairs = G.assignments(outputs)
     syms = [s for s, _ in pairs]
-    exprs = [exact_float(e) for _, e in pairs]
+    exprs = [e for _, e in pairs]
     if cse and (exprs or outputs):
         gen = sp.numbered_symbols("cse", cls=lambda n: sp.Symbol(n + "_", real=True))
         repl, reduced = sp.cse(exprs + outputs, symbols=gen, order="none")
@@ -181,11 +181,6 @@ def build_function(design: Design, name: str, outputs, arrays: dict, cse: bool =
         raise ValueError(f"{name}: the law uses symbols that are not inputs: {', '.join(missing)}")
     return FunctionIR(name, reads, gains, all_assigns, outs,
                       _ops([a.expr for a in all_assigns] + outs))
-
-
-def exact_float(e):
-    """Leave floats as they are (they print with repr precision); normalise -0.0."""
-    return e
 
 
 def build_ir(design: Design) -> ControllerIR:

@@ -178,8 +178,6 @@ def _finish(s: _Setup, method, control, xi, xi_dot, V, claim, plan, quantities,
             xi0=(), summary=()):
     plant = s.plant
     theta = s.sf.theta
-    if xi:
-        pass
     return Design(
         method=method, plant=plant, states=s.x, inputs=plant.inputs,
         controller_states=tuple(xi), xi0=tuple(xi0), reference=s.reference,
