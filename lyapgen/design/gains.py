@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import PlantError
 from ..plant.model import Plant
 from .result import Gain
 

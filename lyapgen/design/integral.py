@@ -28,22 +28,18 @@ import random
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
 from ..plant.expr import parse_expression
 from ..plant.model import Plant
 from ..plant.structure import check_linear_in
 from .gains import matrix_gain, scalar_gain
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
+from ..plant.model import design_error as _err
 
 DEFAULT_K = 1
 DEFAULT_GAMMA = 1
 QUADRATURE_NODES = 12
 SAMPLES = 201
-
-
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
 
 
 def _key_expr(plant: Plant, key: str):
@@ -254,7 +250,6 @@ def integral_adaptive(plant: Plant) -> Design:
     evar = sp.Symbol("lg_e", real=True)
     dvar = sp.Symbol("lg_yd", real=True)
     svar = sp.Symbol("lg_s", real=True)
-    sigma = sp.Symbol("lg_sigma", real=True)
     nodes = _gauss_legendre(QUADRATURE_NODES)
     back = {evar: x - yr, dvar: yr}
 

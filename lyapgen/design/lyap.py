@@ -22,12 +22,8 @@ from itertools import combinations
 import numpy as np
 import sympy as sp
 
-from ..errors import DesignError, PlantError, Problem
-from ..plant.model import Plant
-
-
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
+from ..errors import PlantError
+from ..plant.model import Plant, design_error as _err
 
 
 # -- floats <-> exact ---------------------------------------------------------------------
@@ -119,7 +115,6 @@ def weight_matrix(plant: Plant, key: str, size: int, *, definite: str, default=1
     Entries are exact rationals; symmetry and definiteness are checked exactly.
     """
     from ..plant.expr import parse_expression
-    path = f"design.{key}"
     node = plant.design_node.get(key)
     if node is None:
         return sp.eye(size) * sp.nsimplify(default)

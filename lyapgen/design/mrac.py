@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
 from ..plant.expr import parse_expression
 from ..plant.model import Plant
 from ..plant.structure_matched import companion
@@ -33,12 +32,9 @@ from .graph import Graph
 from .lyap import (exact_matrix, float_matrix, ldl_pivots, quadratic_form, solve_lyapunov,
                    weight_matrix)
 from .result import Claim, Design
+from ..plant.model import design_error as _err
 
 DEFAULT_GAMMA = 1
-
-
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
 
 
 def _number(plant, node, what):
@@ -127,7 +123,7 @@ def mrac(plant: Plant) -> Design:
         reference model that is not Hurwitz, Q not ≻ 0.
     """
     comp = companion(plant, method="mrac")
-    x, u = plant.states, plant.inputs[0]
+    x = plant.states
     n = len(x)
     if plant.output is not None and plant.output != x[0]:
         raise _err(plant, "output", f"mrac makes every state follow the reference model; output "

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
 from ..plant.model import Plant
 from ..plant.structure_matched import (Matched, design_expression, first_violation, matched,
                                        sample_points)
@@ -31,13 +30,10 @@ from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
 from .lyap import eig_bounds, exact_matrix, is_positive_definite
 from .result import Claim, Design
+from ..plant.model import design_error as _err
 
 DEFAULT_GAMMA = 1
 MODES = ("sign", "saturation")
-
-
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
 
 
 def _uncertainty(plant: Plant):
@@ -185,7 +181,6 @@ def lyapunov_redesign(plant: Plant) -> Design:
     grad = [sp.diff(V0, s) for s in x]
     W = sp.Add(*[gr * (fi + gi * u0) for gr, fi, gi in zip(grad, md.f, md.g)])
     gains, xi, xi0, xi_dot, parameters, uncertain = [], (), (), (), (), ()
-    slack = ()
     discontinuous, ultimate = False, None
     plant_rhs = plant.dynamics
     quantities = dict(u0=(u0,), LgV0=(LgV0,), V0=(V0,), g=md.g, f=md.f)

@@ -24,22 +24,18 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
 from ..plant.mechanics import Mechanics, mechanics, regressor
 from ..plant.model import Plant
 from .gains import matrix_gain
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
+from ..plant.model import design_error as _err
 
 DEFAULT_KP = 20
 DEFAULT_KD = 10
 DEFAULT_LAMBDA = 5
 DEFAULT_K = 10
 DEFAULT_GAMMA = 1
-
-
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
 
 
 def _sym(plant: Plant, name: str, key: str) -> sp.Symbol:

@@ -31,16 +31,12 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
-from .model import Plant
+from ..errors import DesignError
+from .model import Plant, design_error as _err
 
 PD_SAMPLES = 64          # sample configurations for the positive-definiteness check
 RANK_SAMPLES = 12        # sample points per unknown column for the base-parameter rank
 RANK_TOL = 1e-9
-
-
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
 
 
 @dataclass(frozen=True)

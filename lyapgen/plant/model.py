@@ -6,6 +6,7 @@ from typing import Optional
 
 import sympy as sp
 
+from ..errors import DesignError, Problem
 from .yamlsrc import YNode
 
 
@@ -105,3 +106,8 @@ class Plant:
         out.update({s.name: s for s in self.inputs})
         out.update({p.name: p.symbol for p in self.parameters})
         return out
+
+
+def design_error(plant: Plant, key: str, message: str) -> DesignError:
+    """A DesignError located at the YAML key ``key`` (dotted path) of ``plant``'s file."""
+    return DesignError(Problem(plant.file, key, plant.line(key), message))

@@ -10,14 +10,14 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
-from .model import Plant
+from .model import Plant, design_error as _err
 
 
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    node = plant.node(key)
-    line = getattr(node, "head_line", None) if node is not None else None
-    return DesignError(Problem(plant.file, key, line, message))
+def single_input(plant: Plant, method: str) -> sp.Symbol:
+    """The plant's one input; refuse a plant with several."""
+    if len(plant.inputs) != 1:
+        raise _err(plant, "inputs", f"method {method} takes one input, got {len(plant.inputs)}")
+    return plant.inputs[0]
 
 
 def _names(syms) -> str:
@@ -117,9 +117,7 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
     """
     x = plant.states
     n = len(x)
-    if len(plant.inputs) != 1:
-        raise _err(plant, "inputs", f"method {method} takes one input, got {len(plant.inputs)}")
-    u = plant.inputs[0]
+    u = single_input(plant, method)
     theta = plant.unknowns
     if theta and not adaptive:
         raise _err(plant, f"parameters.{theta[0].name}", f"unknown parameter {theta[0].name} with method {method}: "

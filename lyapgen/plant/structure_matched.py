@@ -11,12 +11,8 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..errors import DesignError, Problem
-from .model import Plant
-from .structure import check_linear_in
-
-
-def _err(plant: Plant, key: str, message: str) -> DesignError:
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
+from .model import Plant, design_error as _err
+from .structure import check_linear_in, single_input
 
 
 def _key(x) -> str:
@@ -171,9 +167,7 @@ def matched(plant: Plant, *, method: str, adaptive: bool) -> Matched:
         (unmatched), or one that is not proportional to g.
     """
     x = plant.states
-    if len(plant.inputs) != 1:
-        raise _err(plant, "inputs", f"method {method} takes one input, got {len(plant.inputs)}")
-    u = plant.inputs[0]
+    u = single_input(plant, method)
     theta = plant.unknowns
     if theta and not adaptive:
         raise _err(plant, f"parameters.{theta[0].name}",
@@ -185,7 +179,7 @@ def matched(plant: Plant, *, method: str, adaptive: bool) -> Matched:
                                                 "but no parameter is declared unknown")
     ca = control_affine(plant, method=method, allow_unknowns=True)
     g = tuple(ca.G[:, 0])
-    f, omega_rows = [], []
+    f = []
     for xi, gi, e in zip(x, g, plant.dynamics):
         if any(gi.has(t) for t in theta):
             raise _err(plant, _key(xi), f"an unknown parameter enters the input gain of "
@@ -244,9 +238,7 @@ def companion(plant: Plant, *, method: str) -> Companion:
     """Decompose a plant in controllable canonical form (MRAC, eq. 17–18 and 30–31)."""
     x = plant.states
     n = len(x)
-    if len(plant.inputs) != 1:
-        raise _err(plant, "inputs", f"method {method} takes one input, got {len(plant.inputs)}")
-    u = plant.inputs[0]
+    u = single_input(plant, method)
     theta = plant.unknowns
     for i in range(n - 1):
         e = plant.dynamics[i]

@@ -306,7 +306,6 @@ def rk4_fixed(fun: Callable, t0: float, t_final: float, Y0: np.ndarray, t_eval: 
     y = Y0.copy()
     alive = np.all(np.isfinite(y), axis=1)
     message = ["" if a else "non-finite initial state" for a in alive]
-    idx_all = np.arange(N)
     evals = 0
     stepcount = 0
     with np.errstate(all="ignore"):

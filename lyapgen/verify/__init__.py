@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from ..design.result import Design
-from .evaluate import (P61, Degree, HighPrecision, ModP, NotRational, Singular, evaluate,
+from .evaluate import (P61, Degree, HighPrecision, ModP, Singular, evaluate,
                        is_rational_expression)
 
 
