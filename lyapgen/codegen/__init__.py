@@ -18,6 +18,8 @@ from ..errors import PlantError, Problem
 from .ir import ControllerIR, build_ir
 from .render import render_c, render_numpy
 
+__all__ = ["generate", "render", "load_module", "GenerateResult", "ControllerIR", "build_ir"]
+
 
 @dataclass
 class GenerateResult:

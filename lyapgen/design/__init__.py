@@ -5,6 +5,8 @@ from ..errors import PlantError, Problem
 from ..plant.model import Plant
 from .result import Claim, Design, Gain, ProofPlan  # noqa: F401
 
+__all__ = ["design", "Claim", "Design", "Gain", "ProofPlan"]
+
 
 def _registry():
     from . import strict_feedback

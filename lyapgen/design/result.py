@@ -70,7 +70,7 @@ class ProofPlan:
     exact: Mapping = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Design:
     """A derived controller with its Lyapunov function and claim.
 
@@ -124,6 +124,21 @@ class Design:
     discontinuous: bool = False    # the law has sign(): integrate with a fixed step
     ultimate_bound: Optional[sp.Expr] = None   # for ultimately bounded designs: ball radius in V
 
+    def __repr__(self) -> str:
+        """A few lines for a REPL: method, sizes, ξ, r, the claim and the gains."""
+        def plural(k, word):
+            return f"{k} {word}{'' if k == 1 else 's'}"
+        lines = [f"<Design {self.plant.name}: {self.method}, {plural(len(self.states), 'state')}, "
+                 f"{plural(len(self.inputs), 'input')}, {plural(self.steps, 'step')}"]
+        if self.controller_states:
+            lines.append("  xi: " + ", ".join(s.name for s in self.controller_states))
+        if self.reference:
+            lines.append("  r: " + ", ".join(s.name for s in self.reference))
+        lines.append(f"  claim: {self.claim.text}")
+        gains = ", ".join(f"{g.name}={_number(g.default)}" for g in self.gains)
+        lines.append(f"  gains: {gains or '(none)'}")
+        return "\n".join(lines) + ">"
+
     @property
     def gain_symbols(self) -> tuple:
         return tuple(g.symbol for g in self.gains)
@@ -136,3 +151,8 @@ class Design:
     def steps(self) -> int:
         z = self.quantities.get("z")
         return len(z) if z else 1
+
+
+def _number(v) -> str:
+    f = float(v)
+    return str(int(f)) if f.is_integer() and abs(f) < 1e15 else f"{f:.6g}"

@@ -1,3 +1,5 @@
 """Reading plant files: YAML with lines, the safe expression parser, structure tests."""
 from .loader import load_plant, plant_from_text  # noqa: F401
 from .model import Parameter, Plant, SimulationSpec  # noqa: F401
+
+__all__ = ["load_plant", "plant_from_text", "Parameter", "Plant", "SimulationSpec"]

@@ -27,6 +27,9 @@ from ..design.result import Design
 from .evaluate import (P61, Degree, HighPrecision, ModP, Singular, evaluate,
                        is_rational_expression)
 
+__all__ = ["verify", "ProofReport", "Check", "symbolic_identity", "randomized_identity",
+           "slack_checks", "base_rates", "exact"]
+
 
 @dataclass
 class Check:
@@ -37,7 +40,7 @@ class Check:
     seconds: float = 0.0
 
 
-@dataclass
+@dataclass(repr=False)
 class ProofReport:
     design: Design
     checks: list = field(default_factory=list)
@@ -45,6 +48,11 @@ class ProofReport:
     @property
     def passed(self) -> bool:
         return all(c.passed for c in self.checks)
+
+    def __repr__(self) -> str:
+        head = (f"<ProofReport {self.design.plant.name}: "
+                f"{'passed' if self.passed else 'FAILED'}, claim {self.design.claim.text}")
+        return "\n  ".join([head] + self.lines()) + ">"
 
     def lines(self) -> list:
         out = []

@@ -1,8 +1,10 @@
 """An unexpected exception is reported as an internal error (exit 3), never as a failed claim."""
+import importlib
 from pathlib import Path
 
-import lyapgen.design as design_pkg
 from lyapgen import cli
+
+design_pkg = importlib.import_module("lyapgen.design")  # the package (lyapgen.design is the API function)
 
 ROOT = Path(__file__).resolve().parents[2]
 
