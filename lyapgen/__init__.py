@@ -26,10 +26,10 @@ __version__ = "0.1.0"
 
 from .errors import ClaimError, DesignError, LyapgenError, PlantError  # noqa: E402
 from .api import (Simulation, design, generate, load_plant, plant_from_text,  # noqa: E402
-                  simulate, verify)
+                  simulate, to_control, verify)
 
 __all__ = ["load_plant", "plant_from_text", "design", "verify", "generate", "simulate",
-           "Simulation", "LyapgenError", "PlantError", "DesignError", "ClaimError",
+           "to_control", "Simulation", "LyapgenError", "PlantError", "DesignError", "ClaimError",
            "__version__"]
 
 # Subpackages share names with the API functions (lyapgen.design, lyapgen.verify). Importing

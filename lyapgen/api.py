@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from .verify import ProofReport
 
 __all__ = ["load_plant", "plant_from_text", "design", "verify", "generate", "simulate",
-           "Simulation"]
+           "to_control", "Simulation"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -95,7 +95,7 @@ def plant_from_text(text: str, file: str = "<text>") -> "Plant":
     ... ''')
     >>> plant.name, plant.method
     ('integrator', 'lqr')
-    >>> lyapgen.plant_from_text("name: bad\\nstates: [x]\\n")
+    >>> lyapgen.plant_from_text("name: bad\\nstates: [x]\\n")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     lyapgen.errors.PlantError: <text>...
@@ -350,3 +350,44 @@ def simulate(design: "Design", controller: str = "numpy", *,
     run = _simulate(setup, None if x0 is None else np.asarray(x0, float)[None, :], theta,
                     xi0=None if xi0 is None else np.asarray(xi0, float), samples=samples)
     return Simulation(run.t, run.x[0], run.xi[0], run.u[0], run.r, run.V[0], checks(run), run)
+
+
+def to_control(design: "Design", *, reference: str = "internal", controller: str = "numpy"):
+    """The plant and the generated controller as python-control ``NonlinearIOSystem`` s.
+
+    Parameters
+    ----------
+    design : Design or Plant or path
+        What :func:`design` returned.
+    reference : {"internal", "input"}, optional
+        ``"internal"``: the controller computes r and its derivatives from
+        ``simulation.reference``; ``"input"``: they are inputs of the controller
+        block, named as ``REFERENCE``.
+    controller : {"numpy", "c"}, optional
+        Which generated controller runs inside the block.
+
+    Returns
+    -------
+    plant_sys, controller_sys : control.NonlinearIOSystem
+        Ready for ``ct.interconnect`` (signal names match) and
+        ``ct.input_output_response``; the plant's ``params`` are the true
+        parameters, the controller's the gains. Details:
+        :func:`lyapgen.pycontrol.to_control`.
+
+    Raises
+    ------
+    ModuleNotFoundError
+        python-control is not installed; the message says
+        ``pip install 'lyapgen[control]'``.
+
+    Examples
+    --------
+    >>> import lyapgen
+    >>> plant_sys, controller_sys = lyapgen.to_control("examples/chain3.yaml")
+    >>> plant_sys.state_labels, plant_sys.params
+    (['x1', 'x2', 'x3'], {'theta': 0.7})
+    >>> controller_sys.input_labels, controller_sys.output_labels
+    (['x1', 'x2', 'x3'], ['u'])
+    """
+    from .pycontrol import to_control as _to_control
+    return _to_control(_as_design(design), reference=reference, controller=controller)
