@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 
-from .checks import Check, checks, metrics  # noqa: F401
+from .checks import SimCheck, checks, metrics  # noqa: F401
 from .core import Controller, Setup, generate_controller, make_setup  # noqa: F401
 from .run import Run, simulate  # noqa: F401
 

@@ -35,7 +35,7 @@ BOUND = 1e6
 
 
 @dataclass(frozen=True)
-class Check:
+class SimCheck:
     name: str
     passed: bool
     figure: str
@@ -132,35 +132,35 @@ def checks(run: Run) -> list:
     out = []
     if p["integration"]:
         steps = f"{int(sol.steps[0])} steps, " if sol.steps[0] >= 0 else ""
-        out.append(Check("integration", True, f"{sol.method} reached t = {run.t[-1]:g} "
+        out.append(SimCheck("integration", True, f"{sol.method} reached t = {run.t[-1]:g} "
                          f"({steps}{sol.evaluations} evaluations, {sol.wall:.2g} s)"))
     else:
-        out.append(Check("integration", False, sol.message[0] or "did not reach t_final"))
+        out.append(SimCheck("integration", False, sol.message[0] or "did not reach t_final"))
     fig = (f"max |x| = {m.peak_state[0]:.4g}, max |xi| = {m.peak_xi[0]:.4g}, "
            f"max |u| = {m.peak_u[0]:.4g} (limit {BOUND:g})")
     if not m.finite[0]:
         fig = "non-finite values: " + fig
-    out.append(Check("finite and bounded", p["finite and bounded"], fig))
+    out.append(SimCheck("finite and bounded", p["finite and bounded"], fig))
     where = "" if s.ultimate_bound is None else f" while V > {s.ultimate_bound:.4g} (ultimate bound)"
-    out.append(Check("V non-increasing", p["V non-increasing"],
+    out.append(SimCheck("V non-increasing", p["V non-increasing"],
                      f"largest rise {m.v_rise[0]:.3g}{where} (tolerance {m.v_tol[0]:.3g}); "
                      f"V from {m.v0[0]:.4g} to {m.v_final[0]:.4g}"))
     if s.ultimate_bound is None:
-        out.append(Check("final error", p["final error"],
+        out.append(SimCheck("final error", p["final error"],
                          f"{run.error_label} = {m.final_error[0]:.3g} at t = {run.t[-1]:g} "
                          f"(band {m.band[0]:.3g})"))
         band = f"|e| ≤ {m.band[0]:.3g}"
     else:
-        out.append(Check("final error", p["final error"],
+        out.append(SimCheck("final error", p["final error"],
                          f"V = {m.v_final[0]:.4g} at t = {run.t[-1]:g} (ultimate bound "
                          f"{s.ultimate_bound:.4g}); {run.error_label} = {m.final_error[0]:.3g}"))
         band = f"V ≤ {m.band[0]:.4g}"
     st = m.settling[0]
-    out.append(Check("settling time", p["settling time"],
+    out.append(SimCheck("settling time", p["settling time"],
                      (f"{st:.3g} s ({band} from then on; must settle by {SETTLE_BY * run.t[-1]:g} s)"
                       if np.isfinite(st) else f"never settled ({band})")))
     u_peaks = np.nanmax(np.abs(run.u[0]), axis=0) if run.u.shape[-1] else np.zeros(0)
     per = ", ".join(f"{n} {v:.4g}" for n, v in zip(s.input_names, u_peaks))
-    out.append(Check("peak control effort", p["peak control effort"],
+    out.append(SimCheck("peak control effort", p["peak control effort"],
                      f"max |u| = {m.peak_u[0]:.4g} ({per})"))
     return out
