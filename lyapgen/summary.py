@@ -27,8 +27,9 @@ def design_summary(design, result, report=None) -> str:
     if design.reference:
         lines.append(f"  reference r: {', '.join(s.name for s in design.reference)}")
     lines.append(f"  V  = {_short(_display(design.lyapunov))}")
-    vdot = design.claim.V_dot + sp.Add(*[t for t, _ in design.claim.slack])
-    lines.append(f"  V' = {_short(_display(vdot))}   [{'proven' if report is not None and report.passed else 'claimed'}]")
+    vdot = design.claim.V_dot + design.claim.slack_sum
+    verdict = report.verdict() if report is not None else "claimed, not verified"
+    lines.append(f"  V' = {_short(_display(vdot))}   [{verdict}]")
     lines.append(f"  claim: {design.claim.text}")
     if report is not None:
         for line in report.lines():

@@ -29,7 +29,7 @@ from .gains import matrix_gain
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
 from .lyap import eig_bounds, exact_matrix, is_positive_definite
-from .result import Claim, Design
+from .result import Assumption, Claim, Design, Slack
 from ..plant.model import design_error as _err
 
 DEFAULT_GAMMA = 1
@@ -229,23 +229,25 @@ def lyapunov_redesign(plant: Plant) -> Design:
         plant_rhs = tuple(e.xreplace({u: u + delta}) for e in plant.dynamics)
         Delta = G.define("Delta", bound, keep=not bound.is_Atom)
         V = V0
+        bounded = Assumption("|δ(x, t)| ≤ Δ(x)", bound=(delta, Delta))
         if mode == "sign":
             u_r = -Delta * sp.sign(LgV0)
             discontinuous = True
             term = LgV0 * (delta - Delta * sp.sign(LgV0))
             claim = Claim(W, "V' ≤ ∂V0/∂x (f + g u0)  (V is V0; robust redesign, sign mode)",
-                          slack=((term, "|δ| ≤ Δ(x) gives L_gV0·δ ≤ |L_gV0|·Δ = "
-                                        "L_gV0·Δ·sgn(L_gV0)"),),
-                          assumptions=("|δ(x, t)| ≤ Δ(x)",))
+                          slack=(Slack(term, "|δ| ≤ Δ(x) gives L_gV0·δ ≤ |L_gV0|·Δ = "
+                                             "L_gV0·Δ·sgn(L_gV0)", given=(bounded,)),),
+                          assumptions=(bounded,))
         else:
             w = G.define("LgV0_Delta", LgV0 * Delta)
             u_r = -Delta * w / (sp.Abs(w) + eps)
             term = LgV0 * (u_r + delta) - eps
             claim = Claim(W + eps, f"V' ≤ ∂V0/∂x (f + g u0) + ε  (V is V0, ε: {eps}; robust "
                                    "redesign, saturation mode: ultimately bounded)",
-                          slack=((term, "|δ| ≤ Δ(x): L_gV0(u_r + δ) ≤ w − w²/(w + ε) = wε/(w + ε) "
-                                        "≤ ε with w = |L_gV0|Δ ≥ 0"),),
-                          assumptions=("|δ(x, t)| ≤ Δ(x)",))
+                          slack=(Slack(term, "|δ| ≤ Δ(x): L_gV0(u_r + δ) ≤ w − w²/(w + ε) = "
+                                             "wε/(w + ε) ≤ ε with w = |L_gV0|Δ ≥ 0",
+                                       given=(bounded,)),),
+                          assumptions=(bounded,))
             ub = _ultimate_bound(x, V0, G.inline([W])[0], eps)
             if ub is not None:
                 ultimate, lo_M, hi_P = ub

@@ -20,23 +20,88 @@ class Gain:
 
 
 @dataclass(frozen=True)
+class Assumption:
+    """A condition on the true system that the proof rests on and lyapgen cannot check.
+
+    ``text`` is what the report prints (``|δ(x, t)| ≤ Δ(x)``). ``bound``, when given,
+    is the machine-readable form ``(δ, Δ)`` of ``|δ| ≤ Δ`` for a symbol δ (an
+    uncertain signal or parameter) and an expression Δ: the sign prover
+    (:mod:`lyapgen.verify.sign`) then uses it, so a slack term resting on it is
+    proven *given* the assumption. A claim that rests on an assumption is reported
+    ``assumed``, never ``passed``.
+    """
+
+    text: str
+    bound: Optional[tuple] = None      # (delta_symbol, Delta_expr): |delta| <= Delta
+
+
+@dataclass(frozen=True)
+class Slack:
+    """One term of ``V' = V_dot + Σ slack``; the claim ``V' ≤ V_dot`` needs ``term ≤ 0``.
+
+    ``verify`` proves ``term ≤ 0`` by a sign argument (:mod:`lyapgen.verify.sign`:
+    intermediates inlined, a case split on the sign of every sign()/|·| argument, the
+    bounds of ``given`` used by the worst case, then every numerator and denominator
+    shown to be a sum of terms of one sign: even powers, nonnegative symbols and
+    constants). The report says ``passed`` when the sign holds unconditionally,
+    ``assumed`` when it needs an assumption of ``given`` (or rests on one lyapgen
+    cannot use), ``failed`` when no sign argument is found. ``reason`` is the
+    design's own one-line argument, printed with the result.
+    """
+
+    term: sp.Expr
+    reason: str
+    given: tuple = ()                  # Assumptions the sign may rest on
+
+    def __iter__(self):                # (term, reason) unpacking, as the old tuples
+        return iter((self.term, self.reason))
+
+
+def _as_slack(entry) -> Slack:
+    if isinstance(entry, Slack):
+        return entry
+    term, reason = entry
+    return Slack(sp.sympify(term), reason)
+
+
+@dataclass(frozen=True)
 class Claim:
     """What the design says about V' along the closed loop.
 
-    ``V' = V_dot + Σ slack`` holds identically; each slack term is ≤ 0 for the
-    reason given next to it. With no slack the claim is the equality
-    ``V' = V_dot``; with slack it is ``V' ≤ V_dot``.
+    ``V' = V_dot + Σ slack`` holds identically (proven by ``verify``); each slack
+    term is ≤ 0 (a :class:`Slack`, its sign proven by ``verify`` or resting on an
+    :class:`Assumption`). With no slack the claim is the equality ``V' = V_dot``;
+    with slack it is ``V' ≤ V_dot``. ``slack`` entries may also be given as
+    ``(expr, reason)`` pairs; they become :class:`Slack` with no assumption.
+    ``assumptions`` holds notes (strings: conditions the design checked or
+    states) and :class:`Assumption` objects, each reported ``assumed``.
     """
 
     V_dot: sp.Expr
     text: str
-    slack: tuple = ()              # ((expr, reason), ...)
-    assumptions: tuple = ()        # human-readable conditions the proof relies on
+    slack: tuple = ()              # Slack records (or (expr, reason) pairs)
+    assumptions: tuple = ()        # str notes and Assumption records
     proof_subs: Mapping = field(default_factory=dict)   # e.g. symmetric Γ: {G_2_1: G_1_2}
+
+    def __post_init__(self):
+        object.__setattr__(self, "slack", tuple(_as_slack(e) for e in self.slack))
 
     @property
     def relation(self) -> str:
         return "<=" if self.slack else "=="
+
+    @property
+    def slack_sum(self) -> sp.Expr:
+        return sp.Add(*[s.term for s in self.slack])
+
+    @property
+    def assumed(self) -> tuple:
+        """Every :class:`Assumption` of the claim and its slack terms, in order, once each."""
+        out = []
+        for a in list(self.assumptions) + [g for s in self.slack for g in s.given]:
+            if isinstance(a, Assumption) and a not in out:
+                out.append(a)
+        return tuple(out)
 
 
 @dataclass(frozen=True)

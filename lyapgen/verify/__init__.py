@@ -20,10 +20,11 @@ from __future__ import annotations
 import random
 import time
 from dataclasses import dataclass, field
+from enum import Enum
 
 import sympy as sp
 
-from ..design.result import Design
+from ..design.result import Design, Slack
 from .evaluate import (P61, Degree, HighPrecision, ModP, Singular, evaluate,
                        is_rational_expression)
 
@@ -31,13 +32,44 @@ __all__ = ["verify", "ProofReport", "Check", "symbolic_identity", "randomized_id
            "slack_checks", "base_rates", "exact"]
 
 
+class Status(str, Enum):
+    """What a check did. Only ``FAILED`` fails a report (exit status 1)."""
+
+    PASSED = "passed"      # checked, and it holds
+    FAILED = "failed"      # checked, and it does not hold (or no argument was found)
+    SKIPPED = "skipped"    # not run; ``detail`` says why
+    ASSUMED = "assumed"    # rests on an assumption lyapgen cannot check; ``detail`` names it
+
+    @property
+    def mark(self) -> str:
+        return {"passed": "PASS", "failed": "FAIL", "skipped": "SKIP", "assumed": "ASSUMED"}[self]
+
+
 @dataclass
-class Check:
+class ProofCheck:
+    """One argument of a proof: its name, status, kind of argument and what it found."""
+
     name: str
-    passed: bool
+    status: Status
     kind: str
     detail: str
     seconds: float = 0.0
+
+    @property
+    def passed(self) -> bool:
+        return self.status is Status.PASSED
+
+    @property
+    def failed(self) -> bool:
+        return self.status is Status.FAILED
+
+    def line(self) -> str:
+        return (f"[{self.status.mark}] {self.name}: {self.kind} — {self.detail} "
+                f"({self.seconds:.2f} s)")
+
+
+def _check(name, ok: bool, kind, detail, seconds=0.0) -> ProofCheck:
+    return ProofCheck(name, Status.PASSED if ok else Status.FAILED, kind, detail, seconds)
 
 
 @dataclass(repr=False)
@@ -46,8 +78,46 @@ class ProofReport:
     checks: list = field(default_factory=list)
 
     @property
-    def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
+    def ok(self) -> bool:
+        """No check failed (skipped and assumed checks do not fail a report)."""
+        return not any(c.failed for c in self.checks)
+
+    passed = ok                    # the same: no check failed
+
+    def of(self, status: Status) -> list:
+        return [c for c in self.checks if c.status is status]
+
+    def identity_checks(self) -> list:
+        return [c for c in self.checks if c.name == IDENTITY]
+
+    def verdict(self) -> str:
+        """One phrase for the summary: what was proven and how (or that it failed)."""
+        if not self.ok:
+            return "NOT proven: " + ", ".join(c.name for c in self.of(Status.FAILED)) + " failed"
+        ran = [c for c in self.identity_checks() if c.passed]
+        skipped = [c for c in self.identity_checks() if c.status is Status.SKIPPED]
+        if len(ran) >= 2:
+            out = "proven twice (exact symbolic and randomised)"
+        elif ran:
+            out = f"proven once ({ran[0].kind})"
+            if skipped:
+                out += f"; {skipped[0].kind} skipped"
+        else:
+            out = "not proven (every identity check skipped)"
+        slack = [c for c in self.checks if c.name == SLACK]
+        if slack:
+            n_ok = sum(c.passed for c in slack)
+            n_as = sum(c.status is Status.ASSUMED for c in slack)
+            parts = []
+            if n_ok:
+                parts.append(f"{n_ok} slack term(s) ≤ 0 proven")
+            if n_as:
+                parts.append(f"{n_as} slack term(s) ≤ 0 given assumptions")
+            out += "; " + ", ".join(parts)
+        assumed = [c for c in self.of(Status.ASSUMED) if c.name == ASSUMPTION]
+        if assumed:
+            out += "; assuming " + "; ".join(c.detail for c in assumed)
+        return out
 
     def __repr__(self) -> str:
         head = (f"<ProofReport {self.design.plant.name}: "
@@ -55,11 +125,12 @@ class ProofReport:
         return "\n  ".join([head] + self.lines()) + ">"
 
     def lines(self) -> list:
-        out = []
-        for c in self.checks:
-            mark = "PASS" if c.passed else "FAIL"
-            out.append(f"[{mark}] {c.name}: {c.kind} — {c.detail} ({c.seconds:.2f} s)")
-        return out
+        return [c.line() for c in self.checks]
+
+
+IDENTITY = "V' identity"
+SLACK = "slack term ≤ 0"
+ASSUMPTION = "assumption"
 
 
 def base_rates(design: Design, *, proof: bool = False) -> dict:
@@ -88,10 +159,10 @@ def exact(expr):
 
 
 def _target(design: Design) -> sp.Expr:
-    return design.claim.V_dot + sp.Add(*[s for s, _ in design.claim.slack])
+    return design.claim.V_dot + design.claim.slack_sum
 
 
-def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
+def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
     """Prove V' − claim − Σ slack ≡ 0 exactly (see module docstring)."""
     t0 = time.perf_counter()
     G = design.graph
@@ -106,14 +177,14 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
             if a in implicit_rates:
                 continue
             if sp.expand(a - b) != 0:
-                return Check("V' identity", False, "exact symbolic",
+                return _check(IDENTITY, False, "exact symbolic",
                              f"the proof plan's {x}' differs from the plant", time.perf_counter() - t0)
         rates = base_rates(design, proof=True)
         R = sp.Add(*[G.diff(design.lyapunov, v) * r for v, r in rates.items()]) - _target(design)
         if plan.implicit:
             R, problem = _eliminate_implicit(design, R, subs)
             if problem:
-                return Check("V' identity", False, "exact symbolic", problem, time.perf_counter() - t0)
+                return _check(IDENTITY, False, "exact symbolic", problem, time.perf_counter() - t0)
         keep = set(plan.keep)
         stems = set(plan.keep_derivatives_of)
 
@@ -138,8 +209,9 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
         V, target, *rhs = _inline_exact(G, [design.lyapunov, _target(design)] +
                                         [r for r in base_rates(design).values()])
         if sp.count_ops(V) + sum(sp.count_ops(e) for e in rhs) > max_ops:
-            return Check("V' identity", True, "exact symbolic", "skipped: expression too large "
-                         "(the randomised test below decides)", time.perf_counter() - t0)
+            return ProofCheck(IDENTITY, Status.SKIPPED, "exact symbolic",
+                              f"expression too large ({max_ops} operations at most); the "
+                              "randomised test alone decides", time.perf_counter() - t0)
         variables = list(base_rates(design).keys())
         R = sp.Add(*[sp.diff(V, v) * r for v, r in zip(variables, rhs)]) - target
         R = exact(R.xreplace(subs))
@@ -153,7 +225,7 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> Check:
                 R = sp.simplify(R)
     ok = R == 0
     detail = f"{how}: V' − claim ≡ 0" if ok else f"{how}: residual {_short(R)} ≠ 0"
-    return Check("V' identity", ok, "exact symbolic", detail, time.perf_counter() - t0)
+    return _check(IDENTITY, ok, "exact symbolic", detail, time.perf_counter() - t0)
 
 
 def _inline_exact(G, exprs) -> list:
@@ -286,7 +358,7 @@ def _short(e, n=160):
     return s if len(s) <= n else s[:n] + "..."
 
 
-def randomized_identity(design: Design, *, points: int = 4, seed: int = 0) -> Check:
+def randomized_identity(design: Design, *, points: int = 4, seed: int = 0) -> ProofCheck:
     """Dual-number evaluation of V' − claim at random points (exact mod p when rational).
 
     The high-precision domain computes with mpmath's global context, so the
@@ -297,7 +369,7 @@ def randomized_identity(design: Design, *, points: int = 4, seed: int = 0) -> Ch
         return _randomized_identity(design, points=points, seed=seed)
 
 
-def _randomized_identity(design: Design, *, points: int, seed: int) -> Check:
+def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofCheck:
     t0 = time.perf_counter()
     G = design.graph
     rates = base_rates(design)
@@ -346,27 +418,27 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> Check:
         scale = 1 if rational else max(abs(Vd), abs(tv), 1)
         if rational:
             if resid != 0:
-                return Check("V' identity", False, "randomised exact identity test",
+                return _check(IDENTITY, False, "randomised exact identity test",
                              f"residual nonzero modulo 2^61-1 at point {done + 1}",
                              time.perf_counter() - t0)
         else:
             rel = float(abs(resid) / scale)
             worst = max(worst, rel)
             if not dom.is_zero(resid, scale):
-                return Check("V' identity", False, "randomised high-precision identity test",
+                return _check(IDENTITY, False, "randomised high-precision identity test",
                              f"relative residual {rel:.3g} at point {done + 1}",
                              time.perf_counter() - t0)
         done += 1
     if done < points:
-        return Check("V' identity", False, "randomised identity test",
+        return _check(IDENTITY, False, "randomised identity test",
                      f"only {done} of {points} random points were regular", time.perf_counter() - t0)
     if rational:
         deg = _degree_bound(design, assigns, rates, target)
         bound = f"{deg}/(2^61-1))^{points} ≈ {(deg / P61) ** points:.1e}"
-        return Check("V' identity", True, "randomised exact identity test",
+        return _check(IDENTITY, True, "randomised exact identity test",
                      f"{points} points modulo 2^61-1, dual-number V'; residual numerator degree "
                      f"≤ {deg}, error probability ≤ ({bound}", time.perf_counter() - t0)
-    return Check("V' identity", True, "randomised high-precision identity test",
+    return _check(IDENTITY, True, "randomised high-precision identity test",
                  f"{points} points at 60 digits, dual-number V'; worst relative residual "
                  f"{worst:.1e}", time.perf_counter() - t0)
 
@@ -395,17 +467,53 @@ def _degree_bound(design, assigns, rates, target) -> int:
     return int(max(n, 1))
 
 
+def slack_check(design: Design, slack: Slack) -> ProofCheck:
+    """Prove one slack term ≤ 0 by a sign argument (:mod:`.sign`).
+
+    ``passed``: ≤ 0 unconditionally. ``assumed``: ≤ 0 given the slack's assumptions
+    (the step from them proven), or resting on an assumption lyapgen cannot use.
+    ``failed``: no sign argument found and no assumption to rest on.
+    """
+    from .sign import prove_nonpositive
+    t0 = time.perf_counter()
+    res = prove_nonpositive(slack.term, design.graph, slack.given, design.claim.proof_subs)
+    what = f"{_short(slack.term, 80)} ({slack.reason})"
+    if res.proven and not res.used:
+        return ProofCheck(SLACK, Status.PASSED, "sign argument", f"{what}: {res.detail}",
+                          time.perf_counter() - t0)
+    if res.proven:
+        return ProofCheck(SLACK, Status.ASSUMED, "sign argument given an assumption",
+                          f"{what}: {res.detail}", time.perf_counter() - t0)
+    informal = [a for a in slack.given if a.bound is None]
+    if informal:
+        names = "; ".join(a.text for a in informal)
+        return ProofCheck(SLACK, Status.ASSUMED, "assumption (not checked)",
+                          f"{what}: rests on {names}; no sign argument ({res.detail})",
+                          time.perf_counter() - t0)
+    return ProofCheck(SLACK, Status.FAILED, "sign argument", f"{what}: {res.detail}",
+                      time.perf_counter() - t0)
+
+
 def slack_checks(design: Design) -> list:
-    out = []
-    for term, why in design.claim.slack:
-        out.append(Check("slack term ≤ 0", True, "SymPy sign argument", f"{term}: {why}"))
-    return out
+    return [slack_check(design, s) for s in design.claim.slack]
 
 
-def verify(design: Design, *, points: int = 4, seed: int = 0) -> ProofReport:
-    """Prove the design's claim; see the module docstring for the two arguments."""
+def assumption_checks(design: Design) -> list:
+    """One ``assumed`` line per :class:`~lyapgen.design.result.Assumption` of the claim."""
+    return [ProofCheck(ASSUMPTION, Status.ASSUMED, "not checked by lyapgen", a.text)
+            for a in design.claim.assumed]
+
+
+def verify(design: Design, *, points: int = 4, seed: int = 0,
+           max_ops: int = 200_000) -> ProofReport:
+    """Prove the design's claim; see the module docstring for the two arguments.
+
+    Every check has a :class:`Status`; the report fails (``not report.ok``) only if
+    one is ``failed``.
+    """
     report = ProofReport(design)
-    report.checks.append(symbolic_identity(design))
+    report.checks.append(symbolic_identity(design, max_ops=max_ops))
     report.checks.append(randomized_identity(design, points=points, seed=seed))
     report.checks.extend(slack_checks(design))
+    report.checks.extend(assumption_checks(design))
     return report

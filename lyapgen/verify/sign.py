@@ -1,0 +1,238 @@
+"""Sign arguments: prove a slack term ≤ 0 exactly, or say that it rests on an assumption.
+
+A slack term (:class:`~lyapgen.design.result.Slack`) is proven ≤ 0 in four steps:
+
+1. **Opaque atoms.** Intermediates are inlined, except those an argument of sign() or
+   |·| is made of (a product of them is inlined: ``w = L·Δ`` becomes ``L·Δ``) and the
+   right-hand sides Δ of the bounds in use. Each stays a real symbol.
+2. **Bounds.** For an assumption ``|δ| ≤ Δ`` (``Assumption.bound``) the term must be
+   affine in δ; it is replaced by its worst case ``term(δ = 0) + |∂term/∂δ|·Δ`` and Δ
+   (≥ 0, as it bounds |δ|) by a nonnegative symbol. This step is taken only when the
+   term is not ≤ 0 without it; the result then holds *given* the assumption.
+3. **Cases.** Every symbol inside a sign() or |·| argument is split into the cases
+   > 0, = 0, < 0 (a positive symbol p, 0, −p), so that sign() and |·| evaluate.
+4. **Sign sets.** Each case is put over a common denominator; the set of signs
+   {−1, 0, 1} an expression can take is computed bottom-up — numbers, symbols with
+   their assumptions (gains are positive), even powers (≥ 0), products, and sums all
+   of whose terms share a sign — trying the expression as given, expanded and
+   factored. The term is proven when every case's set lies in {−1, 0}.
+
+This is sufficient, not complete: a term it cannot prove is reported as not proven.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import sympy as sp
+
+_ALL = frozenset((-1, 0, 1))
+_NONPOS = frozenset((-1, 0))
+_MAX_CASE_SYMBOLS = 4
+
+
+@dataclass(frozen=True)
+class SignResult:
+    proven: bool
+    used: tuple          # the Assumptions the proof needed (empty: unconditional)
+    detail: str
+
+
+def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
+    """Try to prove ``term ≤ 0`` for all real values of its symbols (see module docstring).
+
+    ``graph`` (a :class:`~lyapgen.design.graph.Graph`) supplies the intermediates'
+    definitions; ``given`` the assumptions whose ``bound`` may be used; ``subs`` a
+    substitution applied first (a claim's ``proof_subs``).
+    """
+    from . import exact
+    term = exact(term)
+    if subs:
+        term = term.xreplace(dict(subs))
+    bounds = [(a, a.bound) for a in given if getattr(a, "bound", None) is not None]
+    keep = set()
+    for _, (_, Delta) in bounds:
+        if graph is not None and graph.is_intermediate(Delta):
+            keep.add(Delta)
+    e = _inline(term, graph, keep)
+    ok, how = _nonpositive(e)
+    if ok:
+        return SignResult(True, (), how)
+    used = []
+    for a, (delta, Delta) in bounds:
+        if not e.has(delta):
+            continue
+        coeff = sp.diff(e, delta)
+        if coeff.has(delta):
+            return SignResult(False, (), f"not affine in {delta}, so the bound {a.text} "
+                                         "cannot be applied")
+        e = e.xreplace({delta: 0}) + sp.Abs(coeff) * Delta
+        used.append(a)
+    if not used:
+        return SignResult(False, (), how)
+    nonneg = {}
+    for a in used:
+        Delta = a.bound[1]
+        if Delta.is_number:
+            if not Delta >= 0:
+                return SignResult(False, (), f"the bound {a.text} has Δ = {Delta} < 0")
+            continue
+        if Delta.is_Symbol:
+            nonneg[Delta] = sp.Dummy(Delta.name, nonnegative=True)
+        else:
+            nonneg[Delta] = sp.Dummy("Delta", nonnegative=True)
+    e = e.xreplace(nonneg)
+    ok, how = _nonpositive(e)
+    names = ", ".join(a.text for a in used)
+    if ok:
+        return SignResult(True, tuple(used), f"worst case over {names}: {how}")
+    return SignResult(False, (), f"not ≤ 0 even in the worst case over {names}: {how}")
+
+
+def _inline(term, graph, keep) -> sp.Expr:
+    """Inline intermediates, keeping those sign()/|·| arguments are made of (step 1)."""
+    if graph is None:
+        return term
+    from . import exact
+    keep = set(keep)
+    e = term
+    for _ in range(64):
+        changed = False
+        for f in sorted(e.atoms(sp.sign, sp.Abs), key=sp.default_sort_key):
+            for s in sorted(f.args[0].free_symbols, key=sp.default_sort_key):
+                if not graph.is_intermediate(s) or s in keep:
+                    continue
+                d = graph.definition(s)
+                if _is_renaming(d, graph):
+                    e = e.xreplace({s: exact(d)})
+                    changed = True
+                else:
+                    keep.add(s)
+        if changed:
+            continue
+        inner = {s for s in e.free_symbols if graph.is_intermediate(s) and s not in keep}
+        if inner:
+            e = e.xreplace({s: exact(graph.definition(s)) for s in inner})
+            changed = True
+        if not changed:
+            return e
+    return graph.inline([e], keep=lambda s: s in keep)[0]  # pragma: no cover - deep graphs
+
+
+def _is_renaming(d, graph) -> bool:
+    """A product of numbers and intermediates (``w = L·Δ``): inlined inside sign()/|·|."""
+    factors = sp.Mul.make_args(d)
+    return any(graph.is_intermediate(f) for f in factors) and \
+        all(f.is_number or graph.is_intermediate(f) for f in factors)
+
+
+def _nonpositive(e) -> tuple:
+    """(True, how) if e ≤ 0 in every sign case of its sign()/|·| arguments (steps 3-4)."""
+    split = sorted({s for f in e.atoms(sp.sign, sp.Abs) for s in f.args[0].free_symbols},
+                   key=sp.default_sort_key)
+    if len(split) > _MAX_CASE_SYMBOLS:
+        return False, f"too many symbols under sign()/|·| ({len(split)})"
+    cases = [()]
+    if split:
+        cases = list(itertools.product(*[_cases(s) for s in split]))
+    for case in cases:
+        c = e.xreplace(dict(zip(split, case))) if case else e
+        if not _signs(sp.together(c)) <= _NONPOS:
+            what = ""
+            if case:
+                what = " in the case " + ", ".join(f"{s} {_case_name(v)}"
+                                                   for s, v in zip(split, case))
+            return False, f"no sign argument shows {_short(c)} ≤ 0{what}"
+    how = "sums of terms ≤ 0 (even powers, nonnegative factors)"
+    if split:
+        how += f" in each of {len(cases)} sign cases of {', '.join(map(str, split))}"
+    return True, how
+
+
+def _cases(s):
+    if s.is_positive:
+        return (s,)
+    p = sp.Dummy(s.name, positive=True)
+    if s.is_nonnegative:
+        return (p, sp.Integer(0))
+    return (p, sp.Integer(0), -p)
+
+
+def _case_name(v) -> str:
+    if v == 0:
+        return "= 0"
+    return "< 0" if v.could_extract_minus_sign() else "> 0"
+
+
+def _short(e, n=120) -> str:
+    s = str(e)
+    return s if len(s) <= n else s[:n] + "..."
+
+
+def _mul(a, b):
+    return frozenset(x * y for x in a for y in b)
+
+
+def _signs(e, depth=0) -> frozenset:
+    """The signs e can take for real values of its symbols (a superset; _ALL if unknown)."""
+    if e.is_number:
+        if e.is_zero:
+            return frozenset((0,))
+        if e.is_positive:
+            return frozenset((1,))
+        if e.is_negative:
+            return frozenset((-1,))
+        return _ALL
+    if e.is_Symbol:
+        if e.is_positive:
+            return frozenset((1,))
+        if e.is_negative:
+            return frozenset((-1,))
+        if e.is_nonnegative:
+            return frozenset((0, 1))
+        if e.is_nonpositive:
+            return frozenset((-1, 0))
+        return _ALL
+    if e.is_Pow:
+        b, k = e.args
+        sb = _signs(b, depth)
+        if k.is_Integer:
+            if k.is_even:
+                out = frozenset(abs(x) for x in sb)
+            else:
+                out = sb
+            return out - {0} if k < 0 else out
+        if k.is_Rational and sb <= frozenset((0, 1)):
+            return sb - {0} if k < 0 else sb
+        return _ALL
+    if e.is_Mul:
+        out = frozenset((1,))
+        for f in e.args:
+            out = _mul(out, _signs(f, depth))
+        return out
+    if isinstance(e, (sp.Abs,)):
+        return frozenset((0, 1))
+    if isinstance(e, sp.exp):
+        return frozenset((1,))
+    if e.is_Add:
+        out = _sum_signs([_signs(t, depth) for t in e.args])
+        if out == _ALL and depth < 2:
+            for form in (sp.factor(e), sp.expand(e)):
+                if form != e:
+                    out = _signs(form, depth + 1)
+                    if out != _ALL:
+                        break
+        return out
+    if e.is_nonpositive:
+        return _NONPOS
+    if e.is_nonnegative:
+        return frozenset((0, 1))
+    return _ALL
+
+
+def _sum_signs(parts) -> frozenset:
+    if all(p <= frozenset((0, 1)) for p in parts):
+        return frozenset((1,)) if any(p == frozenset((1,)) for p in parts) else frozenset((0, 1))
+    if all(p <= _NONPOS for p in parts):
+        return frozenset((-1,)) if any(p == frozenset((-1,)) for p in parts) else _NONPOS
+    return _ALL
