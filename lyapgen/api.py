@@ -175,8 +175,9 @@ def verify(design: "Design", *, points: int = 4, seed: int = 0) -> "ProofReport"
     Returns
     -------
     ProofReport
-        ``.passed`` and ``.checks``, one entry per argument, each with ``name``,
-        ``passed``, ``kind`` and ``detail``; ``.lines()`` prints them.
+        ``.ok`` (alias ``.passed``: no check failed), ``.verdict()`` and ``.checks``, one
+        entry per argument, each with ``name``, ``status`` (passed, failed, skipped or
+        assumed), ``kind`` and ``detail``; ``.lines()`` prints them.
 
     Examples
     --------

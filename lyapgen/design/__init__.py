@@ -3,9 +3,9 @@ from __future__ import annotations
 
 from ..errors import PlantError, Problem
 from ..plant.model import Plant
-from .result import Claim, Design, Gain, ProofPlan  # noqa: F401
+from .result import Assumption, Claim, Design, Gain, ProofPlan, Slack  # noqa: F401
 
-__all__ = ["design", "Claim", "Design", "Gain", "ProofPlan"]
+__all__ = ["design", "Assumption", "Claim", "Design", "Gain", "ProofPlan", "Slack"]
 
 
 def _registry():

@@ -17,7 +17,7 @@ from .core import Controller, Setup, generate_controller, make_setup  # noqa: F4
 from .run import Run, simulate  # noqa: F401
 
 __all__ = ["run_checks", "simulate_command", "simulate", "make_setup", "generate_controller",
-           "checks", "metrics", "Check", "Controller", "Setup", "Run"]
+           "checks", "metrics", "SimCheck", "Controller", "Setup", "Run"]
 
 
 def _print_checks(run, stream, title) -> bool:

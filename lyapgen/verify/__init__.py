@@ -28,8 +28,9 @@ from ..design.result import Design, Slack
 from .evaluate import (P61, Degree, HighPrecision, ModP, Singular, evaluate,
                        is_rational_expression)
 
-__all__ = ["verify", "ProofReport", "Check", "symbolic_identity", "randomized_identity",
-           "slack_checks", "base_rates", "exact"]
+__all__ = ["verify", "ProofReport", "ProofCheck", "Status", "symbolic_identity",
+           "randomized_identity", "slack_check", "slack_checks", "assumption_checks", "base_rates",
+           "exact", "IDENTITY", "SLACK", "ASSUMPTION"]
 
 
 class Status(str, Enum):
@@ -121,7 +122,7 @@ class ProofReport:
 
     def __repr__(self) -> str:
         head = (f"<ProofReport {self.design.plant.name}: "
-                f"{'passed' if self.passed else 'FAILED'}, claim {self.design.claim.text}")
+                f"{self.verdict()}, claim {self.design.claim.text}")
         return "\n  ".join([head] + self.lines()) + ">"
 
     def lines(self) -> list:
