@@ -42,6 +42,14 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="seed of the batch's random draws")
     s.add_argument("--controller", choices=("numpy", "c"), default="numpy",
                    help="which generated controller to run (default: numpy)")
+
+    r = sub.add_parser("report", help="write the derivation (.html, .md or .tex); see docs/cli.md")
+    r.add_argument("plant")
+    r.add_argument("-o", "--output", metavar="FILE",
+                   help="report file: .html (default <name>-report.html), .md or .tex")
+    r.add_argument("--no-simulate", action="store_true", help="leave out the simulation")
+    r.add_argument("--timings", action="store_true",
+                   help="add each check's wall-clock time (the output then varies run to run)")
     return p
 
 
@@ -69,8 +77,21 @@ def main(argv=None) -> int:
 
 def _run(args) -> int:
     from .plant import load_plant
+    if args.command == "report" and args.output is not None:
+        from .report import check_output
+        check_output(args.output)          # a bad output path fails before any work
     plant = load_plant(args.plant)
     from .design import design
+    if args.command == "report":
+        from .report import check_output, default_path, write_report
+        out = args.output if args.output is not None else default_path(plant.name)
+        check_output(out)
+        rep, written = write_report(design(plant), out, simulate=not args.no_simulate,
+                                    timings=args.timings)
+        print(f"report {plant.name}: " + ", ".join(str(p) for p in written))
+        if not rep.passed:
+            raise ClaimError(f"{plant.name}: a check failed (see the report)")
+        return 0
     if args.command == "design":
         from .codegen import generate
         from .summary import design_summary

@@ -163,6 +163,10 @@ class Graph:
     def is_derivative(self, s: sp.Symbol) -> bool:
         return bool(self._defs[s].wrt)
 
+    def wrt(self, s: sp.Symbol) -> tuple:
+        """The base variables ``s`` is a partial derivative with respect to (() if none)."""
+        return self._defs[s].wrt
+
     def deps(self, expr) -> frozenset:
         """Base variables ``expr`` depends on, through the intermediates."""
         out = set()
