@@ -380,14 +380,14 @@ def _laws_section(doc, design, nt):
                  M(design.ultimate_bound), ".")
     if claim.assumptions:
         doc.para("The proof relies on:")
-        doc.add(Items(tuple((a,) for a in claim.assumptions)))
+        doc.add(Items(tuple((str(getattr(a, "text", a)),) for a in claim.assumptions)))
 
 
 # ---------------------------------------------------------------------------- 5. proof
 def _status(check) -> str:
     st = getattr(check, "status", None)
-    if st:
-        return str(st)
+    if st is not None:
+        return str(getattr(st, "value", st))      # passed | failed | skipped | assumed
     return "passed" if check.passed else "failed"
 
 
@@ -415,9 +415,11 @@ def _proof_section(doc, design, report, timings):
             row += ((f"{c.seconds:.2f} s",),)
         rows.append(row)
     doc.add(Table(header, tuple(rows)))
-    verdict = "proven" if report.passed else "NOT proven (a check failed)"
-    doc.para(f"The claim is {verdict}." + ("" if timings else
-                                           " (Run with --timings for the time of each check.)"))
+    if hasattr(report, "verdict"):
+        verdict = "Verdict: " + report.verdict() + "."
+    else:
+        verdict = "The claim is " + ("proven." if report.passed else "NOT proven (a check failed).")
+    doc.para(verdict + ("" if timings else " (Run with --timings for the time of each check.)"))
 
 
 # ---------------------------------------------------------------------------- 6. gains

@@ -184,7 +184,8 @@ def test_html_renders_in_headless_chromium(chain3_sim, tmp_path):
 
 
 def test_bad_output_suffix_exits_2_before_any_work(tmp_path, monkeypatch, capsys):
-    import lyapgen.design as design_mod
+    import sys
+    design_mod = sys.modules["lyapgen.design"]
     monkeypatch.setattr(design_mod, "design", lambda plant: pytest.fail("design ran"))
     out = tmp_path / "chain3.pdf"
     assert main(["report", str(CHAIN3), "-o", str(out)]) == 2
