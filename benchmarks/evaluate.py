@@ -61,27 +61,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from lyapgen.codegen import generate, load_module  # noqa: E402
 from lyapgen.codegen.cbuild import load_c  # noqa: E402
 from lyapgen.design import design  # noqa: E402
-from lyapgen.plant import plant_from_text  # noqa: E402
 from lyapgen.verify.evaluate import HighPrecision, evaluate  # noqa: E402
+from tests.helpers import chain_plant  # noqa: E402
 
 CFLAGS = ["-std=c99", "-O3", "-march=native", "-fPIC", "-shared"]
 CHUNK = 10_000
 
 
 def chain(n: int):
-    dyn = "\n".join(f"  x{i + 1}: {'x%d' % (i + 2) if i < n - 1 else 'u'} + theta*x{i + 1}**2"
-                    for i in range(n))
-    return plant_from_text(f"""name: chain{n}
-states: [{', '.join(f'x{i + 1}' for i in range(n))}]
-inputs: [u]
-parameters:
-  theta: {{unknown: true}}
-dynamics:
-{dyn}
-output: x1
-design:
-  method: tuning_functions
-""", f"chain{n}.yaml")
+    """The benchmark chain of order n (tests/helpers.py builds it for tests and benchmarks)."""
+    return chain_plant(n, name=f"chain{n}", nominal=None)
 
 
 # -- helpers ------------------------------------------------------------------------

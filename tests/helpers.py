@@ -1,19 +1,36 @@
 """Shared test helpers: programmatic plants and independent checks."""
 from __future__ import annotations
 
+import functools
+from pathlib import Path
+
 import symengine as se
 import sympy as sp
 
-from lyapgen.plant import plant_from_text
+from lyapgen.design import design
+from lyapgen.plant import load_plant, plant_from_text
 from lyapgen.verify import base_rates
 
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@functools.lru_cache(maxsize=None)
+def example_design(name: str):
+    """The design of examples/<name>.yaml, derived once per test session and shared:
+    do not mutate it (``dataclasses.replace`` makes a changed copy)."""
+    return design(load_plant(EXAMPLES / f"{name}.yaml"))
+
+
 def chain_plant(n: int, method: str = "tuning_functions", tracking: bool = True,
-                name: str = "chain", extra: str = "") -> "Plant":
-    """x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n² (the issue's benchmark chain)."""
+                name: str = "chain", extra: str = "", nominal="0.1"):
+    """x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n² (the benchmark chain; also used by
+    benchmarks/derive.py and benchmarks/evaluate.py). θ is unknown with the given nominal
+    value (None: the default), or known θ = 0.7 for ``backstepping``."""
     dyn = "\n".join(f"  x{i + 1}: {'x%d' % (i + 2) if i < n - 1 else 'u'} + theta*x{i + 1}**2"
                     for i in range(n))
-    params = "parameters:\n  theta: {unknown: true, nominal: 0.1}\n" if method != "backstepping" \
+    theta = "{unknown: true}" if nominal is None else f"{{unknown: true, nominal: {nominal}}}"
+    params = f"parameters:\n  theta: {theta}\n" if method != "backstepping" \
         else "parameters:\n  theta: 0.7\n"
     text = f"""name: {name}
 states: [{', '.join(f'x{i + 1}' for i in range(n))}]

@@ -3,7 +3,6 @@ import csv
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from lyapgen.cli import main
 
@@ -12,7 +11,7 @@ LQR = ROOT / "examples" / "lqr_double_integrator.yaml"
 ADAPTIVE = ROOT / "examples" / "adaptive2.yaml"
 
 
-def test_simulate_writes_a_png_with_the_expected_panels(tmp_path, capsys):
+def test_simulate_writes_a_png_with_the_expected_panels(tmp_path, capsys, example_design):
     png = tmp_path / "out.png"
     assert main(["simulate", str(ADAPTIVE), "--plot", str(png)]) == 0
     out = capsys.readouterr().out
@@ -22,11 +21,9 @@ def test_simulate_writes_a_png_with_the_expected_panels(tmp_path, capsys):
     assert img.ndim == 3 and img.shape[0] > 400 and img.shape[1] > 400
     assert img[..., :3].std() > 0.05                    # not a blank canvas
     # the figure behind it: one panel per signal group, labelled
-    from lyapgen.design import design
-    from lyapgen.plant import load_plant
     from lyapgen.sim import make_setup, simulate
     from lyapgen.sim.output import figure
-    run = simulate(make_setup(design(load_plant(str(ADAPTIVE)))))
+    run = simulate(make_setup(example_design("adaptive2")))
     fig = figure(run)
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert labels == ["error", "states x", "control u", "controller states ξ", "V"]
@@ -34,18 +31,16 @@ def test_simulate_writes_a_png_with_the_expected_panels(tmp_path, capsys):
     assert all(ax.get_legend() is not None for ax in fig.axes)
 
 
-def test_tracking_plot_shows_output_against_reference_and_true_parameters(tmp_path):
-    from lyapgen.design import design
-    from lyapgen.plant import load_plant
+def test_tracking_plot_shows_output_against_reference_and_true_parameters(tmp_path, example_design):
     from lyapgen.sim import make_setup, simulate
     from lyapgen.sim.output import figure
-    d = design(load_plant(str(ROOT / "examples" / "mrac_nonlinear.yaml")))
+    d = example_design("mrac_nonlinear")
     fig = figure(simulate(make_setup(d)))
     assert fig.axes[0].get_title() == "error |e|"           # MRAC: x - x_m
     assert fig.axes[3].get_title() == "estimates vs true values"
     legend = [t.get_text() for t in fig.axes[3].get_legend().get_texts()]
     assert "true theta1" in legend and "theta1_hat" in legend
-    d = design(load_plant(str(ROOT / "examples" / "backstepping3.yaml")))
+    d = example_design("backstepping3")
     fig = figure(simulate(make_setup(d)))
     assert fig.axes[0].get_title() == "output vs reference"
     assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][1] == "y_r (reference)"

@@ -1,6 +1,7 @@
 """generated/ is exactly what `lyapgen design` emits today, and emission is deterministic."""
 from __future__ import annotations
 
+import difflib
 import os
 import subprocess
 import sys
@@ -9,22 +10,64 @@ from pathlib import Path
 import pytest
 
 from lyapgen.codegen import render
-from lyapgen.design import design
 from lyapgen.plant import load_plant
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
 
 
+def golden_diff(name: str, committed: str, emitted: str, context: int = 3) -> str:
+    """A unified diff generated/<name> -> what `lyapgen design` emits now."""
+    return "".join(difflib.unified_diff(
+        committed.splitlines(keepends=True), emitted.splitlines(keepends=True),
+        fromfile=f"generated/{name} (committed)", tofile=f"generated/{name} (emitted now)",
+        n=context))
+
+
+def stale_files(files: dict, outdir: Path, update: bool) -> list:
+    """Compare emitted ``files`` with ``outdir``; a diff per stale file (rewrite it if ``update``)."""
+    stale = []
+    for name, text in sorted(files.items()):
+        committed = outdir / name
+        if committed.exists() and committed.read_bytes() == text.encode():
+            continue
+        if update:
+            committed.write_bytes(text.encode())
+            continue
+        if not committed.exists():
+            stale.append(f"generated/{name} is missing")
+            continue
+        diff = golden_diff(name, committed.read_bytes().decode(), text)
+        stale.append(diff if len(diff) < 20_000 else diff[:20_000] + "\n... (diff truncated)\n")
+    return stale
+
+
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
-def test_generated_matches_design(path):
-    plant = load_plant(path)
-    _, files = render(design(plant))
-    for name, text in files.items():
-        committed = ROOT / "generated" / name
-        assert committed.exists(), f"generated/{name} is missing: run lyapgen design {path.name}"
-        assert committed.read_bytes() == text.encode(), (
-            f"generated/{name} is out of date: run `lyapgen design examples/{path.name}`")
+def test_generated_matches_design(path, example_design, update_golden):
+    _, files = render(example_design(path.stem))
+    stale = stale_files(files, ROOT / "generated", update_golden)
+    assert not stale, (f"generated/ is out of date for examples/{path.name} (run "
+                       "`python -m pytest tests/golden --update-golden` to rewrite it):\n"
+                       + "\n".join(stale))
+
+
+def test_golden_diff_shows_the_changed_lines():
+    diff = golden_diff("x.py", "a = 1\nb = 2\nc = 3\n", "a = 1\nb = 5\nc = 3\n")
+    assert "--- generated/x.py (committed)" in diff and "+++ generated/x.py (emitted now)" in diff
+    assert "-b = 2\n" in diff and "+b = 5\n" in diff and "@@" in diff
+    assert golden_diff("x.py", "same\n", "same\n") == ""
+
+
+def test_stale_files_reports_a_diff_and_update_rewrites(tmp_path):
+    (tmp_path / "p.py").write_text("u = -k*x\n")
+    files = {"p.py": "u = -k*x - y\n", "p.c": "int x;\n"}
+    stale = stale_files(files, tmp_path, update=False)
+    assert len(stale) == 2 and "generated/p.c is missing" in stale
+    assert "-u = -k*x\n+u = -k*x - y\n" in next(s for s in stale if s.startswith("---"))
+    assert (tmp_path / "p.py").read_text() == "u = -k*x\n" and not (tmp_path / "p.c").exists()
+    assert stale_files(files, tmp_path, update=True) == []
+    assert (tmp_path / "p.py").read_text() == "u = -k*x - y\n"
+    assert stale_files(files, tmp_path, update=False) == []
 
 
 def test_no_stray_generated_files():

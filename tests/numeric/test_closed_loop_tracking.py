@@ -7,15 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from lyapgen.design import design
-from lyapgen.plant import load_plant
 from lyapgen.sim import make_setup, simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_third_order_tracking_error_vanishes_and_v_never_increases():
-    d = design(load_plant(ROOT / "examples" / "chain3.yaml"))
+def test_third_order_tracking_error_vanishes_and_v_never_increases(example_design):
+    d = example_design("chain3")
     run = simulate(make_setup(d, "numpy"))
     assert not run.failed.any()
     t, x, V = run.t, run.x[0], run.V[0]

@@ -139,8 +139,8 @@ def test_module_constants_follow_the_design(built):
     assert len(mod.XI0) == len(d.controller_states)
 
 
-def test_gain_overrides_and_shape_errors():
-    d = design(load_plant(ROOT / "examples" / "chain3.yaml"))
+def test_gain_overrides_and_shape_errors(example_design):
+    d = example_design("chain3")
     out = Path(__import__("tempfile").mkdtemp())
     generate(d, out, target="numpy")
     mod = load_module(out / "chain3.py")

@@ -1,19 +1,16 @@
 """Every bundled example against its true plant, with the generated NumPy and C
 controllers; a broken controller is caught; a batch equals its members run alone."""
 import dataclasses
-import functools
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
 
-from lyapgen.design import design
-from lyapgen.plant import load_plant
 from lyapgen.sim import checks, make_setup, metrics, simulate
 from lyapgen.sim.batch import draw_batch
 from lyapgen.sim.core import References, TruePlant, generate_controller
+from tests.helpers import example_design
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
@@ -23,9 +20,8 @@ EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
 HEAVY = {"arm3", "arm2"}
 
 
-@functools.lru_cache(maxsize=None)
 def _design(path):
-    return design(load_plant(str(path)))
+    return example_design(Path(path).stem)
 
 
 def _params():

@@ -10,7 +10,6 @@ import sympy as sp
 
 from lyapgen.design import design
 from lyapgen.errors import DesignError
-from lyapgen.plant import load_plant
 from lyapgen.plant.loader import plant_from_text
 from lyapgen.verify import randomized_identity, symbolic_identity, verify
 
@@ -18,8 +17,8 @@ EX = Path(__file__).resolve().parents[2] / "examples"
 
 
 @pytest.fixture(scope="module")
-def survey():
-    return design(load_plant(EX / "integral_survey.yaml"))
+def survey(example_design):
+    return example_design("integral_survey")
 
 
 def test_survey_claim_proven(survey):

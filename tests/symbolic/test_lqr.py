@@ -9,7 +9,7 @@ import sympy as sp
 from lyapgen.design import design
 from lyapgen.design.lyap import exact_matrix, is_positive_definite
 from lyapgen.errors import DesignError, PlantError
-from lyapgen.plant import load_plant, plant_from_text
+from lyapgen.plant import plant_from_text
 from lyapgen.verify import verify
 
 EX = Path(__file__).resolve().parents[2] / "examples"
@@ -23,8 +23,8 @@ design: {method: lqr, Q: [1, 1], R: 1}
 """
 
 
-def test_double_integrator_known_answer():
-    d = design(load_plant(EX / "lqr_double_integrator.yaml"))
+def test_double_integrator_known_answer(example_design):
+    d = example_design("lqr_double_integrator")
     K = np.array([float(v) for v in d.quantities["K"]])
     P = np.array([float(v) for v in d.quantities["P"]]).reshape(2, 2)
     assert np.allclose(K, [1.0, np.sqrt(3.0)], atol=1e-12, rtol=0)
@@ -34,8 +34,8 @@ def test_double_integrator_known_answer():
     assert float(u.coeff(d.states[1])) == pytest.approx(-np.sqrt(3.0), abs=1e-12)
 
 
-def test_verify_proves_exact_claim_and_certificate():
-    d = design(load_plant(EX / "lqr_double_integrator.yaml"))
+def test_verify_proves_exact_claim_and_certificate(example_design):
+    d = example_design("lqr_double_integrator")
     report = verify(d)
     assert report.passed, report.lines()
     M = sp.Matrix(2, 2, d.quantities["M"])

@@ -1,19 +1,18 @@
 """mrac: matching gains, the reference model in ξ, and V' = -eᵀQ̂e."""
 from pathlib import Path
 
-import pytest
 import sympy as sp
 
 from lyapgen.design import design
 from lyapgen.design.lyap import is_positive_definite
-from lyapgen.plant import load_plant, plant_from_text
+from lyapgen.plant import plant_from_text
 from lyapgen.verify import verify
 
 EX = Path(__file__).resolve().parents[2] / "examples"
 
 
-def test_lti_matching_gains_and_model_following():
-    d = design(load_plant(EX / "mrac_second_order.yaml"))
+def test_lti_matching_gains_and_model_following(example_design):
+    d = example_design("mrac_second_order")
     a1, a2, g = d.parameters
     x1, x2 = d.states
     r = d.reference[0]
@@ -40,8 +39,8 @@ def test_lti_matching_gains_and_model_following():
     assert tuple(d.xi0) == (0, 0, -6, -5, 6)
 
 
-def test_lti_verify_and_exact_qhat():
-    d = design(load_plant(EX / "mrac_second_order.yaml"))
+def test_lti_verify_and_exact_qhat(example_design):
+    d = example_design("mrac_second_order")
     rep = verify(d)
     assert rep.passed, rep.lines()
     Qhat = sp.Matrix(2, 2, d.quantities["Q_hat"])
@@ -72,8 +71,8 @@ design:
     assert V.xreplace(pt).subs(g, -2) > 0
 
 
-def test_nonlinear_form():
-    d = design(load_plant(EX / "mrac_nonlinear.yaml"))
+def test_nonlinear_form(example_design):
+    d = example_design("mrac_nonlinear")
     assert verify(d).passed
     x1, x2 = d.states
     th_hat = d.controller_states[2:]
@@ -83,8 +82,8 @@ def test_nonlinear_form():
     assert sp.expand(u - expected) == 0
 
 
-def test_wrong_sign_of_adaptation_is_caught():
+def test_wrong_sign_of_adaptation_is_caught(example_design):
     from dataclasses import replace
-    d = design(load_plant(EX / "mrac_second_order.yaml"))
+    d = example_design("mrac_second_order")
     bad = replace(d, xi_dot=d.xi_dot[:2] + tuple(-v for v in d.xi_dot[2:]))
     assert not verify(bad).passed

@@ -5,15 +5,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from lyapgen.design import design
-from lyapgen.plant import load_plant
 from lyapgen.verify import verify
 
 EX = Path(__file__).resolve().parents[2] / "examples"
 
 
-def test_adaptive_redesign():
-    d = design(load_plant(EX / "redesign_adaptive.yaml"))
+def test_adaptive_redesign(example_design):
+    d = example_design("redesign_adaptive")
     rep = verify(d)
     assert rep.passed, rep.lines()
     x1, x2 = d.states
@@ -26,8 +24,8 @@ def test_adaptive_redesign():
     assert not d.claim.slack
 
 
-def test_sign_redesign():
-    d = design(load_plant(EX / "redesign_sign.yaml"))
+def test_sign_redesign(example_design):
+    d = example_design("redesign_sign")
     rep = verify(d)
     assert rep.passed, rep.lines()
     assert d.discontinuous
@@ -46,8 +44,8 @@ def test_sign_redesign():
     assert W == -d.states[0] ** 2 - d.states[1] ** 2
 
 
-def test_saturation_redesign_and_ultimate_bound():
-    d = design(load_plant(EX / "redesign_saturation.yaml"))
+def test_saturation_redesign_and_ultimate_bound(example_design):
+    d = example_design("redesign_saturation")
     rep = verify(d)
     assert rep.passed, rep.lines()
     assert not d.discontinuous

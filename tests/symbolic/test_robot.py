@@ -7,7 +7,6 @@ import sympy as sp
 
 from lyapgen.design import design
 from lyapgen.errors import DesignError
-from lyapgen.plant import load_plant
 from lyapgen.plant.loader import plant_from_text
 from lyapgen.verify import randomized_identity, symbolic_identity, verify
 
@@ -15,8 +14,8 @@ EX = Path(__file__).resolve().parents[2] / "examples"
 
 
 @pytest.fixture(scope="module")
-def designs():
-    return {n: design(load_plant(EX / f"{n}.yaml"))
+def designs(example_design):
+    return {n: example_design(n)
             for n in ("arm2", "arm3", "arm1_payload", "arm2_pd")}
 
 

@@ -9,8 +9,8 @@ import sympy as sp
 
 from lyapgen.design import design
 from lyapgen.design.sontag import sontag_kappa
-from lyapgen.errors import DesignError, PlantError
-from lyapgen.plant import load_plant, plant_from_text
+from lyapgen.errors import PlantError
+from lyapgen.plant import plant_from_text
 from lyapgen.verify import verify
 
 EX = Path(__file__).resolve().parents[2] / "examples"
@@ -20,8 +20,8 @@ def _law(d):
     return sp.lambdify(d.states, d.graph.inline(d.control)[0], "mpmath")
 
 
-def test_eq_147_known_answer():
-    d = design(load_plant(EX / "sontag_cubic.yaml"))
+def test_eq_147_known_answer(example_design):
+    d = example_design("sontag_cubic")
     x = d.states[0]
     u = d.graph.inline(d.control)[0]
     expected = x ** 3 - x * sp.sqrt(x ** 4 + 1)
@@ -38,8 +38,8 @@ def test_eq_147_known_answer():
     assert "CLF condition proven" in d.claim.assumptions[0]
 
 
-def test_verify_passes_and_detects_a_wrong_claim():
-    d = design(load_plant(EX / "sontag_cubic.yaml"))
+def test_verify_passes_and_detects_a_wrong_claim(example_design):
+    d = example_design("sontag_cubic")
     assert verify(d).passed
     a = d.quantities["a"][0]
     bad = replace(d, claim=replace(d.claim, V_dot=d.claim.V_dot + a / 10 ** 9))
@@ -58,10 +58,10 @@ def test_kappa_safe_form_has_no_cancellation_or_zero_division():
     assert k(2.0, 1.0) == pytest.approx((2 + np.sqrt(5)) / 1.0)
 
 
-def test_generated_numpy_is_finite_at_zero(tmp_path):
+def test_generated_numpy_is_finite_at_zero(tmp_path, example_design):
     pytest.importorskip("lyapgen.codegen")
     from lyapgen.codegen import generate
-    d = design(load_plant(EX / "sontag_cubic.yaml"))
+    d = example_design("sontag_cubic")
     generate(d, tmp_path, target="numpy")
     spec = importlib.util.spec_from_file_location("sontag_cubic", tmp_path / "sontag_cubic.py")
     mod = importlib.util.module_from_spec(spec)

@@ -6,10 +6,8 @@ import pytest
 import sympy as sp
 
 from lyapgen.cli import main
-from lyapgen.design import design
 from lyapgen.design.graph import Graph
 from lyapgen.design.result import Assumption, Claim, Slack
-from lyapgen.plant import load_plant
 from lyapgen.verify import (ASSUMPTION, IDENTITY, SLACK, Status, slack_check,
                             symbolic_identity, verify)
 from lyapgen.verify.sign import prove_nonpositive
@@ -20,13 +18,13 @@ k = sp.Symbol("k", positive=True)
 
 
 @pytest.fixture(scope="module")
-def lqr():
-    return design(load_plant(EX / "lqr_double_integrator.yaml"))
+def lqr(example_design):
+    return example_design("lqr_double_integrator")
 
 
 @pytest.fixture(scope="module")
-def redesign_sign():
-    return design(load_plant(EX / "redesign_sign.yaml"))
+def redesign_sign(example_design):
+    return example_design("redesign_sign")
 
 
 def test_skipped_proof_is_skipped_not_passed(lqr):
@@ -56,8 +54,8 @@ def test_false_or_unprovable_signs_are_not_proven(term):
     assert not prove_nonpositive(term).proven
 
 
-def test_a_provable_slack_passes():
-    d = design(load_plant(EX / "selective.yaml"))
+def test_a_provable_slack_passes(example_design):
+    d = example_design("selective")
     report = verify(d)
     slack = [c for c in report.checks if c.name == SLACK]
     assert len(slack) == 1 and slack[0].status is Status.PASSED, report.lines()
