@@ -27,10 +27,6 @@ SUBSET = ["chain3", "lqr_double_integrator", "sontag_cubic", "arm2", "integral_s
           "mrac_second_order", "redesign_saturation", "adaptive2"]
 
 
-def _design(name):
-    return run_design(load_plant(str(ROOT / "examples" / f"{name}.yaml")))
-
-
 def _expected_names(d) -> list:
     """LaTeX of the step quantities every report of ``d`` must show (z_i, α_i, τ_i)."""
     out = []
@@ -45,8 +41,8 @@ def _expected_names(d) -> list:
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
-def test_markdown_report_of_every_example(path):
-    d = run_design(load_plant(str(path)))
+def test_markdown_report_of_every_example(path, example_design):
+    d = example_design(path.stem)
     a = make_report(d, "markdown", simulate=False)
     b = make_report(d, "markdown", simulate=False)
     assert a.text == b.text                                   # deterministic
@@ -90,8 +86,8 @@ def _check_html(text):
 
 
 @pytest.mark.parametrize("name", SUBSET)
-def test_html_and_latex_reports(name):
-    d = _design(name)
+def test_html_and_latex_reports(name, example_design):
+    d = example_design(name)
     h = make_report(d, "html", simulate=False)
     _check_html(h.text)
     assert "claim" in h.text.lower()
@@ -103,8 +99,8 @@ def test_html_and_latex_reports(name):
 
 
 @pytest.fixture(scope="module")
-def chain3_sim():
-    d = run_design(load_plant(str(CHAIN3)))
+def chain3_sim(example_design):
+    d = example_design("chain3")
     return d, simulation_result(d)
 
 
@@ -146,11 +142,12 @@ def test_markdown_and_latex_write_the_figure_beside_them(chain3_sim, tmp_path, m
 
 
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
-def test_latex_compiles(chain3_sim, tmp_path, monkeypatch):
+def test_latex_compiles(chain3_sim, tmp_path, monkeypatch, example_design):
     from lyapgen import report
     d, sim = chain3_sim
     monkeypatch.setattr(report, "simulation_result", lambda design: sim)
-    for name, des in (("c3", d), ("sontag", _design("sontag_cubic")), ("arm2", _design("arm2"))):
+    for name, des in (("c3", d), ("sontag", example_design("sontag_cubic")),
+                      ("arm2", example_design("arm2"))):
         write_report(des, tmp_path / f"{name}.tex")
         res = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error",
                               f"{name}.tex"], cwd=tmp_path, check=False, capture_output=True, text=True,
@@ -211,7 +208,7 @@ def test_cli_default_output_name(tmp_path, monkeypatch, capsys):
     assert "selective-report.html" in capsys.readouterr().out
 
 
-def test_notation_is_the_textbook_s():
+def test_notation_is_the_textbook_s(example_design):
     assert name_node("theta_hat").tex() == r"\hat{\theta}"
     assert name_node("theta1_hat").tex() == r"\hat{\theta}_{1}"
     assert name_node("a_hat2").tex() == r"\hat{a}_{2}"
@@ -220,7 +217,7 @@ def test_notation_is_the_textbook_s():
     assert name_node("alpha2_").tex() == r"\alpha_{2}"
     assert name_node("q1_dot").tex() == r"\dot{q}_{1}"
     assert name_node("gamma_1_2").tex() == r"\gamma_{1 , 2}"
-    d = run_design(load_plant(str(CHAIN3)))
+    d = example_design("chain3")
     nt = Notation(d.graph)
     G = d.graph
     x1 = d.states[0]
