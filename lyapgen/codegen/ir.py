@@ -14,7 +14,6 @@ import sympy as sp
 
 from .. import __version__
 from ..design.result import Design
-from ..verify import exact
 
 
 @dataclass(frozen=True)
@@ -210,4 +209,4 @@ def _short(e, n=300):
     return s if len(s) <= n else s[:n] + " ..."
 
 
-__all__ = ["ControllerIR", "FunctionIR", "Assignment", "build_ir", "exact"]
+__all__ = ["ControllerIR", "FunctionIR", "Assignment", "build_ir"]

@@ -318,13 +318,6 @@ class MathPrinter(_Printer):
 # buffers are reused as soon as their value is dead, so they stay in cache.
 # Quantities that depend on the gains only are computed once per call.
 
-_UFUNCS = {"add": "np.add", "subtract": "np.subtract", "multiply": "np.multiply",
-           "divide": "np.divide", "negative": "np.negative", "power": "np.power",
-           "sqrt": "np.sqrt", "sin": "np.sin", "cos": "np.cos", "tan": "np.tan",
-           "exp": "np.exp", "log": "np.log", "tanh": "np.tanh", "sinh": "np.sinh",
-           "cosh": "np.cosh", "arctan": "np.arctan", "arctan2": "np.arctan2",
-           "arcsin": "np.arcsin", "arccos": "np.arccos", "absolute": "np.absolute",
-           "sign": "np.sign"}
 _FUNCTION_UFUNCS = {"sin": "sin", "cos": "cos", "tan": "tan", "exp": "exp", "log": "log",
                     "tanh": "tanh", "sinh": "sinh", "cosh": "cosh", "atan": "arctan",
                     "atan2": "arctan2", "asin": "arcsin", "acos": "arccos", "Abs": "absolute",
@@ -342,7 +335,7 @@ class Kernel:
     ufuncs it calls, bound to local names ``lg_<ufunc>``.
     """
 
-    def __init__(self, scalar_lines, scalars, inputs, lines, n_work, n_out, ufuncs, calls):
+    def __init__(self, scalar_lines, scalars, inputs, lines, n_work, n_out, ufuncs):
         self.scalar_lines = scalar_lines
         self.scalars = scalars
         self.inputs = inputs
@@ -350,7 +343,6 @@ class Kernel:
         self.n_work = n_work
         self.n_out = n_out
         self.ufuncs = ufuncs
-        self.calls = calls          # ufunc calls per chunk
 
 
 class NumPyKernelPrinter:
@@ -648,12 +640,7 @@ class NumPyKernelPrinter:
             lines.append(f"np.copyto(lg_o{k}, {loc[v[1]] if v[0] == 'v' else v[1]})")
         scalars = sorted({v[1] for v in self.env.values() if v[0] == "s"} |
                          {v[1] for v in self.memo.values() if v[0] == "s"})
-        scalars = [s for s in scalars if _is_identifier(s)]
+        scalars = [s for s in scalars if s.isidentifier()]
         scalars = [s for s in scalars if re.search(rf"\b{s}\b", "\n".join(lines))]
-        calls = sum(1 for op in ops if op[0] == "ufunc")
         return Kernel(self.scalar_lines, scalars, inputs, lines, n_work, len(outs),
-                      sorted(used), calls)
-
-
-def _is_identifier(s: str) -> bool:
-    return s.isidentifier()
+                      sorted(used))

@@ -95,7 +95,7 @@ def _numpy_function(ir: ControllerIR, f: FunctionIR) -> dict:
                 point_body=point, point_out=point_out,
                 scalar_body=gains + k.scalar_lines, scalars=_tuple_text(k.scalars),
                 columns=columns, n_work=k.n_work, n_out=k.n_out, unpack=unpack,
-                body=k.lines, ufuncs=ufuncs, calls=k.calls)
+                body=k.lines, ufuncs=ufuncs)
 
 
 def _tuple_text(names) -> str:

@@ -265,14 +265,6 @@ class Graph:
         self._partials[key] = result
         return result
 
-    def gradient(self, expr, variables: Iterable[sp.Symbol]) -> list:
-        return [self.diff(expr, v) for v in variables]
-
-    def total_derivative(self, expr, rates: dict) -> sp.Expr:
-        """d/dt expr along ``rates`` (base variable -> its time derivative)."""
-        return sp.Add(*[self.diff(expr, v) * rate for v, rate in rates.items() if rate != 0])
-
-    # -- output ----------------------------------------------------------------
     def _needed(self, outputs) -> set:
         need = set()
         stack = [s for e in outputs for s in sp.sympify(e).free_symbols if s in self._defs]

@@ -166,12 +166,12 @@ def _target(design: Design) -> sp.Expr:
 def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
     """Prove V' − claim − Σ slack ≡ 0 exactly (see module docstring)."""
     t0 = time.perf_counter()
-    G = design.graph
+    graph = design.graph
     plan = design.proof_plan
     subs = dict(design.claim.proof_subs)
     if plan is not None:
         # the proof's dynamics must be the plant's
-        lhs = G.inline([plan.rates[x] for x in design.states])
+        lhs = graph.inline([plan.rates[x] for x in design.states])
         rhs = list(design.plant_rhs)
         implicit_rates = {a for entry in plan.implicit for a in entry[0]}
         for a, b, x in zip(lhs, rhs, design.states):
@@ -181,7 +181,7 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
                 return _check(IDENTITY, False, "exact symbolic",
                              f"the proof plan's {x}' differs from the plant", time.perf_counter() - t0)
         rates = base_rates(design, proof=True)
-        R = sp.Add(*[G.diff(design.lyapunov, v) * r for v, r in rates.items()]) - _target(design)
+        R = sp.Add(*[graph.diff(design.lyapunov, v) * r for v, r in rates.items()]) - _target(design)
         if plan.implicit:
             R, problem = _eliminate_implicit(design, R, subs)
             if problem:
@@ -190,15 +190,15 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
         stems = set(plan.keep_derivatives_of)
 
         def kept(sym):
-            return sym in keep or (G.is_derivative(sym) and G.stem(sym) in stems)
+            return sym in keep or (graph.is_derivative(sym) and graph.stem(sym) in stems)
         keys = set(plan.subs)
-        R = sp.expand(G.inline([R], keep=kept)[0].xreplace(subs))
+        R = sp.expand(graph.inline([R], keep=kept)[0].xreplace(subs))
         for _ in range(2 * len(design.states) + 2):
             if not (R.free_symbols & keys):
                 break
             # x_{k+1} -> z_{k+1} + y_r^(k) + α_k brings α_k back: substitute it once more
             R = sp.expand(R.xreplace(plan.subs))
-            R = sp.expand(G.inline([R], keep=kept)[0].xreplace(subs))
+            R = sp.expand(graph.inline([R], keep=kept)[0].xreplace(subs))
         if R != 0:
             # rational gains (a matrix Γ⁻¹) leave terms over a common denominator
             R = sp.expand(sp.fraction(sp.together(R))[0])
@@ -207,7 +207,7 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
         # expand everything: V as an explicit function, differentiated by SymPy
         # every Float denotes the rational its repr prints as: convert the definitions
         # and outputs first, so that no floating-point arithmetic happens in the proof
-        V, target, *rhs = _inline_exact(G, [design.lyapunov, _target(design)] +
+        V, target, *rhs = _inline_exact(graph, [design.lyapunov, _target(design)] +
                                         [r for r in base_rates(design).values()])
         if sp.count_ops(V) + sum(sp.count_ops(e) for e in rhs) > max_ops:
             return ProofCheck(IDENTITY, Status.SKIPPED, "exact symbolic",
@@ -229,11 +229,11 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
     return _check(IDENTITY, ok, "exact symbolic", detail, time.perf_counter() - t0)
 
 
-def _inline_exact(G, exprs) -> list:
-    """Like ``G.inline(exprs)``, with every Float made exact before any substitution."""
+def _inline_exact(graph, exprs) -> list:
+    """Like ``graph.inline(exprs)``, with every Float made exact before any substitution."""
     exprs = [exact(e) for e in exprs]
     values: dict = {}
-    for s, e in G.assignments(exprs):
+    for s, e in graph.assignments(exprs):
         values[s] = exact(e).xreplace(values)
     return [e.xreplace(values) for e in exprs]
 
@@ -329,7 +329,7 @@ def _eliminate_implicit(design: Design, R, subs):
 
     Returns (R with (∂R/∂a)·a replaced by lamᵀb, None) or (None, reason).
     """
-    G = design.graph
+    graph = design.graph
     plan = design.proof_plan
     usub = dict(zip(design.inputs, design.control))
     rate_of = {r: x for x, r in plan.rates.items()}
@@ -337,7 +337,7 @@ def _eliminate_implicit(design: Design, R, subs):
         M = sp.Matrix(M)
         # the plant's rates solve M a = b
         f = sp.Matrix([design.plant_rhs[design.states.index(rate_of[a])] for a in avars])
-        for i, res in enumerate(G.inline(list(M * f - sp.Matrix(b)))):
+        for i, res in enumerate(graph.inline(list(M * f - sp.Matrix(b)))):
             if not _expands_to_zero(sp.numer(sp.together(res))):
                 return None, f"the plant's rate of {rate_of[avars[i]]} does not solve row {i + 1} of " \
                              "the proof plan's implicit equations"
@@ -346,7 +346,7 @@ def _eliminate_implicit(design: Design, R, subs):
             return None, "V' is not affine in the implicitly given rates"
         lam = sp.Matrix(lam)
         for i, (c, m) in enumerate(zip(coeff, M.T * lam)):
-            d = sp.expand(G.inline([c - m])[0].xreplace(subs))
+            d = sp.expand(graph.inline([c - m])[0].xreplace(subs))
             if d != 0:
                 return None, f"∂V'/∂{avars[i]} is not (Mᵀλ)_{i + 1}: residual {_short(d)}"
         R = R.xreplace({a: 0 for a in avars}) + \
@@ -372,18 +372,18 @@ def randomized_identity(design: Design, *, points: int = 4, seed: int = 0) -> Pr
 
 def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofCheck:
     t0 = time.perf_counter()
-    G = design.graph
+    graph = design.graph
     rates = base_rates(design)
     target = _target(design).xreplace(dict(design.claim.proof_subs))
     outputs = [design.lyapunov, target] + list(rates.values())
     # intermediates the design emits approximately (quadrature) are evaluated exactly
     exact_defs = dict(design.proof_plan.exact) if design.proof_plan is not None else {}
-    assigns = [(s, exact_defs.get(s, e)) for s, e in G.assignments(outputs)]
+    assigns = [(s, exact_defs.get(s, e)) for s, e in graph.assignments(outputs)]
     exprs = [e for _, e in assigns] + outputs
     rational = is_rational_expression(exprs)
     base = set()
     for e in exprs:
-        base |= {s for s in sp.sympify(e).free_symbols if not G.is_intermediate(s)}
+        base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
     base = sorted(base, key=lambda s: s.name)
     rng = random.Random(seed)
     dom = ModP() if rational else HighPrecision(60)
@@ -408,7 +408,7 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
             env2 = {s: (val[0], rate_vals.get(s, 0 if rational else dom.const(sp.Integer(0))[0]))
                     for s, val in point.items()}
             cache2: dict = {}
-            needed = [(s, exact_defs.get(s, e)) for s, e in G.assignments([design.lyapunov])]
+            needed = [(s, exact_defs.get(s, e)) for s, e in graph.assignments([design.lyapunov])]
             for s, e in needed:
                 env2[s] = evaluate(e, env2, dom, cache2)
             Vd = evaluate(design.lyapunov, env2, dom, cache2)[1]
@@ -446,12 +446,12 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
 
 def _degree_bound(design, assigns, rates, target) -> int:
     dom = Degree()
-    G = design.graph
+    graph = design.graph
     env = {}
     cache: dict = {}
     base = set()
     for e in [design.lyapunov, target] + [e for _, e in assigns] + list(rates.values()):
-        base |= {s for s in sp.sympify(e).free_symbols if not G.is_intermediate(s)}
+        base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
     for s in base:
         env[s] = ((1, 0), (0, 0))          # tangent placeholder, fixed below
     for s, e in assigns:
@@ -459,7 +459,7 @@ def _degree_bound(design, assigns, rates, target) -> int:
     rate_deg = {v: evaluate(r, env, dom, cache)[0] for v, r in rates.items()}
     env2 = {s: ((1, 0), rate_deg.get(s, (float("-inf"), 0))) for s in base}
     cache2: dict = {}
-    for s, e in G.assignments([design.lyapunov]):
+    for s, e in graph.assignments([design.lyapunov]):
         env2[s] = evaluate(e, env2, dom, cache2)
     vd = evaluate(design.lyapunov, env2, dom, cache2)[1]
     tg = evaluate(target, env, dom, cache)[0]
