@@ -380,7 +380,8 @@ def report(rows, count, args):
             ("casadi", "CasADi C"), ("c_py", "lyapgen C via ctypes"),
             ("symengine", "SymEngine LLVM")]
     print()
-    print(f"Time per evaluation of u, {count} states (|x|, |ξ|, |r| ≤ 0.1), best of ≤ {args.repeat} "
+    print(f"Time per evaluation of u, {count} states (|x|, |ξ|, |r| ≤ 0.1), best of ≤ "
+          f"{args.repeat} "
           f"runs, CPU time; {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, NumPy {np.__version__}, SymPy {sp.__version__}")
     print()
@@ -388,7 +389,8 @@ def report(rows, count, args):
     print(head)
     print("|" + "---|" * (len(cols) + 2))
     for r in rows:
-        print(f"| {r['n']} | {r['ops']} | " + " | ".join(fmt_ns(r.get(k), count) for k, _ in cols) + " |")
+        cells = " | ".join(fmt_ns(r.get(k), count) for k, _ in cols)
+        print(f"| {r['n']} | {r['ops']} | {cells} |")
     print()
     print("Speed-ups and goals:")
     for r in rows:
@@ -396,7 +398,8 @@ def report(rows, count, args):
         g2 = ratio(r["c"], r.get("casadi"))
         g3 = ratio(r["c_py"], r.get("symengine"))
         parts = []
-        parts.append(f"NumPy {g1:.1f}× chunked lambdify (goal ≥ 2: {'met' if g1 >= 2 else 'MISSED'})"
+        parts.append(f"NumPy {g1:.1f}× chunked lambdify (goal ≥ 2: "
+                     f"{'met' if g1 >= 2 else 'MISSED'})"
                      if g1 else "NumPy vs lambdify: —")
         parts.append(f"C {g2:.1f}× CasADi C (goal ≥ 2: {'met' if g2 >= 2 else 'MISSED'})"
                      if g2 else "C vs CasADi: —")

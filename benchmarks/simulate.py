@@ -42,12 +42,14 @@ from lyapgen.sim.integrate import Progress, dopri45, solve_single  # noqa: E402
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--plant", default=str(Path(__file__).resolve().parents[1] / "examples" / "chain3.yaml"))
+    ap.add_argument("--plant", default=str(Path(__file__).resolve().parents[1] / "examples"
+                                           / "chain3.yaml"))
     ap.add_argument("--n", type=int, default=1000, help="initial conditions (default 1000)")
     ap.add_argument("--loop-sample", type=int, default=20,
                     help="members the solve_ivp loop actually runs (default 20; N = full loop)")
     ap.add_argument("--ref-sample", type=int, default=10,
-                    help="members compared with the tight reference (default 10, drawn from the loop sample)")
+                    help="members compared with the tight reference (default 10, drawn from the "
+                         "loop sample)")
     ap.add_argument("--rtol", type=float, default=1e-7)
     ap.add_argument("--atol", type=float, default=1e-9)
     ap.add_argument("--samples", type=int, default=401, help="output grid points")
@@ -118,11 +120,14 @@ def main(argv=None) -> int:
     for r in rows:
         print(f"{r[0]:<40} {r[1]:>9} {r[2]:>9} {r[3]:>10} {r[4]:>10}")
     print(f"speed-up: {lw / batch.wall:.1f}x wall, {lc / batch.cpu:.1f}x CPU "
-          f"(max dev: largest |x - x_ref| over {ref_idx.size} members, reference DOP853 rtol 1e-11, "
+          f"(max dev: largest |x - x_ref| over {ref_idx.size} members, reference DOP853 rtol "
+          f"1e-11, "
           f"{ref_wall:.0f} s)")
     if not full:
-        print(f"loop time scaled from {loop_idx.size} sampled members by their share of the batch's "
-              f"steps ({100 / ratio:.1f} %); sampled members whose RK45 step count matches the batch: "
+        print(f"loop time scaled from {loop_idx.size} sampled members by their share of the "
+              f"batch's "
+              f"steps ({100 / ratio:.1f} %); sampled members whose RK45 step count matches the "
+              f"batch: "
               f"{same}/{loop_idx.size}")
     for i in np.flatnonzero(batch.failed)[:5]:
         print(f"batch member {i} failed: {batch.message[i]}")

@@ -23,7 +23,8 @@ def design_summary(design, result, report=None) -> str:
     lines = [f"lyapgen design {plant.name}: method {design.method}, {len(design.states)} states, "
              f"{len(design.inputs)} input(s), {design.steps} step(s)"]
     if design.controller_states:
-        lines.append(f"  controller states ξ: {', '.join(s.name for s in design.controller_states)}")
+        lines.append(f"  controller states ξ: "
+                     f"{', '.join(s.name for s in design.controller_states)}")
     if design.reference:
         lines.append(f"  reference r: {', '.join(s.name for s in design.reference)}")
     lines.append(f"  V  = {_short(_display(design.lyapunov))}")
@@ -35,7 +36,7 @@ def design_summary(design, result, report=None) -> str:
         for line in report.lines():
             lines.append("    " + line)
     for note in design.summary:
-        lines.extend("  " + l for l in textwrap.wrap(note, 96))
+        lines.extend("  " + part for part in textwrap.wrap(note, 96))
     ir = result.ir
     lines.append(f"  emitted: {ir.total_ops} operations "
                  f"({', '.join(f'{f.name} {f.ops}' for f in ir.functions)}), "

@@ -11,7 +11,6 @@ from lyapgen.design import design
 from lyapgen.plant import load_plant, plant_from_text
 from lyapgen.verify import base_rates
 
-
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 

@@ -130,7 +130,7 @@ class Graph:
     def _new(self, name, expr, se_expr, deps, stem, wrt) -> sp.Symbol:
         sym_name = name + "_"
         k = 2
-        while sym_name in self._by_name or (sym_name in self._symbols and sym_name not in self._by_name):
+        while sym_name in self._by_name or sym_name in self._symbols:
             sym_name = f"{name}{k}_"
             k += 1
         sym = sp.Symbol(sym_name, real=True)

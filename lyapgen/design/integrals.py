@@ -131,7 +131,7 @@ class Integrals:
         return sym
 
     def quadrature_error(self, plant, names=("e", "y_d"), extra=()) -> str:
-        """Largest |quadrature − exact| at random (s, ν, extra) ∈ [-2, 2]^k, θ at simulation values."""
+        """Largest |quadrature − exact| at random (s, ν, extra) in [-2, 2]^k, θ as simulated."""
         import mpmath
         vals = dict(plant.simulation.parameters) if plant.simulation is not None else \
             {p.symbol: p.nominal for p in plant.unknown_parameters}

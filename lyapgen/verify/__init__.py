@@ -25,8 +25,7 @@ from enum import Enum
 import sympy as sp
 
 from ..design.result import Design, Slack
-from .evaluate import (P61, Degree, HighPrecision, ModP, Singular, evaluate,
-                       is_rational_expression)
+from .evaluate import P61, Degree, HighPrecision, ModP, Singular, evaluate, is_rational_expression
 
 __all__ = ["verify", "ProofReport", "ProofCheck", "Status", "symbolic_identity",
            "randomized_identity", "slack_check", "slack_checks", "assumption_checks", "base_rates",
@@ -179,9 +178,11 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
                 continue
             if sp.expand(a - b) != 0:
                 return _check(IDENTITY, False, "exact symbolic",
-                             f"the proof plan's {x}' differs from the plant", time.perf_counter() - t0)
+                              f"the proof plan's {x}' differs from the plant",
+                              time.perf_counter() - t0)
         rates = base_rates(design, proof=True)
-        R = sp.Add(*[graph.diff(design.lyapunov, v) * r for v, r in rates.items()]) - _target(design)
+        R = sp.Add(*[graph.diff(design.lyapunov, v) * r for v, r in rates.items()])
+        R -= _target(design)
         if plan.implicit:
             R, problem = _eliminate_implicit(design, R, subs)
             if problem:
@@ -339,7 +340,8 @@ def _eliminate_implicit(design: Design, R, subs):
         f = sp.Matrix([design.plant_rhs[design.states.index(rate_of[a])] for a in avars])
         for i, res in enumerate(graph.inline(list(M * f - sp.Matrix(b)))):
             if not _expands_to_zero(sp.numer(sp.together(res))):
-                return None, f"the plant's rate of {rate_of[avars[i]]} does not solve row {i + 1} of " \
+                return None, f"the plant's rate of {rate_of[avars[i]]} does not solve row " \
+                             f"{i + 1} of " \
                              "the proof plan's implicit equations"
         coeff = [sp.diff(R, a) for a in avars]
         if any(c.has(*avars) for c in coeff):
@@ -432,7 +434,8 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
         done += 1
     if done < points:
         return _check(IDENTITY, False, "randomised identity test",
-                     f"only {done} of {points} random points were regular", time.perf_counter() - t0)
+                      f"only {done} of {points} random points were regular",
+                      time.perf_counter() - t0)
     if rational:
         deg = _degree_bound(design, assigns, rates, target)
         bound = f"{deg}/(2^61-1))^{points} ≈ {(deg / P61) ** points:.1e}"

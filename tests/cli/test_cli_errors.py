@@ -83,14 +83,16 @@ CASES = {
                    "expected a number, got the boolean True"),
     "bad_gain": (bad("c: [2, 2, 2]", "c: [2, -2, 2]"), "design.gains.c[1]", "c: [2, -2, 2]",
                  "gain c must be positive"),
-    "bad_parameter": (bad("nominal: 0.0", "nominal: 0.0\n    sign: upward"), "parameters.theta.sign",
+    "bad_parameter": (bad("nominal: 0.0", "nominal: 0.0\n    sign: upward"),
+                      "parameters.theta.sign",
                       "sign: upward", "sign must be 'positive' or 'negative'"),
     "bad_simulation": (bad("x0: [0.5, 0, 0]", "x0: [0.5, 0]"), "simulation.x0", "x0: [0.5, 0]",
                        "x0 needs 3 values"),
     "huge_exponent": (bad("x2: x3 + theta*x2**2", "x2: x3 + theta*x2**999999999"), "dynamics.x2",
                       "x2**999999999", "too large"),
     "structure": (bad("x1: x2 + theta*x1**2", "x1: x2 + theta*x1**2 + x3"), "dynamics.x1",
-                  "x1: x2 + theta", "x1' depends on x3, so the plant is not in strict-feedback form"),
+                  "x1: x2 + theta", "x1' depends on x3, so the plant is not in strict-feedback "
+                                    "form"),
     "nonlinear_parameter": (bad("x1: x2 + theta*x1**2", "x1: x2 + theta**2*x1**2"), "dynamics.x1",
                             "x1: x2 + theta", "enters x1' nonlinearly"),
     "bad_name": (bad("name: chain3", "name: ../chain3"), "name", "name: ../chain3",
@@ -185,7 +187,7 @@ def test_unreadable_plant_files(outdir, tmp_path):
     fragments = {"missing": "cannot read the plant file", "directory": "is a directory",
                  "not_utf8": "not UTF-8", "empty": "the file is empty"}
     targets = {k: tmp_path / k / "chain3.yaml" for k in fragments}
-    for k, target in targets.items():
+    for target in targets.values():
         target.parent.mkdir()
     targets["directory"].mkdir()
     targets["not_utf8"].write_bytes(b"name: chain3\xff\n")

@@ -4,7 +4,8 @@ from pathlib import Path
 
 from lyapgen import cli
 
-design_pkg = importlib.import_module("lyapgen.design")  # the package (lyapgen.design is the API function)
+# the package (lyapgen.design is the API function)
+design_pkg = importlib.import_module("lyapgen.design")
 
 ROOT = Path(__file__).resolve().parents[2]
 

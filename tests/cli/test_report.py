@@ -150,7 +150,8 @@ def test_latex_compiles(chain3_sim, tmp_path, monkeypatch, example_design):
                       ("arm2", example_design("arm2"))):
         write_report(des, tmp_path / f"{name}.tex")
         res = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error",
-                              f"{name}.tex"], cwd=tmp_path, check=False, capture_output=True, text=True,
+                              f"{name}.tex"], cwd=tmp_path, check=False, capture_output=True,
+                             text=True,
                              timeout=120)
         assert res.returncode == 0, res.stdout[-2000:]
         assert (tmp_path / f"{name}.pdf").stat().st_size > 10_000

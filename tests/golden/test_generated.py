@@ -25,7 +25,7 @@ def golden_diff(name: str, committed: str, emitted: str, context: int = 3) -> st
 
 
 def stale_files(files: dict, outdir: Path, update: bool) -> list:
-    """Compare emitted ``files`` with ``outdir``; a diff per stale file (rewrite it if ``update``)."""
+    """Compare emitted ``files`` with ``outdir``: one diff per stale file (or rewrite it)."""
     stale = []
     for name, text in sorted(files.items()):
         committed = outdir / name
@@ -97,7 +97,8 @@ def test_hash_seed_independence(tmp_path, name):
     for seed in ("0", "12345"):
         out = tmp_path / seed
         env = dict(os.environ, PYTHONHASHSEED=seed)
-        subprocess.run([sys.executable, "-m", "lyapgen", "design", str(ROOT / "examples" / f"{name}.yaml"),
+        plant = ROOT / "examples" / f"{name}.yaml"
+        subprocess.run([sys.executable, "-m", "lyapgen", "design", str(plant),
                         "-o", str(out)], check=True, capture_output=True, env=env)
         outs.append({f.name: f.read_bytes() for f in out.iterdir()})
     assert outs[0] == outs[1]

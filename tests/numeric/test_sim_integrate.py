@@ -37,7 +37,7 @@ def test_dopri45_error_control_is_per_member():
     batch = dopri45(decay_and_oscillator, 0, 10, Y0, T_EVAL, rtol=1e-8, atol=1e-10)
     alone = []
     for i in range(len(RATES)):
-        f = (lambda i: lambda t, Y, m: decay_and_oscillator(t, Y, m + i))(i)
+        f = (lambda k: lambda t, Y, m: decay_and_oscillator(t, Y, m + k))(i)
         alone.append(dopri45(f, 0, 10, Y0[i:i + 1], T_EVAL, rtol=1e-8, atol=1e-10))
     assert list(batch.steps) == [int(s.steps[0]) for s in alone]
     assert len(set(batch.steps)) > 1

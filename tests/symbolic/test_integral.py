@@ -36,7 +36,7 @@ def test_wrong_update_sign_fails(survey):
 
 def test_law_never_divides_by_e(survey):
     G = survey.graph
-    x, yr, yr1 = survey.states[0], *survey.reference
+    x, yr, _ = survey.states[0], *survey.reference
     u = G.inline(list(survey.control))[0]
     e = sp.Symbol("E", real=True)
     ue = u.xreplace({x: yr + e})
@@ -55,7 +55,7 @@ def test_V0_closed_form_is_the_integral(survey):
     th = dict(zip(survey.parameters, (1, 2, sp.Rational(-1, 2))))
     for xv, dv in ((0.7, 0.3), (-1.1, 0.4), (2.0, -1.5)):
         got = float(V0.xreplace({x: xv, yr: dv, **th}))
-        want = mpmath.quad(lambda s: (s - dv) * (1 + 2 * s**2) / (1 + s**2), [dv, xv])
+        want = mpmath.quad(lambda s, dv=dv: (s - dv) * (1 + 2 * s**2) / (1 + s**2), [dv, xv])
         assert abs(got - float(want)) < 1e-12
 
 
@@ -88,7 +88,8 @@ def test_derived_decomposition_and_closed_forms():
 
 
 def test_regulation_without_output():
-    d = design(plant_from_text(POLY.replace("output: x\n", "").replace("  reference: sin(t)\n", "")))
+    text = POLY.replace("output: x\n", "").replace("  reference: sin(t)\n", "")
+    d = design(plant_from_text(text))
     assert d.reference == ()
     assert verify(d).passed
 

@@ -84,7 +84,8 @@ def test_other_chains_proven(text):
 
 def test_quadrature_chain_keeps_exact_integrals():
     d = design(plant_from_text(QUAD))
-    assert "J_theta1: 12-point Gauss" in d.summary[0] and "K_x1_theta1: 12-point Gauss" in d.summary[0]
+    assert "J_theta1: 12-point Gauss" in d.summary[0]
+    assert "K_x1_theta1: 12-point Gauss" in d.summary[0]
     assert d.proof_plan.exact
 
 
@@ -95,7 +96,8 @@ def test_flipped_signs_fail(chain2):
     assert not verify(bad).passed
     # a wrong sign on the chain-rule terms of ω (the ∂V_0/∂x_1 part) is caught as well
     G = chain2.graph
-    om = [w for w in G.intermediates_in(G.definition(chain2.control[0])) if w.name.startswith("omega_theta2")][0]
+    om = [w for w in G.intermediates_in(G.definition(chain2.control[0]))
+          if w.name.startswith("omega_theta2")][0]
     d = chain2.graph.definition(om)
     Ksym = [t for t in d.free_symbols if t.name.startswith("K_x1")][0]
     G.redefine(om, d.xreplace({Ksym: -Ksym}))
@@ -151,7 +153,8 @@ def test_generated_law_finite_at_zero_s(which, chain2, tmp_path):
     (("  x1: x2\n", "  x1: x2 + x1\n"), "chain form"),
     (("  x1: x2\n", "  x1: u\n"), "chain form"),
     (("output: x1\n", "output: x2\n"), "first state"),
-    (("  weighting: exp(x2**2)/(1 + x1**2*x2**2)\n", "  weighting: 1 - x1**2\n"), "must be positive"),
+    (("  weighting: exp(x2**2)/(1 + x1**2*x2**2)\n", "  weighting: 1 - x1**2\n"), "must be "
+                                                                                  "positive"),
 ])
 def test_refusals(change, match):
     with pytest.raises(DesignError, match=match):

@@ -56,7 +56,8 @@ def test_verify_proves_exact_claim_and_certificate(example_design):
 def test_wrong_claim_is_caught():
     d = design(plant_from_text(DOUBLE))
     x1 = d.states[0]
-    bad = replace(d, claim=replace(d.claim, V_dot=d.claim.V_dot + sp.Rational(1, 10 ** 12) * x1 ** 2))
+    wrong = d.claim.V_dot + sp.Rational(1, 10 ** 12) * x1 ** 2
+    bad = replace(d, claim=replace(d.claim, V_dot=wrong))
     report = verify(bad)
     assert not report.passed
 

@@ -60,7 +60,8 @@ def test_wrong_claim_fails(designs):
 
 def test_interface(designs):
     d = designs["arm2"]
-    assert [r.name for r in d.reference] == ["q1_d", "q2_d", "q1_d_d1", "q2_d_d1", "q1_d_d2", "q2_d_d2"]
+    assert [r.name for r in d.reference] == ["q1_d", "q2_d", "q1_d_d1", "q2_d_d1",
+                                             "q1_d_d2", "q2_d_d2"]
     assert d.reference_map == ((0, 0), (1, 0), (0, 1), (1, 1), (0, 2), (1, 2))
     assert [r.name for r in d.reference_rates] == ["q1_d_d1", "q2_d_d1", "q1_d_d2", "q2_d_d2",
                                                    "q1_d_d3", "q2_d_d3"]
@@ -93,7 +94,8 @@ def test_full_matrix_gain_and_unknown_lengths():
     text = text.replace("design: {method: robot_adaptive}",
                         "design:\n  method: robot_adaptive\n  gains:\n    K: [[5, 1], [1, 4]]\n")
     d = design(plant_from_text(text))
-    assert [g.name for g in d.gains if g.name.startswith("K")] == ["K_1_1", "K_1_2", "K_2_1", "K_2_2"]
+    K = [g.name for g in d.gains if g.name.startswith("K")]
+    assert K == ["K_1_1", "K_1_2", "K_2_1", "K_2_2"]
     assert len(d.controller_states) == 3
     assert verify(d).passed
 
@@ -121,7 +123,8 @@ def test_pd_design_setpoint():
     q, qd = d.states
     # at rest at the set point the law only holds the gravity load
     hold = u.xreplace({q: sp.Rational(7, 10), qd: 0}).xreplace(d.gain_defaults)
-    assert sp.simplify(hold - 2 * sp.Rational(981, 100) * sp.Rational(1, 2) * sp.sin(sp.Rational(7, 10))) == 0
+    weight = 2 * sp.Rational(981, 100) * sp.Rational(1, 2) * sp.sin(sp.Rational(7, 10))
+    assert sp.simplify(hold - weight) == 0
 
 
 def test_pd_refuses_time_varying_reference():

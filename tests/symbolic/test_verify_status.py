@@ -8,8 +8,15 @@ import sympy as sp
 from lyapgen.cli import main
 from lyapgen.design.graph import Graph
 from lyapgen.design.result import Assumption, Claim, Slack
-from lyapgen.verify import (ASSUMPTION, IDENTITY, SLACK, Status, slack_check,
-                            symbolic_identity, verify)
+from lyapgen.verify import (
+    ASSUMPTION,
+    IDENTITY,
+    SLACK,
+    Status,
+    slack_check,
+    symbolic_identity,
+    verify,
+)
 from lyapgen.verify.sign import prove_nonpositive
 
 EX = Path(__file__).resolve().parents[2] / "examples"

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.mark.parametrize("module", [lyapgen, lyapgen.api], ids=["lyapgen", "lyapgen.api"])
 def test_docstring_examples_run(module, monkeypatch):
-    """Every docstring example of the API runs and prints what it shows (paths from the repo root)."""
+    """Every docstring example of the API runs and prints what it shows (paths: the repo root)."""
     monkeypatch.chdir(ROOT)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS, report=True)
     assert result.attempted > 0

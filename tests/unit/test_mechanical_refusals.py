@@ -1,4 +1,4 @@
-"""Mechanical and integral plants the designs must refuse: exit 2 with file, key, line and reason."""
+"""Mechanical and integral plants the designs refuse: exit 2, naming file, key, line, reason."""
 import subprocess
 import sys
 from pathlib import Path
@@ -38,7 +38,8 @@ CASES = {
     "not_polynomial": (ARM.replace("m2/2*q2_dot**2", "m2/2*cos(q2_dot)"),
                        "kinetic_energy (line 8)", "not polynomial in the velocities"),
     "not_pd_nominal": (ARM.replace("+ m2*cos(q2)*q1_dot*q2_dot", "+ 2*m2*cos(q2)*q1_dot*q2_dot"),
-                       "kinetic_energy (line 8)", "not positive definite at the nominal parameters"),
+                       "kinetic_energy (line 8)", "not positive definite at the nominal "
+                                                  "parameters"),
     "inertia_not_pd": (ARM.replace(
         "kinetic_energy: (m1 + m2)/2*q1_dot**2 + m2/2*q2_dot**2 + m2*cos(q2)*q1_dot*q2_dot",
         "inertia_matrix:\n  - [m1, 2*m1]\n  - [2*m1, m2]"), "inertia_matrix (line 8)",

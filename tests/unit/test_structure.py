@@ -77,7 +77,7 @@ def test_backstepping_with_known_parameters():
     assert sf.g == (1, 1 + x1**2, sp.exp(x2)) and sf.f[0] == -x1**3 and sf.phi == ()
 
 
-# -- refusals, each naming the term ------------------------------------------------------------------
+# -- refusals, each naming the term ----------------------------------------------------------------
 def test_depends_on_a_later_state():
     msg = refusal(plant(f1="x2 + x3"), "dynamics.x1")
     assert "x1' depends on x3, so the plant is not in strict-feedback form: it allows x1, x2 here" \
@@ -186,8 +186,10 @@ def test_output_must_be_the_first_state():
 
 def test_one_input_only():
     text = TEMPLATE.format(f1="x2", f2="x3", f3="u + v", method="backstepping", output="")
-    text = text.replace("inputs: [u]", "inputs: [u, v]").replace("parameters:\n  theta: {unknown: true}\n", "")
-    with pytest.raises(DesignError, match=r"sf.yaml:3: inputs \(line 3\): method backstepping takes "
+    text = text.replace("inputs: [u]", "inputs: [u, v]").replace("parameters:\n  theta: {unknown: "
+                                                                 "true}\n", "")
+    with pytest.raises(DesignError, match=r"sf.yaml:3: inputs \(line 3\): method backstepping "
+                                          r"takes "
                                           r"one input, got 2"):
         decompose(plant_from_text(text, file="sf.yaml"))
 
@@ -215,4 +217,5 @@ design:
 """
     with pytest.raises(DesignError) as info:
         decompose(plant_from_text(text, file="sf.yaml"))
-    assert str(info.value).startswith("sf.yaml:5: parameters.theta (line 5): unknown parameter theta")
+    assert str(info.value).startswith("sf.yaml:5: parameters.theta (line 5): unknown parameter "
+                                      "theta")
