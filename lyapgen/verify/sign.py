@@ -15,7 +15,9 @@ A slack term (:class:`~lyapgen.design.result.Slack`) is proven ≤ 0 in four ste
    {−1, 0, 1} an expression can take is computed bottom-up — numbers, symbols with
    their assumptions (gains are positive), even powers (≥ 0), products, and sums all
    of whose terms share a sign — trying the expression as given, expanded and
-   factored. The term is proven when every case's set lies in {−1, 0}.
+   factored; a sum that is a quadratic form xᵀQx with rational Q is decided by the
+   signs of all principal minors of Q (semidefiniteness, exactly). The term is proven
+   when every case's set lies in {−1, 0}.
 
 This is sufficient, not complete: a term it cannot prove is reported as not proven.
 """
@@ -29,6 +31,7 @@ import sympy as sp
 _ALL = frozenset((-1, 0, 1))
 _NONPOS = frozenset((-1, 0))
 _MAX_CASE_SYMBOLS = 4
+_MAX_FORM_SYMBOLS = 8
 
 
 @dataclass(frozen=True)
@@ -143,7 +146,7 @@ def _nonpositive(e) -> tuple:
                 what = " in the case " + ", ".join(f"{s} {_case_name(v)}"
                                                    for s, v in zip(split, case))
             return False, f"no sign argument shows {_short(c)} ≤ 0{what}"
-    how = "sums of terms ≤ 0 (even powers, nonnegative factors)"
+    how = "≤ 0 by sign rules (even powers, nonnegative factors, semidefinite quadratic forms)"
     if split:
         how += f" in each of {len(cases)} sign cases of {', '.join(map(str, split))}"
     return True, how
@@ -222,11 +225,39 @@ def _signs(e, depth=0) -> frozenset:
                     out = _signs(form, depth + 1)
                     if out != _ALL:
                         break
+        if out == _ALL:
+            out = _quadratic_form_signs(e)
         return out
     if e.is_nonpositive:
         return _NONPOS
     if e.is_nonnegative:
         return frozenset((0, 1))
+    return _ALL
+
+
+def _quadratic_form_signs(e) -> frozenset:
+    """Signs of a quadratic form xᵀQx with rational Q (every principal minor, exactly)."""
+    e = sp.expand(e)
+    xs = sorted(e.free_symbols, key=sp.default_sort_key)
+    if not xs or len(xs) > _MAX_FORM_SYMBOLS:
+        return _ALL
+    try:
+        poly = sp.Poly(e, *xs)
+    except sp.PolynomialError:
+        return _ALL
+    if not poly.is_homogeneous or poly.total_degree() != 2 or \
+            not all(c.is_Rational for c in poly.coeffs()):
+        return _ALL
+    n = len(xs)
+    Q = sp.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            Q[i, j] = sp.diff(e, xs[i], xs[j]) / 2
+    for sign, out in ((-1, _NONPOS), (1, frozenset((0, 1)))):
+        M = sign * Q
+        if all(M.extract(list(idx), list(idx)).det() >= 0
+               for r in range(1, n + 1) for idx in itertools.combinations(range(n), r)):
+            return out
     return _ALL
 
 

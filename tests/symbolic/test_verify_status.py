@@ -55,8 +55,17 @@ def test_sign_provable_terms(term):
     assert res.proven and not res.used, res.detail
 
 
+@pytest.mark.parametrize("term", [
+    -x ** 2 + x * y - y ** 2, -x ** 2 + 2 * x * y - y ** 2,
+    -(x ** 2 + 2 * x * y + 3 * y ** 2 + 2 * y * z + z ** 2) / (1 + x ** 2)])
+def test_semidefinite_quadratic_forms(term):
+    res = prove_nonpositive(term)
+    assert res.proven, res.detail
+
+
 @pytest.mark.parametrize("term", [x ** 4, -x ** 3, x * y, -k * x + 1, x * sp.sign(x),
-                                  sp.Abs(x) - x])
+                                  sp.Abs(x) - x, -x ** 2 + 3 * x * y - y ** 2,
+                                  -x ** 2 + 2 * x * y - y ** 2 + sp.Rational(1, 10 ** 9) * y ** 2])
 def test_false_or_unprovable_signs_are_not_proven(term):
     assert not prove_nonpositive(term).proven
 
