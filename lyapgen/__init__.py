@@ -24,9 +24,17 @@ import types as _types
 
 __version__ = "0.1.0"
 
+from .api import (  # noqa: E402
+    Simulation,
+    design,
+    generate,
+    load_plant,
+    plant_from_text,
+    simulate,
+    to_control,
+    verify,
+)
 from .errors import ClaimError, DesignError, LyapgenError, PlantError  # noqa: E402
-from .api import (Simulation, design, generate, load_plant, plant_from_text,  # noqa: E402
-                  simulate, to_control, verify)
 
 __all__ = ["load_plant", "plant_from_text", "design", "verify", "generate", "simulate",
            "to_control", "Simulation", "LyapgenError", "PlantError", "DesignError", "ClaimError",

@@ -83,7 +83,8 @@ def _split_power_bases(assigns, outputs, prefix):
 
     def visit(e):
         def repl(node):
-            if node.is_Pow and node.exp.is_Integer and abs(int(node.exp)) >= 2 and not node.base.is_Atom:
+            if node.is_Pow and node.exp.is_Integer and abs(int(node.exp)) >= 2 \
+                    and not node.base.is_Atom:
                 base = cache.get(node.base)
                 if base is None:
                     base = sp.Symbol(f"{prefix}{counter[0]}_", real=True)
@@ -130,7 +131,8 @@ def _propagate_copies(assigns, outputs):
     return [Assignment(a.name, fix(a.expr)) for a in kept], [fix(sp.sympify(e)) for e in outputs]
 
 
-def build_function(design: Design, name: str, outputs, arrays: dict, cse: bool = True) -> FunctionIR:
+def build_function(design: Design, name: str, outputs, arrays: dict,
+                   cse: bool = True) -> FunctionIR:
     G = design.graph
     outputs = [sp.sympify(e) for e in outputs]
     pairs = G.assignments(outputs)

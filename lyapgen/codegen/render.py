@@ -6,7 +6,7 @@ import importlib.resources
 import jinja2
 
 from .ir import ControllerIR, FunctionIR
-from .printers import MathPrinter, CPrinter, NumPyKernelPrinter, number_literal
+from .printers import CPrinter, MathPrinter, NumPyKernelPrinter, number_literal
 
 _ENV = None
 

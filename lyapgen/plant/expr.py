@@ -55,7 +55,8 @@ class _Undeclared(ExprError):
 
 
 def parse_expression(text, names: Mapping[str, sp.Symbol], *, file=None, path="", line=None,
-                     allowed_hint: str = "", unavailable: Mapping[str, str] | None = None) -> sp.Expr:
+                     allowed_hint: str = "",
+                     unavailable: Mapping[str, str] | None = None) -> sp.Expr:
     """Parse ``text`` (a string or a YAML number) into a SymPy expression.
 
     Parameters
@@ -149,7 +150,8 @@ def _check_result(expr) -> None:
                 raise ExprError(f"exponent {_short(node.exp)} is too large (limit {MAX_EXPONENT})")
         if node.is_Rational:
             if _digits(node.p) + _digits(node.q) > MAX_NUMBER_DIGITS:
-                raise ExprError(f"a number in the expression has more than {MAX_NUMBER_DIGITS} digits")
+                raise ExprError("a number in the expression has more than "
+                                f"{MAX_NUMBER_DIGITS} digits")
     for node in sp.preorder_traversal(expr):
         if node.is_number and not node.is_Atom and node.is_real is False:
             raise ExprError(f"the expression is complex ({node} is not real); "
@@ -284,7 +286,8 @@ class _Builder:
             if isinstance(node.op, ast.UAdd):
                 return operand
             raise ExprError(f"operator '{type(node.op).__name__}' is not allowed")
-        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
+        if isinstance(node, ast.BinOp) and \
+                isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
             return self.chain(node, depth)
         if isinstance(node, ast.BinOp):
             left = self.build(node.left, d)
@@ -305,10 +308,12 @@ class _Builder:
             raise ExprError(f"operator '{_opname(op)}' is not allowed (only + - * / **)")
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name):
-                raise ExprError("only calls of the functions " + ", ".join(FUNCTIONS) + " are allowed")
+                raise ExprError("only calls of the functions " + ", ".join(FUNCTIONS)
+                                + " are allowed")
             fname = node.func.id
             if fname not in FUNCTIONS:
-                raise ExprError(f"function '{fname}' is not allowed; allowed: {', '.join(FUNCTIONS)}")
+                raise ExprError(f"function '{fname}' is not allowed; allowed: "
+                                f"{', '.join(FUNCTIONS)}")
             if node.keywords:
                 raise ExprError(f"{fname}() takes no keyword arguments")
             if any(isinstance(a, ast.Starred) for a in node.args):

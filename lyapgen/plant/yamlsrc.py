@@ -98,7 +98,8 @@ class YNode:
                     msg += f"; did you mean '{hint[0]}'?"
                 else:
                     msg += f"; allowed here: {', '.join(allowed)}"
-                problems.append(Problem(self.file, node.path, self.key_lines.get(key, node.line), msg))
+                line = self.key_lines.get(key, node.line)
+                problems.append(Problem(self.file, node.path, line, msg))
         for key in required:
             if key not in self.value:
                 problems.append(Problem(self.file, self.child_path(key), self.head_line,
@@ -219,7 +220,8 @@ def _convert(node, loader, path, file, counter, ancestors) -> YNode:
             child = f"{path}.{key}" if path else key
             if key in out:
                 raise PlantError(Problem(file, child, kline,
-                                         f"duplicate key '{key}' (first given on line {key_lines[key]})"))
+                                         f"duplicate key '{key}' (first given on line "
+                                         f"{key_lines[key]})"))
             out[key] = _convert(vnode, loader, child, file, counter, inner)
             out[key].key_line = kline
             key_lines[key] = kline

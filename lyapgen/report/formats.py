@@ -162,7 +162,8 @@ def to_html(doc) -> str:
             out.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
         elif isinstance(b, Figure):
             data = base64.b64encode(b.png).decode("ascii")
-            out.append(f"<figure><img alt=\"{_h(b.caption)}\" src=\"data:image/png;base64,{data}\"/>"
+            out.append(f"<figure><img alt=\"{_h(b.caption)}\" "
+                       f"src=\"data:image/png;base64,{data}\"/>"
                        f"<figcaption>{_h(b.caption)}</figcaption></figure>")
     out += ["</body>", "</html>", ""]
     return "\n".join(out)
@@ -229,7 +230,8 @@ _TEX_MATH_CHARS = {
 }
 _TEX_TEXT_CHARS = {"…": r"\ldots{}", "–": "--", "—": "---", "’": "'", "‘": "`", "“": "``",
                    "”": "''", "é": r"\'e", "è": r"\`e", "ö": r'\"o', "ü": r'\"u', "ä": r'\"a',
-                   "ć": r"\'c", "š": r"\v{s}", "ž": r"\v{z}", "\u00a0": "~", "°": r"\ensuremath{^\circ}"}
+                   "ć": r"\'c", "š": r"\v{s}", "ž": r"\v{z}", "\u00a0": "~",
+                   "°": r"\ensuremath{^\circ}"}
 _SUP = dict(zip("⁰¹²³⁴⁵⁶⁷⁸⁹", "0123456789"))
 _SUB = dict(zip("₀₁₂₃₄₅₆₇₈₉ᵢⱼₖₙ₊₋", "0123456789ijkn+-"))
 _COMBINING = {"\u0302": r"\hat", "\u0307": r"\dot", "\u0304": r"\bar", "\u0303": r"\tilde",

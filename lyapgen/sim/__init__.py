@@ -52,7 +52,8 @@ def simulate_command(design, *, plot=None, csv=None, batch: int = 0, seed: int =
     then an optional batch of ``batch`` random initial conditions with a summary
     of the worst members. Returns False when any check fails."""
     from .batch import run_batch, summary
-    from .output import plot as write_plot, write_csv
+    from .output import plot as write_plot
+    from .output import write_csv
 
     stream = stream if stream is not None else sys.stdout
     setup = make_setup(design, controller)

@@ -42,14 +42,15 @@ def summary(run: Run, worst: int = 5) -> tuple:
     """(ok, lines): pass counts per check and a table of the worst members."""
     m = metrics(run)
     N = run.N
-    lines = [f"batch: {N} members, {run.solution.method}"
-             + (f", rtol {run.solution.rtol:g}, atol {run.solution.atol:g}" if run.solution.rtol else "")
+    tol = f", rtol {run.solution.rtol:g}, atol {run.solution.atol:g}" if run.solution.rtol else ""
+    lines = [f"batch: {N} members, {run.solution.method}" + tol
              + f", {run.solution.wall:.1f} s wall, {run.solution.cpu:.1f} s CPU, "
              f"{run.solution.evaluations} batched evaluations"]
     all_ok = np.ones(N, dtype=bool)
     for name, ok in m.passed.items():
         all_ok &= ok
-        lines.append(f"  [{'pass' if ok.all() else 'FAIL'}] {name}: {int(ok.sum())}/{N} members pass")
+        lines.append(f"  [{'pass' if ok.all() else 'FAIL'}] {name}: {int(ok.sum())}/{N} members "
+                     f"pass")
     # badness score: how far past its threshold each member gets, worst check first
     with np.errstate(divide="ignore", invalid="ignore"):
         score = np.nan_to_num(np.maximum.reduce([

@@ -19,9 +19,8 @@ Thresholds (module constants, so a reader can find them):
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -141,7 +140,8 @@ def checks(run: Run) -> list:
     if not m.finite[0]:
         fig = "non-finite values: " + fig
     out.append(SimCheck("finite and bounded", p["finite and bounded"], fig))
-    where = "" if s.ultimate_bound is None else f" while V > {s.ultimate_bound:.4g} (ultimate bound)"
+    where = "" if s.ultimate_bound is None else \
+        f" while V > {s.ultimate_bound:.4g} (ultimate bound)"
     out.append(SimCheck("V non-increasing", p["V non-increasing"],
                      f"largest rise {m.v_rise[0]:.3g}{where} (tolerance {m.v_tol[0]:.3g}); "
                      f"V from {m.v0[0]:.4g} to {m.v_final[0]:.4g}"))
@@ -157,7 +157,8 @@ def checks(run: Run) -> list:
         band = f"V ≤ {m.band[0]:.4g}"
     st = m.settling[0]
     out.append(SimCheck("settling time", p["settling time"],
-                     (f"{st:.3g} s ({band} from then on; must settle by {SETTLE_BY * run.t[-1]:g} s)"
+                     (f"{st:.3g} s ({band} from then on; must settle by "
+                      f"{SETTLE_BY * run.t[-1]:g} s)"
                       if np.isfinite(st) else f"never settled ({band})")))
     u_peaks = np.nanmax(np.abs(run.u[0]), axis=0) if run.u.shape[-1] else np.zeros(0)
     per = ", ".join(f"{n} {v:.4g}" for n, v in zip(s.input_names, u_peaks))

@@ -233,8 +233,8 @@ def dopri45(fun: Callable, t0: float, t_final: float, Y0: np.ndarray, t_eval: np
         with np.errstate(divide="ignore"):
             grow = np.where(norm == 0, _MAX_FACTOR,
                             np.minimum(_MAX_FACTOR, _SAFETY * norm ** _EXPONENT))
-            shrink = np.where(np.isfinite(norm), np.maximum(_MIN_FACTOR, _SAFETY * norm ** _EXPONENT),
-                              _MIN_FACTOR)
+            shrink = np.where(np.isfinite(norm),
+                              np.maximum(_MIN_FACTOR, _SAFETY * norm ** _EXPONENT), _MIN_FACTOR)
         grow = np.where(prev_rejected[act], np.minimum(1.0, grow), grow)
         h_next = np.where(acc, ha * grow, ha * shrink)
         h[act] = np.minimum(h_next, max_step)

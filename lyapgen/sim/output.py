@@ -85,7 +85,8 @@ def figure(run: Run, member: int = 0):
                 sig = s.refs.signal_values(t)
                 for k in range(sig.shape[1]):
                     line, = ax.plot(t, run.x[member, :, k], label=s.state_names[k])
-                    ax.plot(t, sig[:, k], "--", color=line.get_color(), label=f"{s.state_names[k]}_d")
+                    ax.plot(t, sig[:, k], "--", color=line.get_color(),
+                            label=f"{s.state_names[k]}_d")
                 ax.set_ylabel("coordinates")
                 ax.set_title("coordinates vs reference", fontsize=9)
             else:
@@ -113,9 +114,11 @@ def figure(run: Run, member: int = 0):
                 line, = ax.plot(t, run.xi[member, :, j], label=s.xi_names[j])
                 if true is not None:
                     any_true = True
-                    ax.axhline(true, ls="--", color=line.get_color(), label=f"true {s.xi_names[j][:-4]}")
+                    ax.axhline(true, ls="--", color=line.get_color(),
+                               label=f"true {s.xi_names[j][:-4]}")
             ax.set_ylabel("controller states ξ")
-            ax.set_title("estimates vs true values" if any_true else "controller states", fontsize=9)
+            title = "estimates vs true values" if any_true else "controller states"
+            ax.set_title(title, fontsize=9)
         elif what == "V":
             v = run.V[member]
             if np.all(v[np.isfinite(v)] > 0):
