@@ -1,20 +1,36 @@
 """Design methods: each takes a Plant and returns a frozen :class:`Design`."""
 from __future__ import annotations
 
-from ..errors import PlantError, Problem
+from ..errors import DesignError, PlantError, Problem
 from ..plant.model import Plant
 from .result import Assumption, Claim, Design, Gain, ProofPlan, Slack  # noqa: F401
 
 __all__ = ["design", "Assumption", "Claim", "Design", "Gain", "ProofPlan", "Slack"]
 
 
+def _strict_feedback(name: str):
+    """The single-chain design, or the triangular multi-input one for several inputs."""
+    from . import strict_feedback, triangular
+
+    def run(plant: Plant) -> Design:
+        if len(plant.inputs) > 1:
+            return getattr(triangular, name)(plant)
+        try:
+            return getattr(strict_feedback, name)(plant)
+        except DesignError as exc:
+            hint = triangular.order_hint(plant, name)
+            if hint is None:
+                raise
+            p = exc.problems[0]
+            raise DesignError((Problem(p.file, p.path, p.line, p.message + "; " + hint),)
+                              + exc.problems[1:]) from None
+    run.__name__ = name
+    return run
+
+
 def _registry():
-    from . import strict_feedback
-    reg = {
-        "backstepping": strict_feedback.backstepping,
-        "adaptive_backstepping": strict_feedback.adaptive_backstepping,
-        "tuning_functions": strict_feedback.tuning_functions,
-    }
+    reg = {name: _strict_feedback(name)
+           for name in ("backstepping", "adaptive_backstepping", "tuning_functions")}
     import importlib
     for method, (module, func) in _OPTIONAL.items():
         try:

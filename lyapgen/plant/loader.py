@@ -40,6 +40,8 @@ SHADOWED_MODULES = set(getattr(sys, "stdlib_module_names", ())) | {"numpy", "np"
                                                                    "scipy", "sympy"}
 YAML_WORDS = {True: "yes/no/on/off/true/false", False: "yes/no/on/off/true/false",
               None: "null/~ or nothing"}
+# methods that track several outputs (`output: [x1, x3]`, SPEC §7)
+MULTI_OUTPUT = ("backstepping", "adaptive_backstepping", "tuning_functions")
 T_ONLY = "t may appear only in simulation.reference and simulation.disturbance"
 
 
@@ -126,8 +128,9 @@ class _Reader:
 
     def generated_clash(self, v: str):
         """Why ``v`` would collide with a name lyapgen generates, or None."""
-        if re.fullmatch(r"yr(_d\d+)?", v):
-            return "the generated code names the reference y_r and its derivatives yr, yr_d1, ..."
+        if re.fullmatch(r"yr\d*(_d\d+)?", v):
+            return ("the generated code names the references and their derivatives yr, yr_d1, "
+                    "..., yr1, yr1_d1, ...")
         if re.fullmatch(r".+_hat\d*", v):
             return "names ending in '_hat' name the parameter estimates"
         if self.kind == "mechanical" and re.fullmatch(r".+_d(_d\d+)?", v):
@@ -315,27 +318,38 @@ class _Reader:
             no_vel = {k: v for k, v in no_u.items() if v not in velocities}
             potential = self.expr(pe, no_vel, hint, why_pos).xreplace(known)
 
-        output = None
+        output, outputs = None, ()
         onode = root.get("output")
         if onode is not None:
             if mechanical:
                 raise self.err(onode, "mechanical plants track every coordinate; give the reference "
                                       "per coordinate under simulation.reference instead of 'output'")
-            if not isinstance(onode.value, str) or onode.value not in [s.name for s in states]:
-                raise self.err(onode, f"output must be one of the states "
-                                      f"({', '.join(s.name for s in states)}), got "
-                                      f"{describe(onode.value)}")
-            output = names[onode.value]
+            items = onode.value if onode.is_seq else [onode]
+            if onode.is_seq and not items:
+                raise self.err(onode, "output: an empty list; omit the key to regulate")
+            for item in items:
+                if not isinstance(item.value, str) or item.value not in [s.name for s in states]:
+                    raise self.err(item, f"output must be one of the states "
+                                         f"({', '.join(s.name for s in states)}), or a list of "
+                                         f"them; got {describe(item.value)}")
+            outputs = tuple(names[i.value] for i in items)
+            if len(set(outputs)) != len(outputs):
+                raise self.err(onode, "output names a state twice")
+            if len(outputs) > 1 and method not in MULTI_OUTPUT:
+                raise self.err(onode, f"method {method} tracks one output; several outputs "
+                                      f"(one per chain) are for {', '.join(MULTI_OUTPUT)}")
+            output = outputs[0]
 
         plant_kw = dict(
             name=name, description=description, file=self.file, sha256=self.sha,
             kind=info.kind, states=states, inputs=inputs, parameters=parameters,
-            dynamics=dynamics, output=output, method=method, cancellation=cancellation,
+            dynamics=dynamics, output=output, outputs=outputs, method=method, cancellation=cancellation,
             design_node=design, root=root, coordinates=coordinates, velocities=velocities,
             kinetic_energy=kinetic, potential_energy=potential, inertia_matrix=inertia)
         snode = root.get("simulation")
         if snode is not None:
-            plant_kw["simulation"] = self.simulation(snode, states, parameters, coordinates, names)
+            plant_kw["simulation"] = self.simulation(snode, states, parameters, coordinates, names,
+                                                      outputs)
         return Plant(**plant_kw)
 
     def gain(self, node: YNode, name: str) -> None:
@@ -446,7 +460,8 @@ class _Reader:
                 params.append(Parameter(pname, sp.Symbol(pname, real=True), False, value))
         return tuple(params)
 
-    def simulation(self, node, states, parameters, coordinates, names) -> SimulationSpec:
+    def simulation(self, node, states, parameters, coordinates, names,
+                   outputs=()) -> SimulationSpec:
         node.require_map("a mapping")
         node.check_keys(SIM_KEYS, required=("x0", "t_final"))
         true = {}
@@ -501,10 +516,17 @@ class _Reader:
                 rnode.check_keys([c.name for c in coordinates], required=[c.name for c in coordinates])
                 reference = tuple(self.expr(rnode.get(c.name), {"t": t}, "a reference may use only t")
                                   for c in coordinates)
+            elif len(outputs) > 1:
+                out = [o.name for o in outputs]
+                rnode.require_map(f"a mapping: one expression in t per output ({', '.join(out)})")
+                rnode.check_keys(out, required=out)
+                reference = tuple(self.expr(rnode.get(o), {"t": t}, "a reference may use only t")
+                                  for o in out)
             else:
                 if rnode.is_map:
-                    raise self.err(rnode, "expected one expression in t (a mapping per coordinate "
-                                          "is for mechanical plants)")
+                    raise self.err(rnode, "expected one expression in t (a mapping is for "
+                                          "several outputs, one per output, or for mechanical "
+                                          "plants, one per coordinate)")
                 reference = self.expr(rnode, {"t": t}, "a reference may use only t")
         disturbance = None
         dnode = node.get("disturbance")

@@ -66,6 +66,7 @@ class Plant:
     potential_energy: Optional[sp.Expr] = None
     inertia_matrix: Optional[sp.Matrix] = None
     t: sp.Symbol = sp.Symbol("t", real=True)
+    outputs: tuple = ()        # every tracked output (``output`` is the first); () regulates
 
     # -- helpers --------------------------------------------------------------
     @property

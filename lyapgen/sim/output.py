@@ -75,7 +75,14 @@ def figure(run: Run, member: int = 0):
     fig.suptitle(title)
     for ax, what in zip(axes, panels):
         if what == "output":
-            if run.y is not None:
+            if run.y is not None and run.y.ndim == 3:          # several outputs
+                for k, o in enumerate(s.design.plant.outputs):
+                    line, = ax.plot(t, run.y[member, :, k], label=o.name)
+                    ax.plot(t, run.y_ref[:, k], "--", color=line.get_color(),
+                            label=f"{o.name} reference")
+                ax.set_ylabel("outputs")
+                ax.set_title("outputs vs references", fontsize=9)
+            elif run.y is not None:
                 name = s.design.plant.output.name
                 ax.plot(t, run.y[member], label=name)
                 ax.plot(t, run.y_ref, "--", label="y_r (reference)")

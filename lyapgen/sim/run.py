@@ -37,7 +37,7 @@ class Run:
     theta: np.ndarray      # (N, p)
     x0: np.ndarray         # (N, n)
     solution: BatchSolution
-    y: Optional[np.ndarray] = None        # (N, T) tracked output, if any
+    y: Optional[np.ndarray] = None        # (N, T) tracked output, (N, T, k) for k outputs
     y_ref: Optional[np.ndarray] = None    # (T,) or (T, k) reference of that output
 
     @property
@@ -140,6 +140,14 @@ def error_signal(setup: Setup, x, xi, r, t):
     d = setup.design
     plant = d.plant
     sig = setup.refs.signal_values(t)                   # (T, k)
+    outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
+    if len(outputs) > 1 and d.reference:
+        names = [s.name for s in d.states]
+        idx = [names.index(o.name) for o in outputs]
+        y = x[..., idx]                                 # (N, T, k)
+        yr = sig[:, :len(idx)]                          # (T, k)
+        label = f"tracking error |y − y_r| (y = {', '.join(o.name for o in outputs)})"
+        return np.sqrt(((y - yr) ** 2).sum(-1)), label, y, yr
     if plant.output is not None and d.reference:
         i = [s.name for s in d.states].index(plant.output.name)
         y = x[..., i]

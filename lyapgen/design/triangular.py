@@ -1,0 +1,654 @@
+"""Multi-input strict-feedback plants: chains whose inputs enter triangularly (eq. 143).
+
+The plant is m chains, one per input. Inside chain j the equations are in
+(parametric) strict-feedback form in the chain's own states,
+
+    x_{j,i}' = f_{j,i}(x̄_{j,i}) + g_{j,i}(x̄_{j,i}) x_{j,i+1},          i < ρ_j,
+
+and its last equation may depend on every state and on the inputs of the chains
+before it,
+
+    x_{j,ρ_j}' = f_j(x, u_1, …, u_{j−1}) + g_jj(x) u_j,   g_jj bounded away from 0.
+
+lyapgen finds the chains and their order from the dynamics (:func:`find_chains`):
+an input that enters only one equation is the last chain's input, that equation is
+the chain's last one, and the chain is followed back through the states that drive
+it. The design then runs the scalar recursion on each chain in that order (THEORY
+§13): chain j's last step solves for u_j with u_1 … u_{j−1} already known functions
+of the state, so no input is ever differentiated. V = Σ_j V_j.
+
+With a single estimate θ̂ (``tuning_functions``) the steps of all chains form one
+sequence s = 1 … n in design order, the tuning function τ_s runs on across chains
+(τ_n = Σ over every chain's w z), and the correction Σ_{s'<s} z_{s'} ∂α_{prev(s')}/∂θ̂ Γ w_s
+runs over every earlier step that has a predecessor in its own chain; V' = −Σ c z²
+holds exactly as for one chain. ``adaptive_backstepping`` gives step s of chain j
+its own estimate of the parameters that appear in chain j.
+
+Quantities are numbered by the state whose equation the step belongs to: z_k, α_k,
+c_k, w_k, τ_k (and θ̂_k) go with the k-th state of ``states``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import sympy as sp
+
+from ..errors import PlantError
+from ..plant.model import Plant, design_error as _err
+from ..plant.structure import check_linear_in, nonvanishing
+from .gains import matrix_gain, step_gains
+from .graph import Graph
+from .result import Claim, Design, ProofPlan
+from .strict_feedback import DEFAULT_C, DEFAULT_GAMMA, _selective_terms
+
+# -- structure --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Chain:
+    """One chain x_{j,1} … x_{j,ρ} driven by ``input`` (in design order ``index``).
+
+    ``f[i]``, ``g[i]`` are step i's drift and gain (``f[-1]`` may contain the inputs
+    of earlier chains); with unknown parameters ``phi[i]`` holds ∂f_i/∂θ_l per
+    parameter of ``theta`` and ``f0[i]`` the rest.
+    """
+
+    index: int
+    input: sp.Symbol
+    states: tuple
+    f: tuple
+    g: tuple
+    phi: tuple
+    f0: tuple
+
+    def describe(self) -> str:
+        return " → ".join(s.name for s in self.states) + f" ← {self.input.name}"
+
+
+@dataclass(frozen=True)
+class Triangular:
+    chains: tuple          # in design order: chain j may use the inputs of chains < j
+    theta: tuple
+
+
+def _names(syms) -> str:
+    return ", ".join(s.name for s in syms)
+
+
+def _order_inputs(plant: Plant):
+    """(inputs in design order, their last equations), or raise naming the coupling."""
+    x, inputs = plant.states, plant.inputs
+    enters = {u: [xi for xi, e in zip(x, plant.dynamics) if e.has(u)] for u in inputs}
+    for u in inputs:
+        if not enters[u]:
+            raise _err(plant, "inputs", f"the input {u.name} enters no equation of the dynamics")
+    remaining = list(inputs)
+    ends_taken: set = set()
+    order = []
+    while remaining:
+        free = [u for u in remaining if len([s for s in enters[u] if s not in ends_taken]) == 1]
+        if not free:
+            u = remaining[0]
+            where = [s for s in enters[u] if s not in ends_taken]
+            others = [v.name for v in remaining if v != u and any(plant.dynamics[x.index(s)].has(v)
+                                                                  for s in where)]
+            key = f"dynamics.{where[0].name}"
+            also = f" (as do {', '.join(others)})" if others else ""
+            raise _err(plant, key, f"the input {u.name} enters {', '.join(s.name + chr(39) for s in where)}"
+                                   f"{also}: the inputs do not enter triangularly (eq. 143 needs an "
+                                   f"order of the inputs in which each one's chain may use only "
+                                   f"the inputs before it)")
+        u = free[-1]            # decoupled chains keep the declared order
+        end = [s for s in enters[u] if s not in ends_taken][0]
+        ends_taken.add(end)
+        order.append((u, end))
+        remaining.remove(u)
+    order.reverse()
+    return order
+
+
+def _walk_back(plant: Plant, end, ends: set, taken: dict) -> list:
+    """The chain that ends at ``end``: follow back the unique equation each state drives.
+
+    Chains are walked from the last in the triangular order to the first; the states of
+    chains already walked are skipped, since their inner equations may use the states
+    of earlier chains.
+    """
+    x, dyn = plant.states, plant.dynamics
+    chain = [end]
+    while True:
+        head = chain[0]
+        drivers = [a for a, e in zip(x, dyn)
+                   if a != head and a not in ends and a not in taken and a not in chain
+                   and e.has(head)]
+        if not drivers:
+            return chain
+        if len(drivers) > 1:
+            raise _err(plant, f"dynamics.{drivers[1].name}",
+                       f"{head.name} enters both {drivers[0].name}' and {drivers[1].name}'; in a "
+                       f"chain each state drives only the equation before it (x_i' = f_i + g_i "
+                       f"x_(i+1))")
+        chain.insert(0, drivers[0])
+
+
+def find_chains(plant: Plant, *, method: str, adaptive: bool) -> Triangular:
+    """Find the chains of a multi-input strict-feedback plant and decompose them.
+
+    Raises
+    ------
+    DesignError
+        Naming the equation and the term that breaks the triangular form.
+    """
+    x = plant.states
+    theta = plant.unknowns
+    if theta and not adaptive:
+        raise _err(plant, f"parameters.{theta[0].name}",
+                   f"unknown parameter {theta[0].name} with method {method}: use "
+                   "adaptive_backstepping or tuning_functions")
+    if adaptive and not theta:
+        raise _err(plant, "parameters", f"method {method} estimates unknown parameters, but none "
+                                        "is declared unknown; use backstepping")
+    order = _order_inputs(plant)
+    ends = {end for _, end in order}
+    taken: dict = {}
+    walks = []
+    for u, end in reversed(order):
+        states = _walk_back(plant, end, ends, taken)
+        for s in states:
+            taken[s] = u
+        walks.insert(0, (u, states))
+    loose = [s for s in x if s not in taken]
+    if loose:
+        s = loose[0]
+        raise _err(plant, f"dynamics.{s.name}",
+                   f"{s.name} belongs to no chain: no input reaches it through x_i' = f_i + g_i "
+                   f"x_(i+1) (a multi-input strict-feedback plant is one chain per input)")
+    chains = []
+    earlier: list = []
+    before: list = []          # the states of the earlier chains
+    for j, (u, states) in enumerate(walks):
+        chains.append(_decompose(plant, j, u, states, tuple(earlier), tuple(before), theta,
+                                 adaptive, taken))
+        earlier.append(u)
+        before.extend(states)
+    tri = Triangular(tuple(chains), theta)
+    outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
+    firsts = {c.states[0]: c for c in chains}
+    for y in outputs:
+        if y not in firsts:
+            raise _err(plant, "output", f"output {y.name} is not the first state of a chain; the "
+                                        f"chains start at {_names(firsts)}")
+    return tri
+
+
+def order_hint(plant: Plant, method: str):
+    """For a single-input plant refused by the strict-feedback test: if the plant is one
+    chain with its states listed in another order, say which order (else None)."""
+    adaptive = method != "backstepping"
+    if plant.kind != "state" or bool(plant.unknowns) != adaptive:
+        return None
+    try:
+        tri = find_chains(plant, method=method, adaptive=adaptive)
+    except PlantError:
+        return None
+    order = tri.chains[0].states
+    if tuple(order) == tuple(plant.states):
+        return None
+    return (f"the plant is in strict-feedback form with the states in the order "
+            f"[{_names(order)}]: list them so under 'states' (and in x0)")
+
+
+def _decompose(plant, j, u, states, earlier, before, theta, adaptive, taken) -> Chain:
+    x = plant.states
+    rho = len(states)
+    f, g, phi, f0 = [], [], [], []
+    for i, xi in enumerate(states):
+        e = plant.dynamics[x.index(xi)]
+        key = f"dynamics.{xi.name}"
+        last = i == rho - 1
+        nxt = u if last else states[i + 1]
+        if last:
+            allowed = set(x) | {u} | set(earlier) | set(theta)
+        else:
+            allowed = set(states[: i + 2]) | set(before) | set(theta)
+        extra = sorted(e.free_symbols - allowed,
+                       key=lambda s: (x.index(s) if s in x else len(x), s.name))
+        if extra:
+            bad = extra[0]
+            if bad in plant.inputs:
+                raise _err(plant, key, f"{xi.name}' depends on the input {bad.name}, which comes "
+                                       f"after {u.name} in the triangular order; the inputs do "
+                                       f"not enter triangularly (eq. 143)")
+            if bad in taken and bad not in states:
+                raise _err(plant, key, f"{xi.name}' depends on {bad.name} of the chain of "
+                                       f"{taken[bad].name}, which comes after the chain of "
+                                       f"{u.name} in the triangular order; an equation inside a "
+                                       f"chain may use the chain's states up to the next one and "
+                                       f"the states of earlier chains")
+            raise _err(plant, key, f"{xi.name}' depends on {bad.name}, so chain "
+                                   f"{_names(states)} is not in strict-feedback form: it allows "
+                                   f"{_names(states[: i + 2])} here")
+        gi = sp.diff(e, nxt)
+        if gi.has(nxt) or any(gi.has(v) for v in earlier):
+            raise _err(plant, key, f"{xi.name}' is not affine in {nxt.name} with a state-dependent "
+                                   f"coefficient (its coefficient is {gi})")
+        fi = sp.expand(e - gi * nxt) if sp.count_ops(e) < 200 else e.subs(nxt, 0)
+        if any(gi.has(t) for t in theta):
+            raise _err(plant, key, f"an unknown parameter enters the gain of {nxt.name} in "
+                                   f"{xi.name}' ({gi}); the input gains must be known")
+        what = (f"the {'input' if last else 'virtual-control'} gain of {xi.name}' "
+                f"(coefficient of {nxt.name})")
+        nonvanishing(plant, key, gi, what, x, equation=f"{xi.name}' = {e}")
+        if adaptive and not last and gi != 1:
+            raise _err(plant, key, f"{xi.name}' = ... + ({gi})*{nxt.name}: adaptive designs here "
+                                   f"need the form {xi.name}' = {nxt.name} + φᵀθ + f0 (unit gain)")
+        if theta:
+            check_linear_in(plant, key, fi, theta, f"{xi.name}'")
+            phi.append(tuple(sp.diff(fi, t) for t in theta))
+            f0i = fi.subs({t: 0 for t in theta})
+            f0.append(sp.expand(f0i) if sp.count_ops(f0i) < 200 else f0i)
+        f.append(fi)
+        g.append(gi)
+    return Chain(j, u, tuple(states), tuple(f), tuple(g), tuple(phi), tuple(f0))
+
+
+# -- the recursion ----------------------------------------------------------------
+
+
+@dataclass
+class _Step:
+    """Step i of chain ``chain``: the equation of state ``x`` (STATES index ``k``)."""
+
+    chain: Chain
+    i: int
+    k: int
+    x: sp.Symbol
+    last: bool
+    c: sp.Symbol
+    yr: tuple               # the chain's y_r, y_r', … (zeros when the chain is regulated)
+    f: sp.Expr = None       # opaque drift (f_i, or f_i0 in adaptive designs); None: see raw_f
+    g: sp.Expr = None
+    phi: tuple = ()
+    raw_f: sp.Expr = None   # the plant's own term (earlier inputs as symbols)
+    raw_phi: tuple = ()
+    z: sp.Expr = None
+    alpha: sp.Expr = None
+
+
+class _Recursion:
+    """What the three methods share: chains, references, gains, the plant's terms, and
+    the closed-loop rates known so far (a state's rate is known once every input in its
+    equation has its law)."""
+
+    def __init__(self, plant: Plant, method: str, adaptive: bool):
+        self.plant = plant
+        self.tri = tri = find_chains(plant, method=method, adaptive=adaptive)
+        self.adaptive = adaptive
+        self.x = x = plant.states
+        self.graph = G = Graph(list(x))
+        self.gains = step_gains(plant, "c", len(x), DEFAULT_C)
+        theta = tri.theta
+        p = len(theta)
+        outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
+        self.ref_syms = []          # per output: y_r, y_r', … (extended when a rate needs it)
+        self.ref_stem = []
+        yr_of = {}
+        for o, y in enumerate(outputs):
+            chain = next(c for c in tri.chains if c.states[0] == y)
+            stem = "yr" if len(outputs) == 1 else f"yr{o + 1}"
+            syms = [self._ref_symbol(stem, k) for k in range(len(chain.states) + 1)]
+            self.ref_syms.append(syms)
+            self.ref_stem.append(stem)
+            yr_of[chain.index] = tuple(syms)
+        self.by_chain = []
+        self.known: dict = {}        # state -> closed-loop rate without the θ part
+        self.regressor: dict = {}    # state -> φ of its equation (adaptive designs)
+        self.estimate_rates: dict = {}
+        self.laws: dict = {}
+        for chain in tri.chains:
+            rho = len(chain.states)
+            yr = yr_of.get(chain.index, tuple(sp.Integer(0) for _ in range(rho + 1)))
+            row = []
+            for i, xi in enumerate(chain.states):
+                k = x.index(xi)
+                s = _Step(chain, i, k, xi, i == rho - 1, self.gains[k].symbol, yr)
+                s.raw_f = chain.f0[i] if adaptive else chain.f[i]
+                s.raw_phi = tuple(chain.phi[i]) if p else ()
+                if not (s.last and self._uses_inputs(s)):
+                    s.f = G.define(f"f{k + 1}" + ("0" if adaptive else ""), s.raw_f)
+                    s.phi = tuple(G.define(f"phi{k + 1}" + (f"_{th.name}" if p > 1 else ""), e)
+                                  for th, e in zip(theta, s.raw_phi))
+                s.g = G.define(f"beta{k + 1}" if (adaptive and s.last) else f"g{k + 1}",
+                               chain.g[i])
+                row.append(s)
+            for s in row[:-1]:
+                nxt = row[s.i + 1].x
+                self.known[s.x] = nxt + s.f if adaptive else s.f + s.g * nxt
+                self.regressor[s.x] = s.phi
+            self.by_chain.append(row)
+
+    def _ref_symbol(self, stem, k):
+        sym = sp.Symbol(stem if k == 0 else f"{stem}_d{k}", real=True)
+        self.graph.add_base(sym)
+        return sym
+
+    def ref_rate(self, r):
+        """d/dt of a reference symbol; the REFERENCE vector grows if a law needs it."""
+        for o, syms in enumerate(self.ref_syms):
+            if r in syms:
+                k = syms.index(r)
+                if k + 1 == len(syms):
+                    syms.append(self._ref_symbol(self.ref_stem[o], k + 1))
+                return syms[k + 1]
+        raise KeyError(r)  # pragma: no cover - every reference symbol is registered
+
+    def _uses_inputs(self, s: _Step) -> bool:
+        return any(e.has(u) for e in (s.raw_f,) + s.raw_phi for u in self.plant.inputs)
+
+    def last_terms(self, s: _Step):
+        """Drift and regressor of a last step, the earlier inputs replaced by their laws."""
+        if s.f is not None:
+            return s.f, s.phi
+        G, k = self.graph, s.k
+        p = len(self.tri.theta)
+        sub = {u: self.laws[u] for u in self.plant.inputs if u in self.laws}
+        f = G.define(f"f{k + 1}" + ("0" if self.adaptive else ""), s.raw_f.xreplace(sub))
+        phi = tuple(G.define(f"phi{k + 1}" + (f"_{th.name}" if p > 1 else ""), e.xreplace(sub))
+                    for th, e in zip(self.tri.theta, s.raw_phi))
+        return f, phi
+
+    def close_chain(self, s: _Step, law, f, phi):
+        """Chain ``s.chain`` has its law: its last state's rate becomes known."""
+        u = s.chain.input
+        self.laws[u] = law
+        self.known[s.x] = (s.g * law + f) if self.adaptive else (f + s.g * law)
+        self.regressor[s.x] = phi
+
+    def _state_deps(self, s: _Step, expr) -> list:
+        deps = self.graph.deps(expr)
+        out = []
+        for v in self.x:
+            if v not in deps:
+                continue
+            if v not in self.known:
+                chain = next(c for c in self.tri.chains if v in c.states)
+                raise _err(self.plant, f"dynamics.{v.name}",
+                           f"the step of {s.x.name} needs {v.name}' along the closed loop, but "
+                           f"{v.name}' contains the input {chain.input.name}, whose law comes "
+                           f"later (chain order: "
+                           f"{', '.join(c.input.name for c in self.tri.chains)}); the coupling "
+                           f"between the chains is not triangular")
+            out.append(v)
+        return out
+
+    def derivative_terms(self, s: _Step, prev):
+        """The known part of α̇_prev: Σ ∂α/∂x_v (known rate of x_v) + reference and
+        estimate terms (everything but the θ part, and θ̂' in tuning functions)."""
+        G = self.graph
+        out = [G.diff(prev, v) * self.known[v] for v in self._state_deps(s, prev)]
+        deps = G.deps(prev)
+        for syms in self.ref_syms:
+            for r in list(syms):
+                if r in deps:
+                    out.append(G.diff(prev, r) * self.ref_rate(r))
+        for th, rate in self.estimate_rates.items():
+            if th in deps:
+                out.append(G.diff(prev, th) * rate)
+        return sp.Add(*out)
+
+    def regressor_of(self, s: _Step, prev, phi, name_k):
+        """w = φ_s − Σ_v ∂α_prev/∂x_v φ_v, one entry per unknown parameter."""
+        G, theta = self.graph, self.tri.theta
+        p = len(theta)
+        deps = self._state_deps(s, prev) if s.i or prev != 0 else []
+        out = []
+        for l in range(p):
+            e = phi[l] - sp.Add(*[G.diff(prev, v) * self.regressor[v][l] for v in deps])
+            out.append(G.define(f"w{name_k}" + (f"_{theta[l].name}" if p > 1 else ""), e))
+        return sp.Matrix(out)
+
+    def opaque(self, extra) -> tuple:
+        """Intermediates the z-coordinate proof keeps as symbols."""
+        syms = list(extra)
+        for row in self.by_chain:
+            for s in row:
+                if s.f is not None:
+                    syms.append(s.f)
+                    syms.extend(s.phi)
+                syms.append(s.g)
+        return tuple(v for v in syms if self.graph.is_intermediate(v))
+
+    def selective(self, s: _Step, z, source):
+        return _selective_terms(SimpleNamespace(plant=self.plant, graph=self.graph), s.k, z,
+                                source)
+
+    def plan_rate(self, s: _Step):
+        """The proof plan's x' for step ``s``: opaque terms; the plant's own where inputs enter."""
+        theta = self.tri.theta
+        nxt = s.chain.input if s.last else s.chain.states[s.i + 1]
+        f = s.f if s.f is not None else s.raw_f
+        phi = s.phi if s.f is not None else s.raw_phi
+        if self.adaptive:
+            gain = s.g if s.last else 1
+            return gain * nxt + sum((ph * th for ph, th in zip(phi, theta)), sp.Integer(0)) + f
+        return f + s.g * nxt
+
+    def finish(self, method, xi, xi_dot, V, claim, plan, quantities, xi0=()) -> Design:
+        plant = self.plant
+        reference, rates, rmap = [], [], []
+        for o, syms in enumerate(self.ref_syms):
+            reference.extend(syms)
+            rates.extend(syms[1:] + [sp.Symbol(f"{self.ref_stem[o]}_d{len(syms)}", real=True)])
+            rmap.extend((o, k) for k in range(len(syms)))
+        summary = tuple(f"chain {c.index + 1}: {c.describe()}" for c in self.tri.chains)
+        return Design(
+            method=method, plant=plant, states=self.x, inputs=plant.inputs,
+            controller_states=tuple(xi), xi0=tuple(xi0), reference=tuple(reference),
+            reference_rates=tuple(rates), reference_map=tuple(rmap),
+            parameters=self.tri.theta, gains=tuple(self.gains), graph=self.graph,
+            control=tuple(self.laws[u] for u in plant.inputs), xi_dot=tuple(xi_dot),
+            lyapunov=V, claim=claim, plant_rhs=plant.dynamics, quantities=quantities,
+            proof_plan=plan, summary=summary)
+
+    def ordered(self, per_step: dict) -> tuple:
+        """A per-step quantity in STATES order."""
+        return tuple(per_step[k] for k in range(len(self.x)))
+
+    def steps(self):
+        for row in self.by_chain:
+            for s in row:
+                yield row, s
+
+
+def _claim_text(slack) -> str:
+    if not slack:
+        return "V' = -Σ c_i z_i²  (every step of every chain)"
+    return ("V' = -Σ c_i z_i² + Σ z_i h_i ≤ -Σ c_i z_i²  (h_i: drift terms kept by selective "
+            "cancellation)")
+
+
+def _plan(R: _Recursion, zs, alphas, subs, rates, tracking_form: str) -> ProofPlan:
+    return ProofPlan(rates=rates, subs=subs, keep=R.opaque(zs),
+                     keep_derivatives_of=R.opaque(alphas),
+                     description="exact symbolic identity in the z-coordinates of every chain "
+                                 f"({tracking_form}; partial derivatives kept as symbols)")
+
+
+def _V_dot(R: _Recursion, zs):
+    return -sp.Add(*[g.symbol * zi ** 2 for g, zi in zip(R.gains, zs)])
+
+
+def backstepping(plant: Plant) -> Design:
+    """Backstepping on each chain of a triangular multi-input plant (known parameters).
+
+    Returns
+    -------
+    Design
+        Per chain: z_1 = x_1 − y_r, z_i = x_i − α_{i−1}, α_i as in THEORY §1 with α̇ along
+        every state it depends on; u_j = α_ρ with the earlier inputs' laws substituted;
+        V = ½Σz², V' = −Σc z².
+    """
+    R = _Recursion(plant, "backstepping", adaptive=False)
+    G = R.graph
+    z, alpha, slack, subs, rates = {}, {}, [], {}, {}
+    for row, s in R.steps():
+        k = s.k
+        if s.i == 0:
+            s.z = G.define(f"z{k + 1}", s.x - s.yr[0])
+        else:
+            s.z = G.define(f"z{k + 1}", s.x - row[s.i - 1].alpha)
+            subs[s.x] = s.z + row[s.i - 1].alpha
+        f = R.last_terms(s)[0] if s.last else s.f
+        h, why = R.selective(s, s.z, s.raw_f if s.f is not None else f)
+        if why:
+            slack.append((s.z * h, why))
+        num = -s.c * s.z - (f - h)
+        if s.i == 0:
+            num += s.yr[1]
+        else:
+            p = row[s.i - 1]
+            num += -p.g * p.z + R.derivative_terms(s, p.alpha)
+        s.alpha = G.define(f"alpha{k + 1}", num / s.g)
+        if s.last:
+            R.close_chain(s, s.alpha, f, ())
+        z[k], alpha[k] = s.z, s.alpha
+        rates[s.x] = R.plan_rate(s)
+    zs, alphas = R.ordered(z), R.ordered(alpha)
+    V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in zs])
+    claim = Claim(_V_dot(R, zs), _claim_text(slack), slack=tuple(slack),
+                  assumptions=("g_i ≠ 0 and every chain's input gain g_jj(x) ≠ 0",))
+    plan = _plan(R, zs, alphas, subs, rates, "x_{i+1} = z_{i+1} + α_i")
+    return R.finish("backstepping", (), (), V, claim, plan, dict(z=zs, alpha=alphas))
+
+
+def _adaptive_setup(plant: Plant, method: str):
+    R = _Recursion(plant, method, adaptive=True)
+    p = len(R.tri.theta)
+    Gamma, ggains, gsubs = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+    R.gains.extend(ggains)
+    return R, p, Gamma, gsubs
+
+
+def _adaptive_finish(R: _Recursion, method, zs, alphas, slack, gsubs, subs, rates, xi, xi_dot,
+                     V, quantities, xi0):
+    claim = Claim(_V_dot(R, zs), _claim_text(slack), slack=tuple(slack),
+                  assumptions=("Γ = Γᵀ > 0", "every chain's input gain β_j(x) ≠ 0"),
+                  proof_subs=gsubs)
+    plan = _plan(R, zs, alphas, subs, rates, "x_{i+1} = z_{i+1} + y_r^(i) + α_i")
+    return R.finish(method, xi, xi_dot, V, claim, plan, quantities, xi0=xi0)
+
+
+def _adaptive_step(R: _Recursion, row, s: _Step, z, subs, slack):
+    """z_s, the regressor's terms and the part of α_s both adaptive methods share."""
+    G = R.graph
+    prev = row[s.i - 1].alpha if s.i else sp.Integer(0)
+    s.z = G.define(f"z{s.k + 1}", s.x - s.yr[s.i] - prev)
+    if s.i:
+        subs[s.x] = s.z + s.yr[s.i] + prev
+    f, phi = R.last_terms(s) if s.last else (s.f, s.phi)
+    ws = R.regressor_of(s, prev, phi, s.k + 1)
+    h, why = R.selective(s, s.z, s.raw_f if s.f is not None else f)
+    if why:
+        slack.append((s.z * h, why))
+    a = -(row[s.i - 1].z if s.i else 0) - s.c * s.z - (f - h)
+    if s.i:
+        a += R.derivative_terms(s, prev)
+    z[s.k] = s.z
+    return prev, f, phi, ws, a
+
+
+def _close(R: _Recursion, s: _Step, a, f, phi, alpha, rates):
+    G = R.graph
+    s.alpha = G.define(f"alpha{s.k + 1}", a)
+    alpha[s.k] = s.alpha
+    if s.last:
+        law = G.define(s.chain.input.name, (s.alpha + s.yr[s.i + 1]) / s.g)
+        R.close_chain(s, law, f, phi)
+    rates[s.x] = R.plan_rate(s)
+
+
+def tuning_functions(plant: Plant) -> Design:
+    """Tuning functions over all chains of a triangular plant: one estimate θ̂.
+
+    Returns
+    -------
+    Design
+        The steps of all chains, in design order, share θ̂ and the running tuning
+        function τ (so τ_n sums every chain's w z); θ̂' = Γτ_n,
+        V = ½Σz² + ½θ̃ᵀΓ⁻¹θ̃, V' = −Σc z².
+    """
+    R, p, Gamma, gsubs = _adaptive_setup(plant, "tuning_functions")
+    G, theta = R.graph, R.tri.theta
+    unknown = plant.unknown_parameters
+    th_hat = tuple(sp.Symbol(f"{q.name}_hat", real=True) for q in unknown)
+    for v in th_hat:
+        G.add_base(v)
+    TH = sp.Matrix(th_hat)
+    tau = sp.zeros(p, 1)
+    z, alpha, w, taus, slack, subs, rates = {}, {}, {}, {}, [], {}, {}
+    corrections = []        # (z, ∂α_prev/∂θ̂) of every earlier step with a predecessor
+    for row, s in R.steps():
+        prev, f, phi, ws, a = _adaptive_step(R, row, s, z, subs, slack)
+        tau = sp.Matrix([G.define(f"tau{s.k + 1}" + (f"_{theta[l].name}" if p > 1 else ""),
+                                  tau[l] + ws[l] * s.z) for l in range(p)])
+        a -= (ws.T * TH)[0]
+        for zq, dq in corrections:
+            a += zq * (dq * Gamma * ws)[0]
+        if s.i:
+            dth = sp.Matrix([[G.diff(prev, t) for t in th_hat]])
+            a += (dth * Gamma * tau)[0]
+            corrections.append((s.z, dth))
+        _close(R, s, a, f, phi, alpha, rates)
+        w[s.k], taus[s.k] = tuple(ws), tuple(tau)
+    zs, alphas = R.ordered(z), R.ordered(alpha)
+    err = sp.Matrix(theta) - TH
+    V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in zs]) + \
+        sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
+    return _adaptive_finish(R, "tuning_functions", zs, alphas, slack, gsubs, subs, rates,
+                            th_hat, tuple(Gamma * tau), V,
+                            dict(z=zs, alpha=alphas, w=R.ordered(w), tau=R.ordered(taus)),
+                            tuple(q.nominal for q in unknown))
+
+
+def adaptive_backstepping(plant: Plant) -> Design:
+    """Overparameterised adaptive backstepping on every chain of a triangular plant.
+
+    Returns
+    -------
+    Design
+        Step k estimates the parameters its regressor w_k involves (θ̂_k, the matching
+        block Γ_k of Γ): θ̂_k' = Γ_k w_k z_k, V = ½Σ(z_k² + θ̃_kᵀΓ_k⁻¹θ̃_k), V' = −Σc z².
+    """
+    R, p, Gamma, gsubs = _adaptive_setup(plant, "adaptive_backstepping")
+    G, theta = R.graph, R.tri.theta
+    unknown = plant.unknown_parameters
+    z, alpha, w, slack, subs, rates = {}, {}, {}, [], {}, {}
+    est, est0, upd = {}, {}, {}
+    V = sp.Integer(0)
+    for row, s in R.steps():
+        _, f, phi, ws_full, a = _adaptive_step(R, row, s, z, subs, slack)
+        used = [l for l in range(p) if ws_full[l] != 0]
+        hat = tuple(sp.Symbol(f"{unknown[l].name}_hat{s.k + 1}", real=True) for l in used)
+        for v in hat:
+            G.add_base(v)
+        ws = sp.Matrix([ws_full[l] for l in used])
+        Gk = Gamma.extract(used, used)
+        if used:
+            TH = sp.Matrix(hat)
+            a -= (ws.T * TH)[0]
+            err = sp.Matrix([theta[l] for l in used]) - TH
+            V += sp.Rational(1, 2) * (err.T * Gk.inv() * err)[0]
+        _close(R, s, a, f, phi, alpha, rates)
+        est[s.k], est0[s.k] = hat, tuple(unknown[l].nominal for l in used)
+        upd[s.k] = tuple(Gk * ws * s.z) if used else ()
+        R.estimate_rates.update(zip(hat, upd[s.k]))
+        w[s.k] = tuple(ws)
+    zs, alphas = R.ordered(z), R.ordered(alpha)
+    V += sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in zs])
+    n = len(R.x)
+    return _adaptive_finish(R, "adaptive_backstepping", zs, alphas, slack, gsubs, subs, rates,
+                            tuple(v for k in range(n) for v in est[k]),
+                            tuple(v for k in range(n) for v in upd[k]), V,
+                            dict(z=zs, alpha=alphas, w=R.ordered(w)),
+                            tuple(v for k in range(n) for v in est0[k]))
