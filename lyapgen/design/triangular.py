@@ -169,7 +169,7 @@ def find_chains(plant: Plant, *, method: str, adaptive: bool) -> Triangular:
     before: list = []          # the states of the earlier chains
     for j, (u, states) in enumerate(walks):
         chains.append(_decompose(plant, j, u, states, tuple(earlier), tuple(before), theta,
-                                 adaptive, taken))
+                                 adaptive))
         earlier.append(u)
         before.extend(states)
     tri = Triangular(tuple(chains), theta)
@@ -199,7 +199,7 @@ def order_hint(plant: Plant, method: str):
             f"[{_names(order)}]: list them so under 'states' (and in x0)")
 
 
-def _decompose(plant, j, u, states, earlier, before, theta, adaptive, taken) -> Chain:
+def _decompose(plant, j, u, states, earlier, before, theta, adaptive) -> Chain:
     x = plant.states
     rho = len(states)
     f, g, phi, f0 = [], [], [], []
@@ -220,12 +220,6 @@ def _decompose(plant, j, u, states, earlier, before, theta, adaptive, taken) -> 
                 raise _err(plant, key, f"{xi.name}' depends on the input {bad.name}, which comes "
                                        f"after {u.name} in the triangular order; the inputs do "
                                        f"not enter triangularly (eq. 143)")
-            if bad in taken and bad not in states:
-                raise _err(plant, key, f"{xi.name}' depends on {bad.name} of the chain of "
-                                       f"{taken[bad].name}, which comes after the chain of "
-                                       f"{u.name} in the triangular order; an equation inside a "
-                                       f"chain may use the chain's states up to the next one and "
-                                       f"the states of earlier chains")
             raise _err(plant, key, f"{xi.name}' depends on {bad.name}, so chain "
                                    f"{_names(states)} is not in strict-feedback form: it allows "
                                    f"{_names(states[: i + 2])} here")

@@ -330,8 +330,9 @@ class _Reader:
             for item in items:
                 if not isinstance(item.value, str) or item.value not in [s.name for s in states]:
                     raise self.err(item, f"output must be one of the states "
-                                         f"({', '.join(s.name for s in states)}), or a list of "
-                                         f"them; got {describe(item.value)}")
+                                         f"({', '.join(s.name for s in states)}), got "
+                                         f"{describe(item.value)} (several outputs: a list of "
+                                         f"states)")
             outputs = tuple(names[i.value] for i in items)
             if len(set(outputs)) != len(outputs):
                 raise self.err(onode, "output names a state twice")
