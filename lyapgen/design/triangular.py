@@ -584,8 +584,10 @@ def tuning_functions(plant: Plant) -> Design:
     corrections = []        # (z, ∂α_prev/∂θ̂) of every earlier step with a predecessor
     for row, s in R.steps():
         prev, f, phi, ws, a = _adaptive_step(R, row, s, z, subs, slack)
+        # every step names its τ, also where w_s = 0 (τ_s = τ_{s−1}), as the textbook does
         tau = sp.Matrix([G.define(f"tau{s.k + 1}" + (f"_{theta[l].name}" if p > 1 else ""),
-                                  tau[l] + ws[l] * s.z) for l in range(p)])
+                                  tau[l] + ws[l] * s.z, keep=tau[l] != 0 or ws[l] != 0)
+                         for l in range(p)])
         a -= (ws.T * TH)[0]
         for zq, dq in corrections:
             a += zq * (dq * Gamma * ws)[0]

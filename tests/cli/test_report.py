@@ -35,8 +35,9 @@ def _expected_names(d) -> list:
         out.append(f"z_{{{i + 1}}}")
     for i in range(len(q.get("alpha", ()))):
         out.append(rf"\alpha_{{{i + 1}}}")
-    for i in range(len(q.get("tau", ()))):
-        out.append(rf"\tau_{{{i + 1}}}")
+    for i, tau in enumerate(q.get("tau", ())):
+        # one entry per unknown parameter: τ_{i, θ_l}
+        out.append(rf"\tau_{{{i + 1}}}" if len(tau) == 1 else rf"\tau_{{{i + 1} , ")
     return out
 
 
