@@ -35,7 +35,8 @@ from types import SimpleNamespace
 import sympy as sp
 
 from ..errors import PlantError
-from ..plant.model import Plant, design_error as _err
+from ..plant.model import Plant
+from ..plant.model import design_error as _err
 from ..plant.structure import check_linear_in, nonvanishing
 from .gains import matrix_gain, step_gains
 from .graph import Graph
@@ -95,10 +96,10 @@ def _order_inputs(plant: Plant):
                                                                   for s in where)]
             key = f"dynamics.{where[0].name}"
             also = f" (as do {', '.join(others)})" if others else ""
-            raise _err(plant, key, f"the input {u.name} enters {', '.join(s.name + chr(39) for s in where)}"
-                                   f"{also}: the inputs do not enter triangularly (eq. 143 needs an "
-                                   f"order of the inputs in which each one's chain may use only "
-                                   f"the inputs before it)")
+            eqs = ", ".join(s.name + "'" for s in where)
+            raise _err(plant, key, f"the input {u.name} enters {eqs}{also}: the inputs do not "
+                                   f"enter triangularly (eq. 143 needs an order of the inputs in "
+                                   f"which each one's chain may use only the inputs before it)")
         u = free[-1]            # decoupled chains keep the declared order
         end = [s for s in enters[u] if s not in ends_taken][0]
         ends_taken.add(end)
@@ -397,9 +398,9 @@ class _Recursion:
         p = len(theta)
         deps = self._state_deps(s, prev) if s.i or prev != 0 else []
         out = []
-        for l in range(p):
-            e = phi[l] - sp.Add(*[G.diff(prev, v) * self.regressor[v][l] for v in deps])
-            out.append(G.define(f"w{name_k}" + (f"_{theta[l].name}" if p > 1 else ""), e))
+        for ix in range(p):
+            e = phi[ix] - sp.Add(*[G.diff(prev, v) * self.regressor[v][ix] for v in deps])
+            out.append(G.define(f"w{name_k}" + (f"_{theta[ix].name}" if p > 1 else ""), e))
         return sp.Matrix(out)
 
     def opaque(self, extra) -> tuple:
@@ -585,9 +586,9 @@ def tuning_functions(plant: Plant) -> Design:
     for row, s in R.steps():
         prev, f, phi, ws, a = _adaptive_step(R, row, s, z, subs, slack)
         # every step names its τ, also where w_s = 0 (τ_s = τ_{s−1}), as the textbook does
-        tau = sp.Matrix([G.define(f"tau{s.k + 1}" + (f"_{theta[l].name}" if p > 1 else ""),
-                                  tau[l] + ws[l] * s.z, keep=tau[l] != 0 or ws[l] != 0)
-                         for l in range(p)])
+        tau = sp.Matrix([G.define(f"tau{s.k + 1}" + (f"_{theta[ix].name}" if p > 1 else ""),
+                                  tau[ix] + ws[ix] * s.z, keep=tau[ix] != 0 or ws[ix] != 0)
+                         for ix in range(p)])
         a -= (ws.T * TH)[0]
         for zq, dq in corrections:
             a += zq * (dq * Gamma * ws)[0]
@@ -624,19 +625,19 @@ def adaptive_backstepping(plant: Plant) -> Design:
     V = sp.Integer(0)
     for row, s in R.steps():
         _, f, phi, ws_full, a = _adaptive_step(R, row, s, z, subs, slack)
-        used = [l for l in range(p) if ws_full[l] != 0]
-        hat = tuple(sp.Symbol(f"{unknown[l].name}_hat{s.k + 1}", real=True) for l in used)
+        used = [ix for ix in range(p) if ws_full[ix] != 0]
+        hat = tuple(sp.Symbol(f"{unknown[ix].name}_hat{s.k + 1}", real=True) for ix in used)
         for v in hat:
             G.add_base(v)
-        ws = sp.Matrix([ws_full[l] for l in used])
+        ws = sp.Matrix([ws_full[ix] for ix in used])
         Gk = Gamma.extract(used, used)
         if used:
             TH = sp.Matrix(hat)
             a -= (ws.T * TH)[0]
-            err = sp.Matrix([theta[l] for l in used]) - TH
+            err = sp.Matrix([theta[ix] for ix in used]) - TH
             V += sp.Rational(1, 2) * (err.T * Gk.inv() * err)[0]
         _close(R, s, a, f, phi, alpha, rates)
-        est[s.k], est0[s.k] = hat, tuple(unknown[l].nominal for l in used)
+        est[s.k], est0[s.k] = hat, tuple(unknown[ix].nominal for ix in used)
         upd[s.k] = tuple(Gk * ws * s.z) if used else ()
         R.estimate_rates.update(zip(hat, upd[s.k]))
         w[s.k] = tuple(ws)

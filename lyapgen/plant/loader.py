@@ -344,7 +344,8 @@ class _Reader:
         plant_kw = dict(
             name=name, description=description, file=self.file, sha256=self.sha,
             kind=info.kind, states=states, inputs=inputs, parameters=parameters,
-            dynamics=dynamics, output=output, outputs=outputs, method=method, cancellation=cancellation,
+            dynamics=dynamics, output=output, outputs=outputs, method=method,
+            cancellation=cancellation,
             design_node=design, root=root, coordinates=coordinates, velocities=velocities,
             kinetic_energy=kinetic, potential_energy=potential, inertia_matrix=inertia)
         snode = root.get("simulation")

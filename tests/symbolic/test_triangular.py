@@ -28,7 +28,7 @@ def chains_plant(lengths, method, tracking, shared=True, name="tri"):
             if i < rho:
                 dyn.append(f"  {x}: x{j}{i + 1} + {th}*{x}**2")
             else:
-                earlier = "".join(f" + x{l}1*u{l}" for l in range(1, j))
+                earlier = "".join(f" + x{k}1*u{k}" for k in range(1, j))
                 dyn.append(f"  {x}: (2 + cos(x{j}1))*u{j}{earlier} + {th}*{x}**2")
     if method == "backstepping":
         ptxt = "".join(f"  {p}: 0.{k + 3}\n" for k, p in enumerate(params))
