@@ -79,10 +79,17 @@ class ProofReport:
 
     @property
     def ok(self) -> bool:
-        """No check failed (skipped and assumed checks do not fail a report)."""
-        return not any(c.failed for c in self.checks)
+        """No check failed and the identity was proven at least once.
 
-    passed = ok                    # the same: no check failed
+        Skipped and assumed checks do not fail a report, but a report whose every
+        identity check was skipped proves nothing and is not ok.
+        """
+        if any(c.failed for c in self.checks):
+            return False
+        ids = self.identity_checks()
+        return not ids or any(c.passed for c in ids)
+
+    passed = ok                    # the same
 
     def of(self, status: Status) -> list:
         return [c for c in self.checks if c.status is status]
@@ -92,8 +99,11 @@ class ProofReport:
 
     def verdict(self) -> str:
         """One phrase for the summary: what was proven and how (or that it failed)."""
+        failed = self.of(Status.FAILED)
+        if failed:
+            return "NOT proven: " + ", ".join(c.name for c in failed) + " failed"
         if not self.ok:
-            return "NOT proven: " + ", ".join(c.name for c in self.of(Status.FAILED)) + " failed"
+            return "NOT proven: every V' identity check was skipped"
         ran = [c for c in self.identity_checks() if c.passed]
         skipped = [c for c in self.identity_checks() if c.status is Status.SKIPPED]
         if len(ran) >= 2:
@@ -103,7 +113,7 @@ class ProofReport:
             if skipped:
                 out += f"; {skipped[0].kind} skipped"
         else:
-            out = "not proven (every identity check skipped)"
+            out = "no V' identity checked"
         slack = [c for c in self.checks if c.name == SLACK]
         if slack:
             n_ok = sum(c.passed for c in slack)

@@ -47,6 +47,13 @@ def test_skipped_proof_is_skipped_not_passed(lqr):
     assert "proven twice" in verify(lqr).verdict()
 
 
+def test_nothing_proven_when_every_identity_check_is_skipped(lqr):
+    report = verify(lqr, max_ops=1)
+    report.checks[1] = replace(report.checks[1], status=Status.SKIPPED, detail="undecided")
+    assert not report.ok and not report.passed
+    assert report.verdict() == "NOT proven: every V' identity check was skipped"
+
+
 @pytest.mark.parametrize("term", [-z ** 2 * x ** 4, -k * (x - y) ** 2, -x ** 2 - 3 * y ** 4,
                                   -(x ** 2 + 1) / (y ** 2 + k), -x * sp.sign(x),
                                   -sp.Abs(x) * y ** 2, x * y - sp.Abs(x * y)])
