@@ -121,7 +121,9 @@ def _plant_section(doc, design, nt):
     plant = design.plant
     doc.add(Heading(2, "1. The plant"))
     st = list(design.states)
-    doc.para("State ", N(name_node("x")), " = ", M(_vec(st)), ", input" + ("s " if len(design.inputs) > 1 else " "),
+    state = [N(name_node("x")), " = ", M(_vec(st))] if len(st) > 1 or st[0].name != "x" \
+        else [M(st[0])]
+    doc.para("State ", *state, ", input" + ("s " if len(design.inputs) > 1 else " "),
              *_comma([M(u) for u in design.inputs]), ".")
     rows = []
     for p in plant.parameters:
@@ -157,8 +159,11 @@ def _plant_section(doc, design, nt):
                      N(name_node("yr")), *shown, "; the controller reads ",
                      *_comma([M(r) for r in design.reference]), ".")
         else:
+            shown = []
+            if isinstance(ref, sp.Basic):
+                shown = [" (in the simulation, ", N(name_node("r")), " = ", M(ref), ")"]
             doc.para("Reference inputs of the controller: ",
-                     *_comma([M(r) for r in design.reference]), ".")
+                     *_comma([M(r) for r in design.reference]), *shown, ".")
     else:
         doc.para("Regulation: the state is driven to the origin.")
 
@@ -275,8 +280,12 @@ def _derivation_section(doc, design, nt):
              "name, so nothing below is an inlined, expanded law. In the order they are "
              "computed:")
     _quantity_values(doc, design, nt)
+    exact = dict(design.proof_plan.exact) if design.proof_plan is not None else {}
     for s in order:
-        doc.add(Eq(nt.node(s), G.definition(s), label=_label(G, s)))
+        if s in exact:      # emitted approximately (quadrature): show what it stands for
+            doc.add(Eq(nt.node(s), exact[s], label=_label(G, s) + ", emitted by quadrature"))
+        else:
+            doc.add(Eq(nt.node(s), G.definition(s), label=_label(G, s)))
 
 
 def _quantity_values(doc, design, nt):
@@ -292,7 +301,6 @@ def _quantity_values(doc, design, nt):
             rows = 1 if key == "K" else n
             if key != "K" and len(vals) != n * n:
                 continue
-            vals = [_readable_number(v) for v in vals]
             doc.add(Eq(name_node(key), _mat(vals, rows), label=label))
     if "a_m" in q:
         doc.para("Reference model coefficients ", M(_vec(q["a_m"])),
@@ -300,15 +308,7 @@ def _quantity_values(doc, design, nt):
     if "lumped" in q:
         doc.para("Lumped (base) parameters estimated by the design:")
         for est, lump in zip(q.get("theta_hat", ()), q["lumped"]):
-            doc.add(Eq(_strip_hat(nt, est), lump, label="estimated by " + est.name))
-
-
-def _readable_number(v):
-    """An exact rational with a long denominator (from a rounded float) shown as a float."""
-    v = sp.sympify(v)
-    if isinstance(v, sp.Rational) and v.q > 1000:
-        return sp.Float(float(v))
-    return v
+            doc.add(Eq(_strip_hat(nt, est), lump, label="lumped parameter"))
 
 
 def _strip_hat(nt, est):

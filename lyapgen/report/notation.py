@@ -31,7 +31,7 @@ _GREEK_TEX["φ"] = r"\varphi"
 
 # whole names with a conventional notation
 _SPECIAL = {
-    "LfV": "L_f V", "LgV": "L_g V", "LgV0": "L_g V_0", "ePb": "eᵀPb",
+    "LfV": "L_f V", "LgV": "L_g V", "LgV0": "L_g V_0", "ePb": "eᵀPb", "LgV0_Delta": "L_g V_0 Δ",
 }
 
 
@@ -232,8 +232,13 @@ def name_node(name: str) -> Node:
     """The display of a plain symbol name (no graph knowledge)."""
     if name.endswith("_") and len(name) > 1:
         name = name[:-1]
+    if name.startswith("lg_") and len(name) > 3:   # generator-private names (lg_s: a dummy s)
+        name = name[3:]
     if name in _SPECIAL:
         return _special(_SPECIAL[name])
+    m = re.fullmatch(r"([A-Za-z])(\d+)_m", name)      # reference-model state x1_m -> x_{m,1}
+    if m:
+        return Scripts(Ident(m.group(1)), _join_sub([Ident("m"), Num(m.group(2))]))
     toks = name.split("_")
     if toks[0] in _SPECIAL:
         node = _special(_SPECIAL[toks[0]])
@@ -325,16 +330,27 @@ class Notation:
         return Frac(Row(tuple(num)), Row(tuple(den)))
 
     def latex(self, expr, **settings) -> str:
-        return _TexPrinter(self, settings).doprint(sp.sympify(expr))
+        return _TexPrinter(self, settings).doprint(readable(expr))
 
     def mathml(self, expr) -> str:
         """Presentation MathML of ``expr`` (no ``<math>`` wrapper), numeric entities only."""
-        return _numeric_entities(_MathMLPrinter(self).doprint(sp.sympify(expr)))
+        return _numeric_entities(_MathMLPrinter(self).doprint(readable(expr)))
 
     def node_mathml(self, node: Node) -> str:
         p = _MathMLPrinter(self)
         p.dom = __import__("xml.dom.minidom", fromlist=["Document"]).Document()
         return _numeric_entities(node.mml(p.dom).toxml())
+
+
+def readable(expr):
+    """``expr`` for display: exact rationals with long denominators (the exact values of
+    rounded floats, e.g. 5000000000001/2500000000000) shown as floats."""
+    expr = sp.sympify(expr)
+    if not isinstance(expr, sp.Basic):
+        return expr
+    long = {r: sp.Float(float(r)) for r in expr.atoms(sp.Rational)
+            if not r.is_Integer and r.q > 1000}
+    return expr.xreplace(long) if long else expr
 
 
 class _TexPrinter(LatexPrinter):
