@@ -14,7 +14,7 @@ from pathlib import Path
 import sympy as sp
 
 from .document import Document, Eq, Figure, Heading, Items, M, N, Table
-from .notation import Accent, Ident, Notation, Scripts, name_node
+from .notation import Accent, Ident, Notation, Num, Op, Row, Scripts, name_node
 
 # method -> (what the design is, the survey's equations)
 METHODS = {
@@ -95,7 +95,13 @@ def build(design, report=None, *, simulation=None, emitted=None, timings=False) 
     """
     plant = design.plant
     G = design.graph
-    nt = Notation(G)
+    extra = {}
+    if design.method in STRICT[1:]:      # adaptive forms name f_{i,0} as f<i>0
+        for sym, _ in G.assignments(_outputs(design)):
+            m = re.fullmatch(r"f(\d+)0_", sym.name)
+            if m:
+                extra[sym] = Scripts(Ident("f"), Row((Num(m.group(1)), Op(",", ","), Num("0"))))
+    nt = Notation(G, extra)
     what, eqs = METHODS.get(design.method, (design.method, ""))
     doc = Document(f"{plant.name}: derivation of the {design.method} controller", notation=nt)
     src = Path(plant.file).name if plant.file else "(text)"
@@ -318,20 +324,62 @@ def _strip_hat(nt, est):
     return node.base if isinstance(node, Accent) else node
 
 
+def _step_of(design, order) -> dict:
+    """The step (0-based) each intermediate belongs to.
+
+    z_k, w_k, τ_k, α_k belong to step k; a partial derivative to the first step whose
+    quantities use it (∂α₁/∂x₁ to step 2, ∂²α₁/∂x₁² to step 3); anything else to the latest
+    step among the quantities its definition uses; plant functions to none (they are shown
+    once, before the steps).
+    """
+    G = design.graph
+    q = design.quantities
+    step: dict = {}
+    for key in ("z", "alpha", "w", "tau"):
+        for k, entry in enumerate(q.get(key, ())):
+            for e in (entry if isinstance(entry, tuple) else (entry,)):
+                if G.is_intermediate(e):
+                    step.setdefault(e, k)
+    uses = {s: G.intermediates_in(G.definition(s)) for s in order}
+    users: dict = {}
+    for s in order:
+        for t in uses[s]:
+            users.setdefault(t, []).append(s)
+    out = dict((s, step[s]) for s in order if s in step)
+    for s in order:                       # forward: the latest step among what s uses
+        if s in out or G.is_derivative(s):
+            continue
+        if _PLANT_FUNCTION.match(s.name):
+            out[s] = None
+            continue
+        used = [out.get(t) for t in uses[s] if out.get(t) is not None]
+        out[s] = max(used) if used else None
+    for s in reversed(order):             # backward: a derivative where it is first needed
+        if s in out:
+            continue
+        needed = [out[u] for u in users.get(s, ()) if out.get(u) is not None]
+        out[s] = min(needed) if needed else None
+    return out
+
+
+_KIND = [(r"^z\d+_$", 0), (r"^w\d+", 3), (r"^tau\d+", 4), (r"^alpha\d+_$", 5)]
+
+
+def _kind(G, s) -> int:
+    if G.is_derivative(s):
+        return 1
+    for pattern, k in _KIND:
+        if re.match(pattern, s.name):
+            return k
+    return 2
+
+
 def _strict_steps(doc, design, nt, order):
     G = design.graph
     z = design.quantities.get("z", ())
     n = len(z)
-    prelude = []
-    i = 0
-    while i < len(order) and _PLANT_FUNCTION.match(order[i].name) and \
-            not G.is_derivative(order[i]):
-        prelude.append(order[i])
-        i += 1
-    rest = order[i:]
-    starts = []
-    for k in range(n):
-        starts.append(rest.index(z[k]) if z[k] in rest else (starts[-1] if starts else 0))
+    steps = _step_of(design, order)
+    prelude = [s for s in order if steps[s] is None]
     if prelude:
         doc.para("The plant's functions, named once:")
         for s in prelude:
@@ -344,12 +392,14 @@ def _strict_steps(doc, design, nt, order):
                                   else "") +
              "and the virtual control αᵢ that makes the derivative of "
              "Vᵢ = Vᵢ₋₁ + zᵢ²/2 negative.")
+    position = {s: i for i, s in enumerate(order)}
     for k in range(n):
-        end = starts[k + 1] if k + 1 < n else len(rest)
         doc.add(Heading(3, f"Step {k + 1}"))
         if not G.is_intermediate(z[k]):
             doc.add(Eq(name_node(f"z{k + 1}"), z[k], label="error coordinate"))
-        for s in rest[starts[k]:end]:
+        members = sorted((s for s in order if steps[s] == k),
+                         key=lambda s: (_kind(G, s), position[s]))
+        for s in members:
             doc.add(Eq(nt.node(s), G.definition(s), label=_label(G, s)))
 
 
