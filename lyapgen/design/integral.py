@@ -34,7 +34,7 @@ import sympy as sp
 from ..plant.expr import parse_expression
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
-from ..plant.structure import check_linear_in
+from .structure import check_linear_in
 from .gains import matrix_gain, scalar_gain
 from .graph import Graph
 from .integrals import NU_VAR, QUADRATURE_NODES, S_VAR, Integrals

@@ -20,7 +20,7 @@ import sympy as sp
 
 from ..errors import DesignError, Problem
 from ..plant.model import Plant
-from ..plant.structure_matched import linear_system
+from .structure_matched import linear_system
 from .graph import Graph
 from .lyap import LQRSolution, quadratic_form, solve_lqr, weight_matrix
 from .result import Claim, Design
@@ -94,7 +94,7 @@ def lqr_on_linearisation(plant: Plant, f: tuple, G: sp.Matrix, *, method: str):
     Returns ``(solution, A, B)``; refuses (DesignError) a linearisation that is
     not stabilisable, with the uncontrollable modes in the message.
     """
-    from ..plant.structure_matched import linearisation
+    from .structure_matched import linearisation
     A, B = linearisation(plant, f, G, method=method)
     Q, R = lqr_weights(plant, A.rows, B.cols)
     sol = solve_lqr(plant, "dynamics", A, B, Q, R, "the linearisation at x = 0")

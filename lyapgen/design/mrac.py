@@ -26,7 +26,7 @@ import sympy as sp
 
 from ..plant.expr import parse_expression
 from ..plant.model import Plant
-from ..plant.structure_matched import companion
+from .structure_matched import companion
 from .gains import matrix_gain
 from .graph import Graph
 from .lyap import (exact_matrix, float_matrix, ldl_pivots, quadratic_form, solve_lyapunov,

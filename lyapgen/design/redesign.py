@@ -23,7 +23,7 @@ from __future__ import annotations
 import sympy as sp
 
 from ..plant.model import Plant
-from ..plant.structure_matched import (Matched, design_expression, first_violation, matched,
+from .structure_matched import (Matched, design_expression, first_violation, matched,
                                        sample_points)
 from .gains import matrix_gain
 from .graph import Graph

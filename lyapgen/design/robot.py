@@ -1,6 +1,6 @@
 """Robot manipulators: PD + gravity compensation and Slotine–Li adaptive tracking (THEORY §7).
 
-The plant D(q) q'' + C(q, q') q' + G(q) = u comes from :mod:`lyapgen.plant.mechanics`
+The plant D(q) q'' + C(q, q') q' + G(q) = u comes from :mod:`lyapgen.design.mechanics`
 (energies or an inertia matrix; C from the Christoffel symbols, so Ḋ − 2C is skew).
 
 * ``robot_pd`` (eq. 105–112): u = −K_D q' − K_P (q − q_d) + G(q) for a set point q_d,
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..plant.mechanics import Mechanics, mechanics, regressor
+from .mechanics import Mechanics, mechanics, regressor
 from ..plant.model import Plant
 from .gains import matrix_gain
 from .graph import Graph
@@ -88,7 +88,7 @@ def robot_pd(plant: Plant) -> Design:
     ------
     DesignError
         Unknown parameters, a time-varying reference, a malformed set point,
-        or a plant refused by :func:`~lyapgen.plant.mechanics.mechanics`.
+        or a plant refused by :func:`~lyapgen.design.mechanics.mechanics`.
     """
     if plant.unknowns:
         names = ", ".join(p.name for p in plant.unknown_parameters)

@@ -22,7 +22,7 @@ import sympy as sp
 
 from ..errors import DesignError, Problem
 from ..plant.model import Plant
-from ..plant.structure_matched import (control_affine, design_expression, first_violation,
+from .structure_matched import (control_affine, design_expression, first_violation,
                                        linearisation, sample_points)
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary

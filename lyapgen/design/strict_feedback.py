@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..plant.model import Plant
-from ..plant.structure import StrictFeedback, strict_feedback
+from .structure import StrictFeedback, strict_feedback
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan

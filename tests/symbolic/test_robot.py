@@ -80,7 +80,7 @@ def test_lumped_estimates_and_physical_lyapunov(designs):
     true = d.plant.simulation.parameters
     lumped = [sp.sympify(t).xreplace(true) for t in d.quantities["lumped"]]
     V = G.inline([d.lyapunov])[0].xreplace(dict(zip(d.controller_states, lumped))).xreplace(true)
-    from lyapgen.plant.mechanics import mechanics
+    from lyapgen.design.mechanics import mechanics
     D = mechanics(d.plant).D.xreplace(true)
     s = sp.Matrix(G.inline(list(d.quantities["s"])))
     assert sp.expand(V - (s.T * D * s)[0] / 2) == 0

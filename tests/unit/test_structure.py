@@ -1,4 +1,4 @@
-"""Strict-feedback classification (lyapgen.plant.structure): refusals name the breaking term."""
+"""Strict-feedback classification (lyapgen.design.structure): refusals name the breaking term."""
 from __future__ import annotations
 
 import pytest
@@ -6,7 +6,7 @@ import sympy as sp
 
 from lyapgen.errors import DesignError, PlantError
 from lyapgen.plant import plant_from_text
-from lyapgen.plant.structure import strict_feedback
+from lyapgen.design.structure import strict_feedback
 
 TEMPLATE = """\
 name: sf

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..errors import DesignError, Problem
-from .model import Plant, design_error as _err
+from ..plant.model import Plant, design_error as _err
 from .structure import check_linear_in, single_input
 
 
@@ -304,7 +304,7 @@ def design_expression(plant: Plant, dotted: str, *, what: str) -> sp.Expr:
     It may use the states and the known parameters (replaced by their values);
     never the inputs or unknown parameters.
     """
-    from .expr import parse_expression
+    from ..plant.expr import parse_expression
     node = plant.node(dotted)
     if node is None:
         raise DesignError(Problem(plant.file, dotted, None, f"missing key '{dotted}'"))

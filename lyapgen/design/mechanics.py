@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..errors import DesignError
-from .model import Plant, design_error as _err
+from ..plant.model import Plant, design_error as _err
 
 PD_SAMPLES = 64          # sample configurations for the positive-definiteness check
 RANK_SAMPLES = 12        # sample points per unknown column for the base-parameter rank

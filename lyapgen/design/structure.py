@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .model import Plant, design_error as _err
+from ..plant.model import Plant, design_error as _err
 
 
 def single_input(plant: Plant, method: str) -> sp.Symbol:
