@@ -31,8 +31,8 @@ import random
 
 import sympy as sp
 
-from ..plant.expr import parse_expression
 from ..plant.model import Plant
+from ..plant.options import IntegralOptions
 from ..plant.model import design_error as _err
 from .structure import check_linear_in
 from .gains import matrix_gain, scalar_gain
@@ -46,17 +46,10 @@ DEFAULT_LAMBDA = 1
 SAMPLES = 201
 
 
-def _key_expr(plant: Plant, key: str):
-    node = plant.design_node.get(key)
-    if node is None:
-        return None
-    if node.is_map or node.is_seq:
-        raise node.error("expected an expression (a string or a number)")
-    names = {s.name: s for s in plant.states}
-    names.update({p.name: p.symbol for p in plant.parameters})
-    e = parse_expression(node.value, names, file=plant.file, path=node.path, line=node.line,
-                         allowed_hint="it may use the states and the parameters")
-    return e.xreplace(plant.known_values)
+def _key_expr(options: IntegralOptions, key: str):
+    """The expression of ``design.<key>`` (inertia, force, weighting), or None."""
+    opt = getattr(options, key)
+    return None if opt is None else opt.expr
 
 
 def _affine(plant: Plant, key: str, expr, theta, what: str):
@@ -69,7 +62,7 @@ def _affine(plant: Plant, key: str, expr, theta, what: str):
     return [sp.simplify(wj) if sp.count_ops(wj) < 60 else wj for wj in w], w0
 
 
-def _decompose(plant: Plant, x, u, theta, index: int = 0):
+def _decompose(plant: Plant, options: IntegralOptions, x, u, theta, index: int = 0):
     """(m, f, where) with x' = (f + u)/m, from the keys or derived from the dynamics
     (``x`` is the state whose dynamics, ``plant.dynamics[index]``, carry the input)."""
     dyn = plant.dynamics[index]
@@ -78,7 +71,7 @@ def _decompose(plant: Plant, x, u, theta, index: int = 0):
                                                 "m(x) x' = f(x) + u")
     b = sp.cancel(sp.diff(dyn, u))
     a = sp.cancel(dyn - b * u)
-    m_key, f_key = _key_expr(plant, "inertia"), _key_expr(plant, "force")
+    m_key, f_key = _key_expr(options, "inertia"), _key_expr(options, "force")
     m = sp.cancel(1 / b) if m_key is None else m_key
     if f_key is None:
         f = sp.cancel(a * m)
@@ -130,7 +123,7 @@ def _smaller(e):
     return sp.simplify(e) if sp.count_ops(e) < 80 else e
 
 
-def integral_adaptive(plant: Plant) -> Design:
+def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
     """Adaptive control of the chain x_i' = x_{i+1}, m(x)x_n' = f(x) + u (THEORY §8).
 
     Parameters
@@ -155,17 +148,17 @@ def integral_adaptive(plant: Plant) -> Design:
         linear in θ, m or α not positive, a decomposition that does not reproduce the
         dynamics, Lambda for one state, an estimate name that clashes.
     """
+    options.refuse("cancellation", "adaptation")
     if len(plant.inputs) != 1:
         raise _err(plant, "inputs", "integral_adaptive takes one input: m(x) x' = f(x) + u, or "
                                     "the chain form of eq. 140-141")
     xs = tuple(plant.states)
     n = len(xs)
     u = plant.inputs[0]
-    if n == 1 and plant.design_node.get("gains") is not None \
-            and plant.design_node.get("gains").get("Lambda") is not None:
-        raise _err(plant, "design.gains.Lambda", "Lambda (the filtered-error polynomial "
-                                                 "(p + Lambda)^(n-1)) needs the chain form with "
-                                                 "n >= 2 states; this plant has one")
+    if n == 1 and "Lambda" in options.gains:
+        raise options.gains.get("Lambda").error("Lambda (the filtered-error polynomial "
+                                                "(p + Lambda)^(n-1)) needs the chain form with "
+                                                "n >= 2 states; this plant has one")
     for i in range(n - 1):
         if sp.expand(plant.dynamics[i] - xs[i + 1]) != 0:
             raise _err(plant, f"dynamics.{xs[i].name}",
@@ -177,10 +170,10 @@ def integral_adaptive(plant: Plant) -> Design:
     if not theta:
         raise _err(plant, "parameters", "integral_adaptive estimates unknown parameters, but none "
                                         "is declared unknown")
-    m, f, (m_key, f_key) = _decompose(plant, xn, u, theta, index=n - 1)
+    m, f, (m_key, f_key) = _decompose(plant, options, xn, u, theta, index=n - 1)
     wm, m0 = _affine(plant, m_key, m, theta, "the inertia m(x)")
     wf, f0 = _affine(plant, f_key, f, theta, "the force f(x)")
-    alpha = _key_expr(plant, "weighting")
+    alpha = _key_expr(options, "weighting")
     alpha = sp.Integer(1) if alpha is None else alpha
     if alpha.has(*theta):
         raise _err(plant, "design.weighting", "the weighting α(x) must not depend on unknown "
@@ -213,9 +206,9 @@ def integral_adaptive(plant: Plant) -> Design:
         reference, rates, rmap = (), (), ()
         yd = [sp.Integer(0)] * (n + 1)
 
-    k_gain = scalar_gain(plant, "k", DEFAULT_K)
-    l_gain = scalar_gain(plant, "Lambda", DEFAULT_LAMBDA) if n > 1 else None
-    Gamma, g_gains, g_subs = matrix_gain(plant, "gamma", len(theta), DEFAULT_GAMMA)
+    k_gain = scalar_gain(options.gains, "k", DEFAULT_K)
+    l_gain = scalar_gain(options.gains, "Lambda", DEFAULT_LAMBDA) if n > 1 else None
+    Gamma, g_gains, g_subs = matrix_gain(options.gains, "gamma", len(theta), DEFAULT_GAMMA)
     k = k_gain.symbol
     lam = [sp.binomial(n - 1, j) * l_gain.symbol ** (n - 1 - j) for j in range(n - 1)]
     hats = tuple(sp.Symbol(f"{pp.name}_hat", real=True) for pp in plant.unknown_parameters)

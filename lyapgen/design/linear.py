@@ -18,18 +18,18 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
 from ..plant.model import Plant
+from ..plant.options import LqrOptions
 from .structure_matched import linear_system
 from .graph import Graph
 from .lyap import LQRSolution, quadratic_form, solve_lqr, weight_matrix
 from .result import Claim, Design
 
 
-def lqr_weights(plant: Plant, n: int, m: int):
+def lqr_weights(options: LqrOptions, n: int, m: int):
     """``design.Q`` (n×n, ⪰ 0, default I) and ``design.R`` (m×m, ≻ 0, default I)."""
-    Q = weight_matrix(plant, "Q", n, definite="psd")
-    R = weight_matrix(plant, "R", m, definite="pd")
+    Q = weight_matrix(options.Q, n, definite="psd")
+    R = weight_matrix(options.R, m, definite="pd", what="input")
     return Q, R
 
 
@@ -44,15 +44,16 @@ def lqr_summary(sol: LQRSolution) -> tuple:
             f"printed floats denote are all > 0); ‖M − (Q + PBR⁻¹BᵀP)‖_max = {sol.residual:.2e}")
 
 
-def lqr(plant: Plant) -> Design:
+def lqr(plant: Plant, options: LqrOptions) -> Design:
     """LQR for a linear plant, with V = xᵀPx and the exact V' (THEORY §6, eq. 13–16).
 
     Parameters
     ----------
     plant : Plant
-        x' = Ax + Bu, all parameters known. Keys ``design.Q`` (⪰ 0, (Q, A)
-        detectable; default I) and ``design.R`` (≻ 0; default I): a scalar, a
-        diagonal list or a list of rows.
+        x' = Ax + Bu, all parameters known.
+    options : LqrOptions
+        ``Q`` (⪰ 0, (Q, A) detectable; default I) and ``R`` (≻ 0; default I):
+        a scalar, a diagonal list or a list of rows.
 
     Returns
     -------
@@ -66,12 +67,12 @@ def lqr(plant: Plant) -> Design:
         not ⪰ 0 or R not ≻ 0, or a tracking output (``lqr`` regulates x to 0).
     """
     if plant.output is not None:
-        raise DesignError(Problem(plant.file, "output", plant.line("output"),
-                                  "method lqr regulates x to 0; remove 'output' (or use mrac to "
-                                  "follow a reference model)"))
+        raise plant.error("output", "method lqr regulates x to 0; remove 'output' (or use mrac "
+                                    "to follow a reference model)")
+    options.refuse("cancellation")
     x, u = plant.states, plant.inputs
     A, B = linear_system(plant, method="lqr")
-    Q, R = lqr_weights(plant, len(x), len(u))
+    Q, R = lqr_weights(options, len(x), len(u))
     sol = solve_lqr(plant, "dynamics", A, B, Q, R, "the plant (A, B)")
     X = sp.Matrix(x)
     control = tuple(-(sol.K * X)[j] for j in range(len(u)))
@@ -88,7 +89,8 @@ def lqr(plant: Plant) -> Design:
         summary=lqr_summary(sol))
 
 
-def lqr_on_linearisation(plant: Plant, f: tuple, G: sp.Matrix, *, method: str):
+def lqr_on_linearisation(plant: Plant, options: LqrOptions, f: tuple, G: sp.Matrix, *,
+                         method: str):
     """LQR on the linearisation x' = Ax + Bu of x' = f(x) + G(x)u at 0.
 
     Returns ``(solution, A, B)``; refuses (DesignError) a linearisation that is
@@ -96,6 +98,6 @@ def lqr_on_linearisation(plant: Plant, f: tuple, G: sp.Matrix, *, method: str):
     """
     from .structure_matched import linearisation
     A, B = linearisation(plant, f, G, method=method)
-    Q, R = lqr_weights(plant, A.rows, B.cols)
+    Q, R = lqr_weights(options, A.rows, B.cols)
     sol = solve_lqr(plant, "dynamics", A, B, Q, R, "the linearisation at x = 0")
     return sol, A, B

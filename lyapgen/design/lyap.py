@@ -1,6 +1,6 @@
 """Matrix helpers shared by the linear-algebra designs (THEORY.md §4–6).
 
-* reading the weighting matrices ``Q`` and ``R`` of a plant file, with checks;
+* the weighting matrices ``Q`` and ``R`` of the typed options, with checks;
 * exact definiteness tests on rational matrices (LDLᵀ pivots = Sylvester's
   criterion, principal minors for semidefiniteness);
 * the Lyapunov equation ``AᵀP + PA = −Q`` and the Riccati equation
@@ -18,12 +18,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import combinations
+from typing import Optional
 
 import numpy as np
 import sympy as sp
 
 from ..errors import PlantError
 from ..plant.model import Plant, design_error as _err
+from ..plant.options import Numbers
 
 
 # -- floats <-> exact ---------------------------------------------------------------------
@@ -107,51 +109,40 @@ def is_positive_semidefinite(M: sp.Matrix) -> bool:
     return True
 
 
-# -- Q and R from the plant file ----------------------------------------------------------
-def weight_matrix(plant: Plant, key: str, size: int, *, definite: str, default=1) -> sp.Matrix:
-    """Read ``design.<key>``: a scalar (·I), a list (a diagonal) or a list of rows.
+# -- Q and R from the options -------------------------------------------------------------
+def weight_matrix(spec: Optional[Numbers], size: int, *, definite: str, default=1,
+                  what: str = "state") -> sp.Matrix:
+    """The matrix of a ``Q`` / ``R`` option: a scalar (·I), a list (a diagonal) or rows.
 
-    ``definite`` is ``"pd"`` (positive definite) or ``"psd"`` (semidefinite).
-    Entries are exact rationals; symmetry and definiteness are checked exactly.
+    ``spec`` None (not given) gives ``default``·I. ``definite`` is ``"pd"``
+    (positive definite) or ``"psd"`` (semidefinite); ``what`` names one row
+    ("state", "input"). Symmetry and definiteness are checked exactly; errors
+    point at the option's key.
     """
-    from ..plant.expr import parse_expression
-    node = plant.design_node.get(key)
-    if node is None:
+    if spec is None:
         return sp.eye(size) * sp.nsimplify(default)
-
-    def num(n):
-        if n.is_map or n.is_seq:
-            raise n.error("expected a number")
-        v = parse_expression(n.value, {}, file=plant.file, path=n.path, line=n.line)
-        if not (v.is_number and v.is_real):
-            raise n.error(f"expected a number, got {n.value!r}")
-        return sp.nsimplify(v) if not v.is_Rational else v
-
-    if node.is_map:
-        raise node.error(f"{key} must be a number, a list (the diagonal) or a list of rows")
-    if not node.is_seq:
-        M = sp.eye(size) * num(node)
+    key = spec.key.rsplit(".", 1)[1]
+    if spec.form == "scalar":
+        M = sp.eye(size) * spec.value
+    elif spec.form == "list":
+        if len(spec.value) != size:
+            raise spec.error(f"{key} needs {size} diagonal entries (one per {what}), got "
+                             f"{len(spec.value)}")
+        M = sp.diag(*spec.value)
     else:
-        items = node.value
-        if items and all(not i.is_seq for i in items):
-            if len(items) != size:
-                raise node.error(f"{key} needs {size} diagonal entries (one per "
-                                 f"{'state' if key != 'R' else 'input'}), got {len(items)}")
-            M = sp.diag(*[num(i) for i in items])
-        else:
-            if len(items) != size or any(not r.is_seq or len(r.value) != size for r in items):
-                raise node.error(f"{key} must be a {size}x{size} matrix (a list of {size} rows "
-                                 f"of {size} numbers), a list of {size} diagonal entries, or a scalar")
-            M = sp.Matrix([[num(c) for c in r.value] for r in items])
+        if len(spec.value) != size or any(len(r) != size for r in spec.value):
+            raise spec.error(f"{key} must be a {size}x{size} matrix (a list of {size} rows "
+                             f"of {size} numbers), a list of {size} diagonal entries, or a scalar")
+        M = sp.Matrix(spec.value)
     if M != M.T:
         i, j = next((i, j) for i in range(size) for j in range(size) if M[i, j] != M[j, i])
-        raise node.error(f"{key} must be symmetric: entry ({i + 1},{j + 1}) = {M[i, j]} but "
+        raise spec.error(f"{key} must be symmetric: entry ({i + 1},{j + 1}) = {M[i, j]} but "
                          f"({j + 1},{i + 1}) = {M[j, i]}")
     if definite == "pd" and not is_positive_definite(M):
-        raise node.error(f"{key} must be positive definite; its eigenvalues are "
+        raise spec.error(f"{key} must be positive definite; its eigenvalues are "
                          f"{_eigs_text(M)}")
     if definite == "psd" and not is_positive_semidefinite(M):
-        raise node.error(f"{key} must be positive semidefinite; its eigenvalues are "
+        raise spec.error(f"{key} must be positive semidefinite; its eigenvalues are "
                          f"{_eigs_text(M)}")
     return M
 

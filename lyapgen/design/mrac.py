@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..plant.expr import parse_expression
 from ..plant.model import Plant
+from ..plant.options import MracOptions
 from .structure_matched import companion
 from .gains import matrix_gain
 from .graph import Graph
@@ -37,59 +37,36 @@ from ..plant.model import design_error as _err
 DEFAULT_GAMMA = 1
 
 
-def _number(plant, node, what):
-    if node.is_map or node.is_seq:
-        raise node.error(f"{what} must be a number")
-    v = parse_expression(node.value, {}, file=plant.file, path=node.path, line=node.line)
-    if not (v.is_number and v.is_real):
-        raise node.error(f"{what} must be a real number, got {node.value!r}")
-    return v if v.is_Rational else sp.nsimplify(v)
-
-
-def reference_model(plant: Plant, n: int):
-    """(a_m = (a_m1..a_mn), g_m, A_m) from ``design.reference_model``.
+def reference_model(options: MracOptions, n: int):
+    """(a_m = (a_m1..a_mn), g_m, A_m, key) from the ``reference_model`` option.
 
     ``{poles: [p_1..p_n]}`` (real, negative): s^n + a_mn s^(n−1) + … + a_m1 = Π(s − p_i);
     ``{coefficients: [a_m1, …, a_mn]}``: the last row of A_m is (−a_m1 … −a_mn).
     ``gain: g_m`` (default a_m1: unit steady-state gain from r to x_1).
     """
-    key = "design.reference_model"
-    node = plant.design_node.get("reference_model")
-    if node is None:
-        raise _err(plant, "design", "method mrac needs 'reference_model': {poles: [...]} or "
-                                    "{coefficients: [a_m1, ..., a_mn], gain: g_m}")
-    node.require_map("a mapping {poles: [...]} or {coefficients: [...], gain: g_m}")
-    node.check_keys(("poles", "coefficients", "gain"))
-    pn, cn = node.get("poles"), node.get("coefficients")
-    if (pn is None) == (cn is None):
-        raise node.error("give exactly one of 'poles' and 'coefficients'")
-    if pn is not None:
-        items = pn.require_seq("a list of poles")
-        if len(items) != n:
-            raise pn.error(f"the reference model needs {n} poles (one per state), got {len(items)}")
-        poles = [_number(plant, i, "a pole") for i in items]
-        for p, item in zip(poles, items):
-            if not p < 0:
-                raise item.error(f"pole {p} is not in the open left half plane")
+    rm = options.reference_model
+    if rm.poles is not None:
+        if len(rm.poles) != n:
+            raise rm.error(f"the reference model needs {n} poles (one per state), got "
+                           f"{len(rm.poles)}", "poles")
         s = sp.Symbol("s")
-        coeffs = sp.Poly(sp.Mul(*[s - p for p in poles]), s).all_coeffs()   # [1, c_{n-1}, ..., c_0]
+        coeffs = sp.Poly(sp.Mul(*[s - p for p in rm.poles]), s).all_coeffs()  # [1, c_{n-1}, ..., c_0]
         a_m = tuple(reversed(coeffs[1:]))
     else:
-        items = cn.require_seq("a list [a_m1, ..., a_mn]")
-        if len(items) != n:
-            raise cn.error(f"the reference model needs {n} coefficients a_m1..a_m{n} (the last row "
-                           f"of A_m is -a_m1 .. -a_m{n}), got {len(items)}")
-        a_m = tuple(_number(plant, i, "a coefficient") for i in items)
-    gnode = node.get("gain")
-    g_m = a_m[0] if gnode is None else _number(plant, gnode, "gain")
+        if len(rm.coefficients) != n:
+            raise rm.error(f"the reference model needs {n} coefficients a_m1..a_m{n} (the last "
+                           f"row of A_m is -a_m1 .. -a_m{n}), got {len(rm.coefficients)}",
+                           "coefficients")
+        a_m = tuple(rm.coefficients)
+    g_m = a_m[0] if rm.gain is None else rm.gain
     if g_m == 0:
-        raise (gnode or node).error("the reference model gain g_m must be nonzero")
+        raise rm.error("the reference model gain g_m must be nonzero")
     A_m = sp.zeros(n, n)
     for i in range(n - 1):
         A_m[i, i + 1] = 1
     for j in range(n):
         A_m[n - 1, j] = -a_m[j]
-    return a_m, g_m, A_m, key
+    return a_m, g_m, A_m, rm.key
 
 
 def _unique(plant: Plant, base: str, taken: set) -> str:
@@ -101,7 +78,7 @@ def _unique(plant: Plant, base: str, taken: set) -> str:
     return name
 
 
-def mrac(plant: Plant) -> Design:
+def mrac(plant: Plant, options: MracOptions) -> Design:
     """MRAC for a plant in controllable canonical form (THEORY §4).
 
     Parameters
@@ -109,7 +86,8 @@ def mrac(plant: Plant) -> Design:
     plant : Plant
         x_i' = x_(i+1), x_n' = Σ c_i x_i + g u (LTI; c_i, g may hold unknown
         parameters; the sign of g known) or x_n' = φ(x)ᵀθ + f0(x) + βu.
-        Keys ``reference_model``, ``Q`` (≻ 0, default I), gain ``gamma``.
+    options : MracOptions
+        ``reference_model``, ``Q`` (≻ 0, default I), gain ``gamma``.
 
     Returns
     -------
@@ -122,14 +100,15 @@ def mrac(plant: Plant) -> Design:
         Not in canonical form (the term is named), unknown sign of g, a
         reference model that is not Hurwitz, Q not ≻ 0.
     """
+    options.refuse("cancellation", "adaptation")
     comp = companion(plant, method="mrac")
     x = plant.states
     n = len(x)
     if plant.output is not None and plant.output != x[0]:
         raise _err(plant, "output", f"mrac makes every state follow the reference model; output "
                                     f"must be {x[0].name} or omitted")
-    a_m, g_m, A_m, key = reference_model(plant, n)
-    Q = weight_matrix(plant, "Q", n, definite="pd")
+    a_m, g_m, A_m, key = reference_model(options, n)
+    Q = weight_matrix(options.Q, n, definite="pd")
     Pn = solve_lyapunov(plant, key, A_m, Q, "the reference model matrix A_m")
     P = float_matrix(Pn)
     Pe = exact_matrix(P)
@@ -159,7 +138,7 @@ def mrac(plant: Plant) -> Design:
         kr_hat = sp.Symbol(_unique(plant, "kr_hat", taken), real=True)
         TH = sp.Matrix(list(k_hat) + [kr_hat])
         phi = sp.Matrix(list(x) + [r])
-        Gamma, ggains, gsubs = matrix_gain(plant, "gamma", n + 1, DEFAULT_GAMMA)
+        Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", n + 1, DEFAULT_GAMMA)
         g, sgn = comp.gain, comp.sign
         a = [-c for c in comp.coeffs]                       # x_n' = -Σ a_i x_i + g u
         k_star = [(a[i] - a_m[i]) / g for i in range(n)]
@@ -185,7 +164,7 @@ def mrac(plant: Plant) -> Design:
         p = len(comp.theta)
         th_hat = tuple(sp.Symbol(_unique(plant, f"{t.name}_hat", taken), real=True) for t in comp.theta)
         TH = sp.Matrix(th_hat)
-        Gamma, ggains, gsubs = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+        Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
         phi_syms = [G.define("phi" + (f"_{t.name}" if p > 1 else ""), ph)
                     for t, ph in zip(comp.theta, comp.phi)]
         PH = sp.Matrix(phi_syms)

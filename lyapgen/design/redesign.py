@@ -23,8 +23,8 @@ from __future__ import annotations
 import sympy as sp
 
 from ..plant.model import Plant
-from .structure_matched import (Matched, design_expression, first_violation, matched,
-                                       sample_points)
+from ..plant.options import RedesignOptions
+from .structure_matched import Matched, first_violation, matched, sample_points
 from .gains import matrix_gain
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
@@ -33,72 +33,36 @@ from .result import Assumption, Claim, Design, Slack
 from ..plant.model import design_error as _err
 
 DEFAULT_GAMMA = 1
-MODES = ("sign", "saturation")
 
 
-def _uncertainty(plant: Plant):
-    """("adaptive", None, None) or ("robust", mode, epsilon) from design.uncertainty."""
-    node = plant.design_node.get("uncertainty")
-    if node is None:
-        raise _err(plant, "design", "method lyapunov_redesign needs 'uncertainty': adaptive, or "
-                                    "{bound: Δ(x), mode: sign | saturation, epsilon: ε}")
-    if node.is_scalar:
-        if node.value != "adaptive":
-            raise node.error(f"uncertainty must be 'adaptive' or a mapping {{bound, mode, "
-                             f"epsilon}}, got {node.value!r}")
-        return "adaptive", None, None
-    if node.is_seq:
-        raise node.error("uncertainty must be 'adaptive' or a mapping {bound, mode, epsilon}")
-    node.check_keys(("bound", "mode", "epsilon"), required=("bound",))
-    mnode = node.get("mode")
-    mode = "saturation" if mnode is None else mnode.value
-    if mode not in MODES:
-        raise mnode.error(f"mode must be 'sign' or 'saturation', got {mode!r}")
-    enode = node.get("epsilon")
-    eps = None
-    if mode == "sign" and enode is not None:
-        raise enode.error("epsilon belongs to mode: saturation (mode: sign has no boundary layer)")
-    if mode == "saturation":
-        if enode is None:
-            raise node.missing("epsilon")
-        from ..plant.expr import parse_expression
-        eps = parse_expression(enode.value, {}, file=plant.file, path=enode.path, line=enode.line)
-        if not (eps.is_number and eps.is_real and eps > 0):
-            raise enode.error(f"epsilon must be a positive number, got {enode.value!r}")
-        eps = sp.nsimplify(eps) if not eps.is_Rational else eps
-    return "robust", mode, eps
-
-
-def _nominal(plant: Plant, md: Matched, summary: list):
+def _nominal(plant: Plant, options: RedesignOptions, md: Matched, summary: list):
     """(u_0, V_0, source) from the file or LQR on the linearisation."""
     x = plant.states
-    node = plant.design_node.get("nominal")
-    if node is None:
-        sol, A, B = lqr_on_linearisation(plant, md.f, sp.Matrix(md.g), method="lyapunov_redesign")
+    nominal = options.nominal
+    if nominal is None:
+        sol, A, B = lqr_on_linearisation(plant, options, md.f, sp.Matrix(md.g),
+                                         method="lyapunov_redesign")
         from .lyap import quadratic_form
         u0 = -(sol.K * sp.Matrix(x))[0]
         V0 = quadratic_form(x, sol.P)
         summary.extend(lqr_summary(sol))
         return u0, V0, "nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation"
-    node.require_map("a mapping {control: u0(x), lyapunov: V0(x)}")
-    node.check_keys(("control", "lyapunov"), required=("control", "lyapunov"))
-    u0 = design_expression(plant, "design.nominal.control", what="nominal.control")
-    V0 = design_expression(plant, "design.nominal.lyapunov", what="nominal.lyapunov")
-    vnode = plant.node("design.nominal.lyapunov")
+    u0, V0 = nominal.control, nominal.lyapunov
     at0 = sp.simplify(V0.xreplace({s: sp.Integer(0) for s in x}))
     if at0 != 0:
-        raise vnode.error(f"V0 must vanish at x = 0; it is {at0} there")
+        raise nominal.error(f"V0 must vanish at x = 0; it is {at0} there", "lyapunov")
     pts = sample_points(plant)
     bad = first_violation(V0, pts, lambda v: v > 0)
     if bad is not None:
         where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
-        raise vnode.error(f"V0 is not positive definite: V0 = {bad[1]:.3g} at {where}")
+        raise nominal.error(f"V0 is not positive definite: V0 = {bad[1]:.3g} at {where}",
+                            "lyapunov")
     W = sp.Add(*[sp.diff(V0, s) * (fi + gi * u0) for s, fi, gi in zip(x, md.f, md.g)])
     bad = first_violation(W, pts, lambda v: v <= 1e-12)
     if bad is not None:
         where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
-        raise _err(plant, "design.nominal", f"the nominal law does not make V0 decrease: "
-                                            f"∂V0/∂x (f + g u0) = {bad[1]:.3g} > 0 at {where}")
+        raise nominal.error(f"the nominal law does not make V0 decrease: "
+                            f"∂V0/∂x (f + g u0) = {bad[1]:.3g} > 0 at {where}")
     return u0, V0, "nominal u0 and V0 from the plant file"
 
 
@@ -146,15 +110,17 @@ def _ultimate_bound(x, V0, W, eps):
     return hi_P * eps / lo_M, lo_M, hi_P
 
 
-def lyapunov_redesign(plant: Plant) -> Design:
+def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
     """Adaptive or robust Lyapunov redesign of a nominal law (THEORY §5).
 
     Parameters
     ----------
     plant : Plant
-        x' = f(x) + g(x)[u + δ], one input. Keys ``uncertainty`` (``adaptive``
-        or ``{bound, mode, epsilon}``), ``nominal`` ({control, lyapunov};
-        omitted: LQR on the linearisation with keys ``Q``, ``R``), gain ``gamma``.
+        x' = f(x) + g(x)[u + δ], one input.
+    options : RedesignOptions
+        ``uncertainty`` (``adaptive`` or ``{bound, mode, epsilon}``), ``nominal``
+        ({control, lyapunov}; omitted: LQR on the linearisation with ``Q``,
+        ``R``), gain ``gamma``.
 
     Returns
     -------
@@ -170,11 +136,13 @@ def lyapunov_redesign(plant: Plant) -> Design:
     """
     if plant.output is not None:
         raise _err(plant, "output", "method lyapunov_redesign regulates x to 0; remove 'output'")
-    kind, mode, eps = _uncertainty(plant)
+    options.refuse("cancellation", "adaptation")
+    unc = options.uncertainty
+    kind, mode, eps = unc.kind, unc.mode, unc.epsilon
     md = matched(plant, method="lyapunov_redesign", adaptive=kind == "adaptive")
     x, u = plant.states, plant.inputs[0]
     summary = []
-    u0_expr, V0, source = _nominal(plant, md, summary)
+    u0_expr, V0, source = _nominal(plant, options, md, summary)
     G = Graph(list(x))
     u0 = G.define("u0", u0_expr, keep=True)
     LgV0 = G.define("LgV0", sp.Add(*[sp.diff(V0, s) * gi for s, gi in zip(x, md.g)]), keep=True)
@@ -190,7 +158,7 @@ def lyapunov_redesign(plant: Plant) -> Design:
                        "with uncertainty: adaptive the uncertainty is ω(x)ᵀθ from the dynamics; "
                        "simulation.disturbance belongs to uncertainty: {bound: ...}")
         p = len(md.theta)
-        Gamma, ggains, gsubs = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+        Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
         gains.extend(ggains)
         th_hat = tuple(sp.Symbol(f"{t.name}_hat", real=True) for t in md.theta)
         omega = [G.define("omega" + (f"_{t.name}" if p > 1 else ""), w)
@@ -208,15 +176,13 @@ def lyapunov_redesign(plant: Plant) -> Design:
         quantities["omega"] = tuple(omega)
         summary.append("δ = ω(x)ᵀθ with ω = (" + ", ".join(str(w) for w in md.omega) + ")")
     else:
-        bound = design_expression(plant, "design.uncertainty.bound", what="the bound Δ(x)")
-        bnode = plant.node("design.uncertainty.bound")
-        if bound.is_number and not bound >= 0:
-            raise bnode.error(f"the bound Δ(x) must be nonnegative, got {bound}")
+        bound = unc.bound
         if not bound.is_nonnegative:
             bad = first_violation(bound, sample_points(plant), lambda v: v >= 0)
             if bad is not None:
                 where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
-                raise bnode.error(f"the bound Δ(x) must be nonnegative; Δ = {bad[1]:.3g} at {where}")
+                raise unc.error(f"the bound Δ(x) must be nonnegative; Δ = {bad[1]:.3g} at "
+                                f"{where}", "bound")
         _check_disturbance(plant, bound)
         names = {s.name for s in x} | {s.name for s in plant.inputs} | {p.name for p in plant.parameters}
         dname = "delta"

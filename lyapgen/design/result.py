@@ -12,11 +12,16 @@ from .graph import Graph
 
 @dataclass(frozen=True)
 class Gain:
-    """One entry of ``GAINS``: its name, its symbol in the law, its default value."""
+    """One entry of ``GAINS``: its name, its symbol in the law, its default value.
+
+    ``defaulted`` is True when the plant file does not give the gain (the value is
+    the method's documented default).
+    """
 
     name: str
     symbol: sp.Symbol
     default: sp.Rational
+    defaulted: bool = False
 
 
 @dataclass(frozen=True)

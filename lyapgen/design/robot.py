@@ -26,6 +26,7 @@ import sympy as sp
 
 from .mechanics import Mechanics, mechanics, regressor
 from ..plant.model import Plant
+from ..plant.options import RobotAdaptiveOptions, RobotPdOptions
 from .gains import matrix_gain
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
@@ -67,7 +68,7 @@ def _quad(a, M, b):
 
 
 # -- robot_pd -------------------------------------------------------------------
-def robot_pd(plant: Plant) -> Design:
+def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
     """PD control plus gravity compensation to a set point (THEORY §7, eq. 105–112).
 
     Parameters
@@ -96,11 +97,12 @@ def robot_pd(plant: Plant) -> Design:
                                         f"parameter must be known; {names} "
                                         f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
                                         "unknown (give values, or use robot_adaptive)")
+    options.refuse("cancellation")
     mech = mechanics(plant)
     n, q, qd = mech.n, mech.q, mech.qd
-    reference, rates, rmap, qdes = _setpoint(plant, mech)
-    Kp, gp, sub_p = matrix_gain(plant, "Kp", n, DEFAULT_KP)
-    Kd, gd, sub_d = matrix_gain(plant, "Kd", n, DEFAULT_KD)
+    reference, rates, rmap, qdes = _setpoint(plant, options, mech)
+    Kp, gp, sub_p = matrix_gain(options.gains, "Kp", n, DEFAULT_KP)
+    Kd, gd, sub_d = matrix_gain(options.gains, "Kd", n, DEFAULT_KD)
     graph = Graph(list(q) + list(qd) + list(reference))
     e = [graph.define(f"e{k + 1}", q[k] - qdes[k]) for k in range(n)]
     Gq = [graph.define(f"G{k + 1}", mech.G[k]) for k in range(n)]
@@ -133,21 +135,10 @@ def robot_pd(plant: Plant) -> Design:
         proof_plan=plan, summary=tuple(summary))
 
 
-def _setpoint(plant: Plant, mech: Mechanics):
-    node = plant.design_node.get("setpoint")
+def _setpoint(plant: Plant, options: RobotPdOptions, mech: Mechanics):
     n = mech.n
-    if node is not None:
-        items = node.require_seq(f"a list of {n} numbers, one per coordinate")
-        if len(items) != n:
-            raise node.error(f"setpoint needs {n} values (one per coordinate "
-                             f"{', '.join(c.name for c in mech.q)}), got {len(items)}")
-        from ..plant.expr import parse_expression
-        vals = []
-        for it in items:
-            v = parse_expression(it.value, {}, file=plant.file, path=it.path, line=it.line)
-            if not (v.is_number and v.is_real):
-                raise it.error(f"expected a number, got {it.value!r}")
-            vals.append(v)
+    if options.setpoint is not None:
+        vals = options.setpoint.values
         spec = plant.simulation
         if spec is not None and spec.reference is not None:
             raise _err(plant, "simulation.reference", "robot_pd with design.setpoint has no "
@@ -186,7 +177,7 @@ def _plan(plant: Plant, mech: Mechanics, lam, what: str) -> ProofPlan:
 
 
 # -- robot_adaptive ----------------------------------------------------------------
-def robot_adaptive(plant: Plant) -> Design:
+def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     """Slotine–Li adaptive tracking with an automatically derived regressor (THEORY §7).
 
     Parameters
@@ -211,6 +202,7 @@ def robot_adaptive(plant: Plant) -> Design:
     if not plant.unknowns:
         raise _err(plant, "parameters", "robot_adaptive estimates unknown parameters, but none is "
                                         "declared unknown (use robot_pd for a known plant)")
+    options.refuse("cancellation", "adaptation")
     mech = mechanics(plant)
     reg = regressor(plant, mech)
     n, q, qd = mech.n, mech.q, mech.qd
@@ -222,9 +214,9 @@ def robot_adaptive(plant: Plant) -> Design:
     reference = tuple(qdes[0] + qdes[1] + qdes[2])
     rates = tuple(qdes[1] + qdes[2] + qdes[3])
     rmap = tuple((i, k) for k in range(3) for i in range(n))
-    Lam, g_l, sub_l = matrix_gain(plant, "Lambda", n, DEFAULT_LAMBDA)
-    K, g_k, sub_k = matrix_gain(plant, "K", n, DEFAULT_K)
-    Gamma, g_g, sub_g = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+    Lam, g_l, sub_l = matrix_gain(options.gains, "Lambda", n, DEFAULT_LAMBDA)
+    K, g_k, sub_k = matrix_gain(options.gains, "K", n, DEFAULT_K)
+    Gamma, g_g, sub_g = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
 
     # estimates of the base parameters
     hats, xi0 = [], []

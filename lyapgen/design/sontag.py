@@ -20,10 +20,9 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
 from ..plant.model import Plant
-from .structure_matched import (control_affine, design_expression, first_violation,
-                                       linearisation, sample_points)
+from ..plant.options import SontagOptions
+from .structure_matched import control_affine, first_violation, linearisation, sample_points
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
 from .lyap import quadratic_form
@@ -57,14 +56,15 @@ def _clf_condition(plant: Plant, a, b) -> str:
             "fails V' = L_fV)")
 
 
-def sontag(plant: Plant) -> Design:
+def sontag(plant: Plant, options: SontagOptions) -> Design:
     """Sontag's universal formula (single or multi-input).
 
     Parameters
     ----------
     plant : Plant
-        x' = f(x) + G(x)u, known parameters, f(0) = 0. Key ``design.clf``: V(x);
-        omitted: V = xᵀPx from LQR on the linearisation (keys ``Q``, ``R``).
+        x' = f(x) + G(x)u, known parameters, f(0) = 0.
+    options : SontagOptions
+        ``clf``: V(x); omitted: V = xᵀPx from LQR on the linearisation (``Q``, ``R``).
 
     Returns
     -------
@@ -79,26 +79,25 @@ def sontag(plant: Plant) -> Design:
         linearisation that is not stabilisable.
     """
     if plant.output is not None:
-        raise DesignError(Problem(plant.file, "output", plant.line("output"),
-                                  "method sontag regulates x to 0; remove 'output'"))
+        raise plant.error("output", "method sontag regulates x to 0; remove 'output'")
+    options.refuse("cancellation")
     x, u = plant.states, plant.inputs
     ca = control_affine(plant, method="sontag")
     summary = []
-    if plant.design_node.get("clf") is not None:
+    if options.clf is not None:
         linearisation(plant, ca.f, ca.G, method="sontag")        # checks f(0) = 0
-        V = design_expression(plant, "design.clf", what="clf")
-        node = plant.node("design.clf")
+        V = options.clf.expr
         at0 = sp.simplify(V.xreplace({s: sp.Integer(0) for s in x}))
         if at0 != 0:
-            raise node.error(f"the clf must vanish at x = 0; it is {at0} there")
+            raise options.clf.error(f"the clf must vanish at x = 0; it is {at0} there")
         bad = first_violation(V, sample_points(plant), lambda v: v > 0)
         if bad is not None:
             pt, v = bad
             where = ", ".join(f"{s.name} = {pt[s]:.3g}" for s in x)
-            raise node.error(f"the clf is not positive definite: V = {v:.3g} at {where}")
+            raise options.clf.error(f"the clf is not positive definite: V = {v:.3g} at {where}")
         source = "clf from the plant file"
     else:
-        sol, A, B = lqr_on_linearisation(plant, ca.f, ca.G, method="sontag")
+        sol, A, B = lqr_on_linearisation(plant, options, ca.f, ca.G, method="sontag")
         V = quadratic_form(x, sol.P)
         source = "V = xᵀPx from LQR on the linearisation"
         summary.extend(lqr_summary(sol))

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..plant.model import Plant
+from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
 from .structure import StrictFeedback, strict_feedback
 from .gains import matrix_gain, step_gains
 from .graph import Graph
@@ -34,6 +35,7 @@ DEFAULT_GAMMA = 1
 @dataclass
 class _Setup:
     plant: Plant
+    options: BacksteppingOptions
     sf: StrictFeedback
     graph: Graph
     x: tuple
@@ -49,7 +51,8 @@ class _Setup:
     phi: tuple             # phi[i][j] opaque symbols
 
 
-def _setup(plant: Plant, *, adaptive: bool, method: str) -> _Setup:
+def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method: str) -> _Setup:
+    options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
     sf = strict_feedback(plant, method=method, adaptive=adaptive)
     x = plant.states
     n = len(x)
@@ -61,7 +64,7 @@ def _setup(plant: Plant, *, adaptive: bool, method: str) -> _Setup:
     else:
         reference, rates = (), ()
         yr = tuple(sp.Integer(0) for _ in range(n + 1))
-    gains = step_gains(plant, "c", n, DEFAULT_C)
+    gains = step_gains(options.gains, "c", n, DEFAULT_C)
     graph = Graph(list(x))
     f_src = sf.f0 if adaptive else sf.f
     f = tuple(graph.define(f"f{i + 1}" + ("0" if adaptive else ""), e) for i, e in enumerate(f_src))
@@ -70,7 +73,7 @@ def _setup(plant: Plant, *, adaptive: bool, method: str) -> _Setup:
     phi = tuple(tuple(graph.define(f"phi{i + 1}" + (f"_{th.name}" if len(sf.theta) > 1 else ""), e)
                       for th, e in zip(sf.theta, row))
                 for i, row in enumerate(sf.phi))
-    return _Setup(plant, sf, graph, x, n, u, yr, reference, rates,
+    return _Setup(plant, options, sf, graph, x, n, u, yr, reference, rates,
                   tuple(gn.symbol for gn in gains), gains, f, g, phi)
 
 
@@ -88,7 +91,7 @@ def _opaque(s: _Setup, extra) -> tuple:
 
 def _selective_terms(s: _Setup, i: int, z_i, source) -> tuple:
     """Terms h of the i-th drift with z_i·h ≤ 0 provable (kept, not cancelled)."""
-    if s.plant.cancellation != "selective":
+    if s.options.cancellation.mode != "selective":
         return sp.Integer(0), None
     z_val = s.graph.inline([z_i])[0]
     if sp.count_ops(z_val) > 40:
@@ -114,7 +117,7 @@ def _reference_terms(s: _Setup, alpha):
                     for k in range(len(s.yr) - 1) if s.yr[k] in deps])
 
 
-def backstepping(plant: Plant) -> Design:
+def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     """Backstepping for a strict-feedback plant with known parameters (THEORY §1).
 
     Parameters
@@ -127,7 +130,7 @@ def backstepping(plant: Plant) -> Design:
     Design
         z_i = x_i − α_{i−1} (z_1 = x_1 − y_r), u = α_n, V = ½Σz_i², V' = −Σc_i z_i².
     """
-    s = _setup(plant, adaptive=False, method="backstepping")
+    s = _setup(plant, options, adaptive=False, method="backstepping")
     G, x, n = s.graph, s.x, s.n
     for r in s.reference:
         G.add_base(r)
@@ -166,10 +169,10 @@ def backstepping(plant: Plant) -> Design:
                    dict(z=tuple(z), alpha=tuple(alpha)))
 
 
-def _adaptive_common(plant: Plant, method: str):
-    s = _setup(plant, adaptive=True, method=method)
+def _adaptive_common(plant: Plant, options: AdaptiveBacksteppingOptions, method: str):
+    s = _setup(plant, options, adaptive=True, method=method)
     p = len(s.sf.theta)
-    Gamma, ggains, gsubs = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+    Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
     s.gains.extend(ggains)
     return s, p, Gamma, gsubs
 
@@ -211,7 +214,7 @@ def _adaptive_claim_and_plan(s: _Setup, z, alpha, slack, gsubs):
     return claim, plan
 
 
-def tuning_functions(plant: Plant) -> Design:
+def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
     """Adaptive backstepping with tuning functions: one estimate θ̂ (THEORY §2).
 
     Returns
@@ -220,7 +223,7 @@ def tuning_functions(plant: Plant) -> Design:
         z_i = x_i − y_r^(i−1) − α_{i−1}, u = (α_n + y_r^(n))/β, θ̂' = Γτ_n,
         V = ½Σz_i² + ½θ̃ᵀΓ⁻¹θ̃, V' = −Σc_i z_i².
     """
-    s, p, Gamma, gsubs = _adaptive_common(plant, "tuning_functions")
+    s, p, Gamma, gsubs = _adaptive_common(plant, options, "tuning_functions")
     G, x, n, yr = s.graph, s.x, s.n, s.yr
     th_hat, nominal = _estimates(plant, "")
     for v in th_hat + s.reference:
@@ -268,7 +271,7 @@ def tuning_functions(plant: Plant) -> Design:
                         tau=tuple(tuple(c) for c in tau)), xi0=nominal)
 
 
-def adaptive_backstepping(plant: Plant) -> Design:
+def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
     """Overparameterised adaptive backstepping: an estimate θ̂_i per step (THEORY §3).
 
     Returns
@@ -276,7 +279,7 @@ def adaptive_backstepping(plant: Plant) -> Design:
     Design
         θ̂_i' = Γ w_i z_i, V = ½Σ(z_i² + θ̃_iᵀΓ⁻¹θ̃_i), V' = −Σc_i z_i².
     """
-    s, p, Gamma, gsubs = _adaptive_common(plant, "adaptive_backstepping")
+    s, p, Gamma, gsubs = _adaptive_common(plant, options, "adaptive_backstepping")
     G, x, n, yr = s.graph, s.x, s.n, s.yr
     theta = sp.Matrix(s.sf.theta)
     est = [_estimates(plant, str(i + 1)) for i in range(n)]

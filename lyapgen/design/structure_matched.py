@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..errors import DesignError, Problem
 from ..plant.model import Plant, design_error as _err
 from .structure import check_linear_in, single_input
 
@@ -295,26 +294,6 @@ def companion(plant: Plant, *, method: str) -> Companion:
     phi = tuple(sp.diff(rest, t) for t in theta)
     f0 = sp.expand(rest.xreplace({t: sp.Integer(0) for t in theta}))
     return Companion(False, (), gain, 1 if gain > 0 else -1, phi=phi, f0=f0, theta=theta)
-
-
-# -- extra expression keys of design: (clf, nominal.control, uncertainty.bound) -------------
-def design_expression(plant: Plant, dotted: str, *, what: str) -> sp.Expr:
-    """Parse the expression at ``dotted`` (e.g. ``design.clf``) safely.
-
-    It may use the states and the known parameters (replaced by their values);
-    never the inputs or unknown parameters.
-    """
-    from ..plant.expr import parse_expression
-    node = plant.node(dotted)
-    if node is None:
-        raise DesignError(Problem(plant.file, dotted, None, f"missing key '{dotted}'"))
-    if node.is_map or node.is_seq:
-        raise node.error(f"{what} must be an expression (a string or a number)")
-    names = {s.name: s for s in plant.states}
-    names.update({p.name: p.symbol for p in plant.parameters if not p.unknown})
-    e = parse_expression(node.value, names, file=plant.file, path=node.path, line=node.line,
-                         allowed_hint=f"{what} may use the states and known parameters")
-    return e.xreplace(plant.known_values)
 
 
 def sample_points(plant: Plant, count: int = 200, seed: int = 0, scale: float = 2.0):

@@ -37,7 +37,8 @@ import sympy as sp
 from ..errors import PlantError
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
-from ..plant.structure import check_linear_in, nonvanishing
+from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
+from .structure import check_linear_in, nonvanishing
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
@@ -276,13 +277,15 @@ class _Recursion:
     the closed-loop rates known so far (a state's rate is known once every input in its
     equation has its law)."""
 
-    def __init__(self, plant: Plant, method: str, adaptive: bool):
+    def __init__(self, plant: Plant, options: BacksteppingOptions, method: str, adaptive: bool):
+        options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
         self.plant = plant
+        self.options = options
         self.tri = tri = find_chains(plant, method=method, adaptive=adaptive)
         self.adaptive = adaptive
         self.x = x = plant.states
         self.graph = G = Graph(list(x))
-        self.gains = step_gains(plant, "c", len(x), DEFAULT_C)
+        self.gains = step_gains(options.gains, "c", len(x), DEFAULT_C)
         theta = tri.theta
         p = len(theta)
         outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
@@ -415,7 +418,7 @@ class _Recursion:
         return tuple(v for v in syms if self.graph.is_intermediate(v))
 
     def selective(self, s: _Step, z, source):
-        return _selective_terms(SimpleNamespace(plant=self.plant, graph=self.graph), s.k, z,
+        return _selective_terms(SimpleNamespace(options=self.options, graph=self.graph), s.k, z,
                                 source)
 
     def plan_rate(self, s: _Step):
@@ -474,7 +477,7 @@ def _V_dot(R: _Recursion, zs):
     return -sp.Add(*[g.symbol * zi ** 2 for g, zi in zip(R.gains, zs)])
 
 
-def backstepping(plant: Plant) -> Design:
+def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     """Backstepping on each chain of a triangular multi-input plant (known parameters).
 
     Returns
@@ -484,7 +487,7 @@ def backstepping(plant: Plant) -> Design:
         every state it depends on; u_j = α_ρ with the earlier inputs' laws substituted;
         V = ½Σz², V' = −Σc z².
     """
-    R = _Recursion(plant, "backstepping", adaptive=False)
+    R = _Recursion(plant, options, "backstepping", adaptive=False)
     G = R.graph
     z, alpha, slack, subs, rates = {}, {}, [], {}, {}
     for row, s in R.steps():
@@ -517,10 +520,10 @@ def backstepping(plant: Plant) -> Design:
     return R.finish("backstepping", (), (), V, claim, plan, dict(z=zs, alpha=alphas))
 
 
-def _adaptive_setup(plant: Plant, method: str):
-    R = _Recursion(plant, method, adaptive=True)
+def _adaptive_setup(plant: Plant, options: AdaptiveBacksteppingOptions, method: str):
+    R = _Recursion(plant, options, method, adaptive=True)
     p = len(R.tri.theta)
-    Gamma, ggains, gsubs = matrix_gain(plant, "gamma", p, DEFAULT_GAMMA)
+    Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
     R.gains.extend(ggains)
     return R, p, Gamma, gsubs
 
@@ -563,7 +566,7 @@ def _close(R: _Recursion, s: _Step, a, f, phi, alpha, rates):
     rates[s.x] = R.plan_rate(s)
 
 
-def tuning_functions(plant: Plant) -> Design:
+def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
     """Tuning functions over all chains of a triangular plant: one estimate θ̂.
 
     Returns
@@ -573,7 +576,7 @@ def tuning_functions(plant: Plant) -> Design:
         function τ (so τ_n sums every chain's w z); θ̂' = Γτ_n,
         V = ½Σz² + ½θ̃ᵀΓ⁻¹θ̃, V' = −Σc z².
     """
-    R, p, Gamma, gsubs = _adaptive_setup(plant, "tuning_functions")
+    R, p, Gamma, gsubs = _adaptive_setup(plant, options, "tuning_functions")
     G, theta = R.graph, R.tri.theta
     unknown = plant.unknown_parameters
     th_hat = tuple(sp.Symbol(f"{q.name}_hat", real=True) for q in unknown)
@@ -608,7 +611,7 @@ def tuning_functions(plant: Plant) -> Design:
                             tuple(q.nominal for q in unknown))
 
 
-def adaptive_backstepping(plant: Plant) -> Design:
+def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
     """Overparameterised adaptive backstepping on every chain of a triangular plant.
 
     Returns
@@ -617,7 +620,7 @@ def adaptive_backstepping(plant: Plant) -> Design:
         Step k estimates the parameters its regressor w_k involves (θ̂_k, the matching
         block Γ_k of Γ): θ̂_k' = Γ_k w_k z_k, V = ½Σ(z_k² + θ̃_kᵀΓ_k⁻¹θ̃_k), V' = −Σc z².
     """
-    R, p, Gamma, gsubs = _adaptive_setup(plant, "adaptive_backstepping")
+    R, p, Gamma, gsubs = _adaptive_setup(plant, options, "adaptive_backstepping")
     G, theta = R.graph, R.tri.theta
     unknown = plant.unknown_parameters
     z, alpha, w, slack, subs, rates = {}, {}, {}, [], {}, {}

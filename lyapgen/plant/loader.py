@@ -11,9 +11,11 @@ from pathlib import Path
 import sympy as sp
 
 from ..errors import PlantError, Problem
-from .expr import RESERVED, parse_expression
+from .design_options import Context, read_options, subtree_lines
+from .expr import RESERVED
 from .methods import METHODS
 from .model import Parameter, Plant, SimulationSpec
+from .read import expression, number
 from .yamlsrc import MAX_BYTES, YNode, describe, load_yaml
 
 TOP_KEYS = ("name", "description", "states", "inputs", "parameters", "dynamics", "output",
@@ -43,6 +45,7 @@ YAML_WORDS = {True: "yes/no/on/off/true/false", False: "yes/no/on/off/true/false
 # methods that track several outputs (`output: [x1, x3]`, SPEC §7)
 MULTI_OUTPUT = ("backstepping", "adaptive_backstepping", "tuning_functions")
 T_ONLY = "t may appear only in simulation.reference and simulation.disturbance"
+HINT = "declare it under states, inputs or parameters"
 
 
 def load_plant(path) -> Plant:
@@ -83,7 +86,7 @@ class _Reader:
     def __init__(self, root: YNode, file: str, sha: str):
         self.root, self.file, self.sha = root, file, sha
         self.declared: dict = {}          # name -> path where declared
-        self.method, self.kind, self.gain_names = None, None, ()
+        self.method, self.kind = None, None
 
     # -- basic values ----------------------------------------------------------
     def err(self, node: YNode, msg: str) -> PlantError:
@@ -135,33 +138,63 @@ class _Reader:
             return "names ending in '_hat' name the parameter estimates"
         if self.kind == "mechanical" and re.fullmatch(r".+_d(_d\d+)?", v):
             return "names ending in '_d' or '_d_d<k>' name the reference of a coordinate"
-        for g in self.gain_names:
+        for g in self.method.gains:
             if re.fullmatch(re.escape(g) + r"(\d+|_\d+_\d+)?", v):
-                return (f"method {self.method} has a gain '{g}' (generated names {g}, {g}1, "
+                return (f"method {self.method.name} has a gain '{g}' (generated names {g}, {g}1, "
                         f"{g}_1_1, ...)")
         return None
 
-    def number(self, node: YNode, what: str = "a number") -> sp.Rational:
-        v = node.value
-        if isinstance(v, bool) or v is None or node.is_map or node.is_seq:
-            raise self.err(node, f"expected {what}, got {describe(v)}")
-        expr = parse_expression(v, {}, file=self.file, path=node.path, line=node.line)
-        if not expr.is_number or not expr.is_real:
-            raise self.err(node, f"expected {what}, got {v!r}")
-        return expr
-
-    def expr(self, node: YNode, names: dict, hint: str = "", unavailable=None) -> sp.Expr:
-        if node.is_map or node.is_seq:
-            raise self.err(node, f"expected an expression (a string or a number), got "
-                                 f"{describe(node.value)}")
-        return parse_expression(node.value, names, file=self.file, path=node.path,
-                                line=node.line, allowed_hint=hint, unavailable=unavailable)
-
     # -- the plant -------------------------------------------------------------
     def plant(self) -> Plant:
+        """Read the whole file: header, method, names, dynamics or energies, options."""
         root = self.root
         root.require_map("a mapping of plant keys (name, states, dynamics, design, ...)")
         root.check_keys(TOP_KEYS, required=("name", "inputs", "design"))
+        name, description = self.header()
+        design = self.method_row()
+        mechanical = self.kind == "mechanical"
+        self.check_plant_kind()
+        coordinates = velocities = ()
+        if mechanical:
+            coordinates, velocities = self.coordinates()
+            states = coordinates + velocities
+        else:
+            snames = self.name_list(root.get("states"), "state")
+            states = tuple(sp.Symbol(n, real=True) for n in snames)
+        inames = self.name_list(root.get("inputs"), "input")
+        inputs = tuple(sp.Symbol(n, real=True) for n in inames)
+        if mechanical and len(inputs) != len(coordinates):
+            raise self.err(root.get("inputs"), f"a mechanical plant takes one generalised force "
+                                               f"per coordinate: {len(coordinates)} coordinates, "
+                                               f"{len(inputs)} inputs")
+        parameters = self.parameters(root.get("parameters"))
+        names = {s.name: s for s in states + inputs}
+        names.update({p.name: p.symbol for p in parameters})
+        known = {p.symbol: p.value for p in parameters if not p.unknown}
+        plant_kw = dict(
+            name=name, description=description, file=self.file, sha256=self.sha,
+            kind=self.kind, states=states, inputs=inputs, parameters=parameters,
+            method=self.method.name, coordinates=coordinates, velocities=velocities,
+            dynamics=None, kinetic_energy=None, potential_energy=None, inertia_matrix=None)
+        if mechanical:
+            plant_kw.update(self.energies(names, inputs, velocities, known, len(coordinates)))
+        else:
+            plant_kw["dynamics"] = self.dynamics(states, names, known)
+        outputs = self.outputs(states, names)
+        plant_kw["outputs"] = outputs
+        plant_kw["output"] = outputs[0] if outputs else None
+        ctx = Context(self.file, self.method, design, states, parameters)
+        plant_kw["options"] = read_options(ctx)
+        snode = root.get("simulation")
+        if snode is not None:
+            plant_kw["simulation"] = self.simulation(snode, states, parameters, coordinates, names,
+                                                      outputs)
+        plant_kw["lines"] = subtree_lines(root)
+        return Plant(**plant_kw)
+
+    def header(self):
+        """``name`` (a module name) and ``description``."""
+        root = self.root
         name_node = root.get("name")
         name = name_node.value
         if not isinstance(name, str) or not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name) \
@@ -178,8 +211,11 @@ class _Reader:
         description = "" if desc_node is None or desc_node.value is None else desc_node.value
         if not isinstance(description, str):
             raise self.err(desc_node, f"description must be text, got {describe(description)}")
+        return name, description
 
-        design = root.get("design")
+    def method_row(self) -> YNode:
+        """Find ``design.method`` in the method table and refuse keys it does not take."""
+        design = self.root.get("design")
         design.require_map("a mapping with at least 'method'")
         if design.get("method") is None:
             raise design.missing("method")
@@ -193,205 +229,124 @@ class _Reader:
             raise self.err(mnode, f"unknown method {method!r}" +
                            (f"; did you mean '{hint[0]}'?" if hint else
                             f"; one of: {', '.join(METHODS)}"))
-        info = METHODS[method]
-        self.method, self.kind, self.gain_names = method, info.kind, info.gains
-        design.check_keys(info.keys)
-        gnode = design.get("gains")
-        if gnode is not None:
-            if gnode.value is None:
-                gnode.value = {}
-            gnode.require_map("a mapping of gain names to values")
-            if not info.gains and gnode.value:
-                raise self.err(gnode, f"method {method} takes no gains under design.gains")
-            gnode.check_keys(info.gains)
-            for gname, gval in gnode.value.items():
-                self.gain(gval, gname)
-        canc_node = design.get("cancellation")
-        cancellation = "full"
-        if canc_node is not None:
-            cancellation = canc_node.value
-            if cancellation not in ("full", "selective"):
-                raise self.err(canc_node, f"cancellation must be 'full' or 'selective', got "
-                                          f"{describe(cancellation)}")
+        self.method = METHODS[method]
+        self.kind = self.method.kind
+        design.check_keys(self.method.keys)
+        return design
 
-        mechanical = info.kind == "mechanical"
-        has_coords = root.get("coordinates") is not None
-        if mechanical:
+    def check_plant_kind(self) -> None:
+        """A mechanical method takes coordinates and energies; the others states/dynamics."""
+        root, method = self.root, self.method.name
+        if self.kind == "mechanical":
             for key in ("states", "dynamics"):
                 if root.get(key) is not None:
                     raise self.err(root.get(key), f"method {method} takes a mechanical plant: give "
                                                   "'coordinates' and energies instead of '"
                                                   f"{key}'")
-            if not has_coords:
+            if root.get("coordinates") is None:
                 raise root.missing("coordinates")
         else:
             for key in ("coordinates", "kinetic_energy", "potential_energy", "inertia_matrix"):
                 if root.get(key) is not None:
-                    raise self.err(root.get(key), f"'{key}' belongs to mechanical plants "
-                                                  f"(methods robot_pd, robot_adaptive), not {method}")
+                    raise self.err(root.get(key), f"'{key}' belongs to mechanical plants (methods "
+                                                  f"robot_pd, robot_adaptive), not {method}")
             for key in ("states", "dynamics"):
                 if root.get(key) is None:
                     raise root.missing(key)
 
-        # names
-        coordinates = velocities = ()
-        if mechanical:
-            cnames = self.name_list(root.get("coordinates"), "coordinate")
-            coordinates = tuple(sp.Symbol(n, real=True) for n in cnames)
-            vel = []
-            for n in cnames:
-                vn = f"{n}_dot"
-                if vn in self.declared:
-                    raise self.err(root.get("coordinates"), f"velocity name '{vn}' clashes with a declared name")
-                self.declared[vn] = "coordinates"
-                vel.append(sp.Symbol(vn, real=True))
-            velocities = tuple(vel)
-            states = coordinates + velocities
-        else:
-            snames = self.name_list(root.get("states"), "state")
-            states = tuple(sp.Symbol(n, real=True) for n in snames)
-        inames = self.name_list(root.get("inputs"), "input")
-        inputs = tuple(sp.Symbol(n, real=True) for n in inames)
-        if mechanical and len(inputs) != len(coordinates):
-            raise self.err(root.get("inputs"), f"a mechanical plant takes one generalised force per "
-                                               f"coordinate: {len(coordinates)} coordinates, "
-                                               f"{len(inputs)} inputs")
-        parameters = self.parameters(root.get("parameters"))
-        known = {p.symbol: p.value for p in parameters if not p.unknown}
-        names = {s.name: s for s in states + inputs}
-        names.update({p.name: p.symbol for p in parameters})
-        hint = "declare it under states, inputs or parameters"
-        no_t = {"t": T_ONLY}
+    def coordinates(self):
+        """The coordinates q and their velocities q_dot (declared as names)."""
+        cnode = self.root.get("coordinates")
+        cnames = self.name_list(cnode, "coordinate")
+        vel = []
+        for n in cnames:
+            vn = f"{n}_dot"
+            if vn in self.declared:
+                raise self.err(cnode, f"velocity name '{vn}' clashes with a declared name")
+            self.declared[vn] = "coordinates"
+            vel.append(sp.Symbol(vn, real=True))
+        return tuple(sp.Symbol(n, real=True) for n in cnames), tuple(vel)
 
-        dynamics = None
-        kinetic = potential = inertia = None
-        if not mechanical:
-            dnode = root.get("dynamics")
-            dnode.require_map("a mapping: one expression per state")
-            dnode.check_keys([s.name for s in states], required=[s.name for s in states])
-            dyn = []
-            for s in states:
-                node = dnode.get(s.name)
-                e = self.expr(node, names, hint, no_t)
-                dyn.append(e.xreplace(known))
-            dynamics = tuple(dyn)
-        else:
-            q_names = dict(names)
-            ke = root.get("kinetic_energy")
-            pe = root.get("potential_energy")
-            im = root.get("inertia_matrix")
-            if ke is None and im is None:
-                raise self.err(root, "a mechanical plant needs 'kinetic_energy' or 'inertia_matrix'")
-            if ke is not None and im is not None:
-                raise self.err(im, "give either 'kinetic_energy' or 'inertia_matrix', not both")
-            if pe is None:
-                raise root.missing("potential_energy")
-            no_u = {k: v for k, v in q_names.items() if v not in inputs}
-            why = dict(no_t)
-            why.update({s.name: "the energies and the inertia matrix cannot depend on the inputs"
-                        for s in inputs})
-            why_pos = dict(why)
-            why_pos.update({s.name: "this expression depends on the coordinates (and parameters) "
-                                    "only, not on the velocities" for s in velocities})
-            if ke is not None:
-                kinetic = self.expr(ke, no_u, hint, why).xreplace(known)
-            if im is not None:
-                rows = im.require_seq("a list of rows")
-                n = len(coordinates)
-                if len(rows) != n:
-                    raise self.err(im, f"the inertia matrix needs {n} rows, got {len(rows)}")
-                mat = []
-                no_vel = {k: v for k, v in no_u.items() if v not in velocities}
-                for row in rows:
-                    cells = row.require_seq("a row (a list of expressions)")
-                    if len(cells) != n:
-                        raise self.err(row, f"each row needs {n} entries, got {len(cells)}")
-                    mat.append([self.expr(c, no_vel, hint, why_pos).xreplace(known) for c in cells])
-                inertia = sp.Matrix(mat)
-                for i in range(n):
-                    for j in range(i + 1, n):
-                        if sp.expand(inertia[i, j] - inertia[j, i]) != 0:
-                            raise self.err(rows[i].value[j], f"the inertia matrix must be "
-                                           f"symmetric: entry [{i + 1}][{j + 1}] = {inertia[i, j]} "
-                                           f"differs from entry [{j + 1}][{i + 1}] = "
-                                           f"{inertia[j, i]}")
-            no_vel = {k: v for k, v in no_u.items() if v not in velocities}
-            potential = self.expr(pe, no_vel, hint, why_pos).xreplace(known)
+    def dynamics(self, states, names, known) -> tuple:
+        """x' = f(x, u, θ), one expression per state, known parameters replaced."""
+        dnode = self.root.get("dynamics")
+        dnode.require_map("a mapping: one expression per state")
+        dnode.check_keys([s.name for s in states], required=[s.name for s in states])
+        return tuple(expression(dnode.get(s.name), names, HINT, {"t": T_ONLY}).xreplace(known)
+                     for s in states)
 
-        output, outputs = None, ()
-        onode = root.get("output")
-        if onode is not None:
-            if mechanical:
-                raise self.err(onode, "mechanical plants track every coordinate; give the reference "
-                                      "per coordinate under simulation.reference instead of 'output'")
-            items = onode.value if onode.is_seq else [onode]
-            if onode.is_seq and not items:
-                raise self.err(onode, "output: an empty list; omit the key to regulate")
-            for item in items:
-                if not isinstance(item.value, str) or item.value not in [s.name for s in states]:
-                    raise self.err(item, f"output must be one of the states "
-                                         f"({', '.join(s.name for s in states)}), got "
-                                         f"{describe(item.value)} (several outputs: a list of "
-                                         f"states)")
-            outputs = tuple(names[i.value] for i in items)
-            if len(set(outputs)) != len(outputs):
-                raise self.err(onode, "output names a state twice")
-            if len(outputs) > 1 and method not in MULTI_OUTPUT:
-                raise self.err(onode, f"method {method} tracks one output; several outputs "
-                                      f"(one per chain) are for {', '.join(MULTI_OUTPUT)}")
-            output = outputs[0]
+    def energies(self, names, inputs, velocities, known, n) -> dict:
+        """kinetic_energy or inertia_matrix (symmetric), and potential_energy."""
+        root = self.root
+        ke, pe, im = (root.get(k) for k in ("kinetic_energy", "potential_energy",
+                                            "inertia_matrix"))
+        if ke is None and im is None:
+            raise self.err(root, "a mechanical plant needs 'kinetic_energy' or 'inertia_matrix'")
+        if ke is not None and im is not None:
+            raise self.err(im, "give either 'kinetic_energy' or 'inertia_matrix', not both")
+        if pe is None:
+            raise root.missing("potential_energy")
+        no_u = {k: v for k, v in names.items() if v not in inputs}
+        no_vel = {k: v for k, v in no_u.items() if v not in velocities}
+        why = {"t": T_ONLY}
+        why.update({s.name: "the energies and the inertia matrix cannot depend on the inputs"
+                    for s in inputs})
+        why_pos = dict(why)
+        why_pos.update({s.name: "this expression depends on the coordinates (and parameters) "
+                                "only, not on the velocities" for s in velocities})
+        out = dict(kinetic_energy=None, inertia_matrix=None)
+        if ke is not None:
+            out["kinetic_energy"] = expression(ke, no_u, HINT, why).xreplace(known)
+        if im is not None:
+            out["inertia_matrix"] = self.inertia_matrix(im, no_vel, why_pos, known, n)
+        out["potential_energy"] = expression(pe, no_vel, HINT, why_pos).xreplace(known)
+        return out
 
-        plant_kw = dict(
-            name=name, description=description, file=self.file, sha256=self.sha,
-            kind=info.kind, states=states, inputs=inputs, parameters=parameters,
-            dynamics=dynamics, output=output, outputs=outputs, method=method,
-            cancellation=cancellation,
-            design_node=design, root=root, coordinates=coordinates, velocities=velocities,
-            kinetic_energy=kinetic, potential_energy=potential, inertia_matrix=inertia)
-        snode = root.get("simulation")
-        if snode is not None:
-            plant_kw["simulation"] = self.simulation(snode, states, parameters, coordinates, names,
-                                                      outputs)
-        return Plant(**plant_kw)
+    def inertia_matrix(self, im, names, why, known, n) -> sp.Matrix:
+        rows = im.require_seq("a list of rows")
+        if len(rows) != n:
+            raise self.err(im, f"the inertia matrix needs {n} rows, got {len(rows)}")
+        mat = []
+        for row in rows:
+            cells = row.require_seq("a row (a list of expressions)")
+            if len(cells) != n:
+                raise self.err(row, f"each row needs {n} entries, got {len(cells)}")
+            mat.append([expression(c, names, HINT, why).xreplace(known) for c in cells])
+        inertia = sp.Matrix(mat)
+        for i in range(n):
+            for j in range(i + 1, n):
+                if sp.expand(inertia[i, j] - inertia[j, i]) != 0:
+                    raise self.err(rows[i].value[j], f"the inertia matrix must be "
+                                   f"symmetric: entry [{i + 1}][{j + 1}] = {inertia[i, j]} "
+                                   f"differs from entry [{j + 1}][{i + 1}] = "
+                                   f"{inertia[j, i]}")
+        return inertia
 
-    def gain(self, node: YNode, name: str) -> None:
-        """Shape and sign of a gain: a number, a list of numbers or a square list of rows.
-
-        The design module reads the values (lyapgen.design.gains); this refuses what no
-        method accepts, so that the message comes before any design work.
-        """
-        def positive(item):
-            v = self.number(item, f"gain {name}: a number")
-            if not v > 0:
-                raise self.err(item, f"gain {name} must be positive, got {v}")
-
-        if node.is_map:
-            raise self.err(node, f"gain {name} must be a number or a list, got a mapping")
-        if not node.is_seq:
-            positive(node)
-            return
-        items = node.value
-        if not items:
-            raise self.err(node, f"gain {name} is an empty list")
-        rows = [i for i in items if i.is_seq]
-        if not rows:
-            for item in items:
-                positive(item)
-            return
-        if name == "c":
-            raise self.err(node, "gain c is one value per step: a number or a list of numbers")
-        if len(rows) != len(items):
-            raise self.err(node, f"gain {name} mixes numbers and rows; give a list of numbers "
-                                 "(a diagonal) or a list of rows (a matrix)")
-        for i, row in enumerate(items):
-            if len(row.value) != len(items):
-                raise self.err(row, f"gain {name} must be a square matrix: {len(items)} rows, "
-                                    f"but row {i + 1} has {len(row.value)} entries")
-            for cell in row.value:
-                self.number(cell, f"gain {name}: a number in each entry")
-            if not self.number(row.value[i]) > 0:
-                raise self.err(row.value[i], f"gain {name} must be positive definite, but its "
-                                             f"diagonal entry [{i + 1}][{i + 1}] is not positive")
+    def outputs(self, states, names) -> tuple:
+        """The tracked states (``output``: one state or a list), () to regulate x to 0."""
+        onode = self.root.get("output")
+        if onode is None:
+            return ()
+        if self.kind == "mechanical":
+            raise self.err(onode, "mechanical plants track every coordinate; give the reference "
+                                  "per coordinate under simulation.reference instead of 'output'")
+        items = onode.value if onode.is_seq else [onode]
+        if onode.is_seq and not items:
+            raise self.err(onode, "output: an empty list; omit the key to regulate")
+        for item in items:
+            if not isinstance(item.value, str) or item.value not in [s.name for s in states]:
+                raise self.err(item, f"output must be one of the states "
+                                     f"({', '.join(s.name for s in states)}), got "
+                                     f"{describe(item.value)} (several outputs: a list of "
+                                     f"states)")
+        outputs = tuple(names[i.value] for i in items)
+        if len(set(outputs)) != len(outputs):
+            raise self.err(onode, "output names a state twice")
+        method = self.method.name
+        if len(outputs) > 1 and method not in MULTI_OUTPUT:
+            raise self.err(onode, f"method {method} tracks one output; several outputs "
+                                  f"(one per chain) are for {', '.join(MULTI_OUTPUT)}")
+        return outputs
 
     def parameters(self, node) -> tuple:
         if node is None:
@@ -422,14 +377,14 @@ class _Reader:
                     items = bnode.require_seq("a list [lower, upper]")
                     if len(items) != 2:
                         raise self.err(bnode, "bounds must be [lower, upper]")
-                    lo, hi = (self.number(i) for i in items)
+                    lo, hi = (number(i) for i in items)
                     if not lo < hi:
                         raise self.err(bnode, f"bounds must satisfy lower < upper, got [{lo}, {hi}]")
                     if sign == "positive" and hi <= 0 or sign == "negative" and lo >= 0:
                         raise self.err(bnode, f"bounds [{lo}, {hi}] contradict sign: {sign}")
                     bounds = (lo, hi)
                 nnode = pnode.get("nominal")
-                nominal = sp.Integer(0) if nnode is None else self.number(nnode)
+                nominal = sp.Integer(0) if nnode is None else number(nnode)
                 vnode = pnode.get("value")
                 value = None
                 if unknown:
@@ -439,7 +394,7 @@ class _Reader:
                 else:
                     if vnode is None:
                         raise pnode.missing("value")
-                    value = self.number(vnode)
+                    value = number(vnode)
                     for k in ("nominal", "bounds", "sign"):
                         if pnode.get(k) is not None:
                             raise self.err(pnode.get(k), f"'{k}' is for unknown parameters")
@@ -457,7 +412,7 @@ class _Reader:
                 sym = sp.Symbol(pname, **assumptions)
                 params.append(Parameter(pname, sym, unknown, value, nominal, sign, bounds))
             else:
-                value = self.number(pnode, f"parameter {pname}: a number (a known constant) or a "
+                value = number(pnode, f"parameter {pname}: a number (a known constant) or a "
                                            "mapping (unknown: true, nominal: ...)")
                 params.append(Parameter(pname, sp.Symbol(pname, real=True), False, value))
         return tuple(params)
@@ -482,7 +437,7 @@ class _Reader:
                                              "the true values of the unknown ones"))
             pnode.check_keys(list(unknown))
             for k, v in pnode.value.items():
-                true[unknown[k].symbol] = self.number(v, f"the true value of {k} (a number)")
+                true[unknown[k].symbol] = number(v, f"the true value of {k} (a number)")
                 p = unknown[k]
                 if p.sign == "positive" and true[p.symbol] <= 0 or \
                         p.sign == "negative" and true[p.symbol] >= 0:
@@ -498,13 +453,13 @@ class _Reader:
         if len(items) != len(states):
             raise self.err(x0n, f"x0 needs {len(states)} values (one per state "
                                 f"{', '.join(s.name for s in states)}), got {len(items)}")
-        x0 = tuple(self.number(i) for i in items)
+        x0 = tuple(number(i) for i in items)
         xi0 = None
         xin = node.get("xi0")
         if xin is not None and xin.value is not None:
-            xi0 = tuple(self.number(i) for i in xin.require_seq("a list or null"))
+            xi0 = tuple(number(i) for i in xin.require_seq("a list or null"))
         tfn = node.get("t_final")
-        t_final = self.number(tfn)
+        t_final = number(tfn)
         if t_final <= 0:
             raise self.err(tfn, "t_final must be positive")
         if t_final > MAX_T_FINAL:
@@ -516,24 +471,24 @@ class _Reader:
             if coordinates:
                 rnode.require_map("a mapping: one expression in t per coordinate")
                 rnode.check_keys([c.name for c in coordinates], required=[c.name for c in coordinates])
-                reference = tuple(self.expr(rnode.get(c.name), {"t": t}, "a reference may use only t")
+                reference = tuple(expression(rnode.get(c.name), {"t": t}, "a reference may use only t")
                                   for c in coordinates)
             elif len(outputs) > 1:
                 out = [o.name for o in outputs]
                 rnode.require_map(f"a mapping: one expression in t per output ({', '.join(out)})")
                 rnode.check_keys(out, required=out)
-                reference = tuple(self.expr(rnode.get(o), {"t": t}, "a reference may use only t")
+                reference = tuple(expression(rnode.get(o), {"t": t}, "a reference may use only t")
                                   for o in out)
             else:
                 if rnode.is_map:
                     raise self.err(rnode, "expected one expression in t (a mapping is for "
                                           "several outputs, one per output, or for mechanical "
                                           "plants, one per coordinate)")
-                reference = self.expr(rnode, {"t": t}, "a reference may use only t")
+                reference = expression(rnode, {"t": t}, "a reference may use only t")
         disturbance = None
         dnode = node.get("disturbance")
         if dnode is not None:
             dn = {s.name: names[s.name] for s in states}
             dn["t"] = t
-            disturbance = self.expr(dnode, dn, "a disturbance may use the states and t")
-        return SimulationSpec(true, x0, xi0, t_final, reference, disturbance, node)
+            disturbance = expression(dnode, dn, "a disturbance may use the states and t")
+        return SimulationSpec(true, x0, xi0, t_final, reference, disturbance)

@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Mapping, Optional
 
 import sympy as sp
 
 from ..errors import DesignError, Problem
-from .yamlsrc import YNode
+from .options import DesignOptions
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,6 @@ class SimulationSpec:
     t_final: sp.Rational
     reference: Optional[object]  # Expr in t; for mechanical plants a tuple, one per coordinate
     disturbance: Optional[sp.Expr]
-    node: YNode = field(repr=False, compare=False, default=None)
 
 
 @dataclass(frozen=True)
@@ -43,6 +42,10 @@ class Plant:
     order. Mechanical plants (``kind == "mechanical"``) have ``dynamics = None``
     and carry ``coordinates``, ``velocities`` and the energies instead; their
     state vector is ``coordinates + velocities``.
+
+    ``options`` are the typed ``design:`` options (:mod:`lyapgen.plant.options`);
+    ``lines`` maps every dotted path of the file (``dynamics.x1``,
+    ``design.gains.c[1]``) to its line, for errors located at a key.
     """
 
     name: str
@@ -56,9 +59,8 @@ class Plant:
     dynamics: Optional[tuple]
     output: Optional[sp.Symbol]
     method: str
-    cancellation: str
-    design_node: YNode = field(repr=False)
-    root: YNode = field(repr=False)
+    options: DesignOptions = field(repr=False)
+    lines: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
     simulation: Optional[SimulationSpec] = None
     coordinates: tuple = ()
     velocities: tuple = ()
@@ -87,19 +89,13 @@ class Plant:
                 return p
         raise KeyError(name)
 
-    def node(self, dotted: str) -> Optional[YNode]:
-        """The YAML node at a dotted path (``dynamics.x1``), or None."""
-        node = self.root
-        for part in dotted.split("."):
-            if node is None or not node.is_map:
-                return None
-            node = node.get(part)
-        return node
-
     def line(self, dotted: str) -> Optional[int]:
         """The line of the key at a dotted path (for a block value, its key's line)."""
-        node = self.node(dotted)
-        return node.head_line if node is not None else None
+        return self.lines.get(dotted)
+
+    def error(self, dotted: str, message: str) -> DesignError:
+        """A DesignError located at the key ``dotted`` (``dynamics.x1``, ``output``)."""
+        return DesignError(Problem(self.file, dotted, self.line(dotted), message))
 
     def names(self) -> dict:
         """Every symbol a dynamics expression may use, by name."""
@@ -111,4 +107,4 @@ class Plant:
 
 def design_error(plant: Plant, key: str, message: str) -> DesignError:
     """A DesignError located at the YAML key ``key`` (dotted path) of ``plant``'s file."""
-    return DesignError(Problem(plant.file, key, plant.line(key), message))
+    return plant.error(key, message)

@@ -225,7 +225,7 @@ def _mat(flat, rows):
 
 
 def _strict_findings(doc, design, nt):
-    from ..plant.structure import strict_feedback
+    from ..design.structure import strict_feedback
     plant = design.plant
     adaptive = design.method != "backstepping"
     try:
@@ -474,17 +474,8 @@ def _proof_section(doc, design, report, timings):
 
 # ---------------------------------------------------------------------------- 6. gains
 def _defaulted(design, gain) -> bool:
-    flag = getattr(gain, "defaulted", None)
-    if flag is not None:
-        return bool(flag)
-    node = design.plant.design_node.get("gains")
-    if node is None or not node.is_map:
-        return True
-    keys = [str(k) for k in node.value] if isinstance(node.value, dict) else []
-    for key in keys:
-        if re.fullmatch(re.escape(key) + r"(\d+|_\d+_\d+)?", gain.name):
-            return False
-    return True
+    """True if the plant file does not give the gain (lyapgen.design.gains records it)."""
+    return gain.defaulted
 
 
 def _gains_section(doc, design, nt):

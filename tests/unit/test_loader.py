@@ -127,8 +127,8 @@ def test_yaml_strings_that_are_numbers_work():
     assert p.parameter("theta").nominal == sp.Rational(1, 2)
     assert p.dynamics[1] == 2 * p.inputs[0]
     assert p.simulation.t_final == 20
-    gains = p.design_node.get("gains").get("gamma")
-    assert gains.value == "1e-3"
+    gamma = p.options.gains.get("gamma")
+    assert gamma.form == "scalar" and gamma.value == sp.Rational(1, 1000)
 
 
 def test_known_parameter_forms():

@@ -1,0 +1,45 @@
+"""The strict-feedback methods as the method table names them: one chain
+(:mod:`lyapgen.design.strict_feedback`) or, for several inputs, triangular chains
+(:mod:`lyapgen.design.triangular`, eq. 143).
+
+A single-input plant refused by the one-chain design gets a hint when it would fit
+the triangular form with its inputs reordered (:func:`triangular.order_hint`).
+"""
+from __future__ import annotations
+
+from ..errors import DesignError, Problem
+from ..plant.model import Plant
+from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
+from . import strict_feedback, triangular
+from .result import Design
+
+
+def _run(name: str, plant: Plant, options) -> Design:
+    adaptive = name != "backstepping"
+    options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
+    if len(plant.inputs) > 1:
+        return getattr(triangular, name)(plant, options)
+    try:
+        return getattr(strict_feedback, name)(plant, options)
+    except DesignError as exc:
+        hint = triangular.order_hint(plant, name)
+        if hint is None:
+            raise
+        p = exc.problems[0]
+        raise DesignError((Problem(p.file, p.path, p.line, p.message + "; " + hint),)
+                          + exc.problems[1:]) from None
+
+
+def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
+    """Backstepping (THEORY §1): one chain, or triangular chains for several inputs."""
+    return _run("backstepping", plant, options)
+
+
+def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
+    """Adaptive backstepping, one estimate per step (THEORY §2): one chain or triangular."""
+    return _run("adaptive_backstepping", plant, options)
+
+
+def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
+    """Tuning functions, one estimate of θ (THEORY §3): one chain or triangular."""
+    return _run("tuning_functions", plant, options)
