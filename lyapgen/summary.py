@@ -18,6 +18,18 @@ def _display(e):
     return e.xreplace(rep) if rep else e
 
 
+def _gain_lines(gains) -> list:
+    """``gains: c1 = 2 (default), gamma = 1/2``: every gain used, the defaulted ones marked."""
+    if not gains:
+        return ["  gains: none (GAINS is empty)"]
+    items = [f"{g.name} = {g.default}" + (" (default)" if g.defaulted else "") for g in gains]
+    defaulted = sum(g.defaulted for g in gains)
+    tail = ("all defaulted" if defaulted == len(gains) else
+            "none defaulted" if not defaulted else f"{defaulted} of {len(gains)} defaulted")
+    text = f"gains ({tail}): " + ", ".join(items)
+    return ["  " + line for line in textwrap.wrap(text, 96, subsequent_indent="  ")]
+
+
 def design_summary(design, result, report=None) -> str:
     plant = design.plant
     lines = [f"lyapgen design {plant.name}: method {design.method}, {len(design.states)} states, "
@@ -27,6 +39,7 @@ def design_summary(design, result, report=None) -> str:
                      f"{', '.join(s.name for s in design.controller_states)}")
     if design.reference:
         lines.append(f"  reference r: {', '.join(s.name for s in design.reference)}")
+    lines.extend(_gain_lines(design.gains))
     lines.append(f"  V  = {_short(_display(design.lyapunov))}")
     vdot = design.claim.V_dot + design.claim.slack_sum
     verdict = report.verdict() if report is not None else "claimed, not verified"
