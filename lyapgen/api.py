@@ -118,7 +118,7 @@ def _as_design(obj) -> "Design":
     return obj if isinstance(obj, Design) else design(obj)
 
 
-def design(plant: Union["Plant", PathLike]) -> "Design":
+def design(plant: Union["Plant", PathLike], options=None) -> "Design":
     """Derive the controller, its Lyapunov function and its claim about V'.
 
     Parameters
@@ -126,6 +126,9 @@ def design(plant: Union["Plant", PathLike]) -> "Design":
     plant : Plant or str or path-like
         A plant from :func:`load_plant` / :func:`plant_from_text`, or the path of
         a plant file. The method is the file's ``design.method``.
+    options : DesignOptions, optional
+        The typed ``design:`` options (:mod:`lyapgen.plant.options`); default the
+        plant's own (``plant.options``).
 
     Returns
     -------
@@ -154,7 +157,7 @@ def design(plant: Union["Plant", PathLike]) -> "Design":
       gains: c1=2, c2=2, c3=2, gamma=1>
     """
     from .design import design as _design
-    return _design(_as_plant(plant))
+    return _design(_as_plant(plant), options)
 
 
 def verify(design: "Design", *, points: int = 4, seed: int = 0) -> "ProofReport":
