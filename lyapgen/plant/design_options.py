@@ -13,9 +13,22 @@ from typing import Callable, Optional
 
 import sympy as sp
 
-from .options import (MODIFICATIONS, Adaptation, Cancellation, Damping, DesignOptions, Expression,
-                      Gains, Nominal, Numbers, Origin, ReferenceModel, Setpoint, Uncertainty,
-                      Weights)
+from .options import (
+    MODIFICATIONS,
+    Adaptation,
+    Cancellation,
+    Damping,
+    DesignOptions,
+    Expression,
+    Gains,
+    Nominal,
+    Numbers,
+    Origin,
+    ReferenceModel,
+    Setpoint,
+    Uncertainty,
+    Weights,
+)
 from .read import expression, number, positive
 from .yamlsrc import YNode, describe
 

@@ -12,10 +12,9 @@ import sympy as sp
 
 from lyapgen.design import design, design_function
 from lyapgen.errors import DesignError, PlantError
-from lyapgen.plant import plant_from_text
 from lyapgen.plant import options as o
+from lyapgen.plant import plant_from_text
 from lyapgen.plant.methods import METHODS
-
 from tests.unit.test_loader import BASE, MECH, edit, refuse
 
 SF = edit(BASE, "    gamma: 1.0\n", "    gamma: 1.0\n{extra}")     # tuning_functions, 2 states
