@@ -227,3 +227,20 @@ def test_notation_is_the_textbook_s(example_design):
     assert nt.node(da).tex() == r"\frac{\partial \alpha_{1}}{\partial x_{1}}"
     mml = nt.mathml(da)
     assert "<mfrac>" in mml and "&" not in mml.replace("&#", "")
+
+
+def test_a_failed_proof_is_reported_as_failed():
+    d = run_design(load_plant(str(ROOT / "examples" / "backstepping3.yaml")))
+    alpha1 = d.quantities["alpha"][0]
+    d.graph.redefine(alpha1, d.graph.definition(alpha1) + d.states[0])     # a wrong law
+    rep = make_report(d, "markdown", simulate=False)
+    assert not rep.passed
+    assert "| V' identity | failed |" in rep.text and "NOT proven" in rep.text
+
+
+def test_timings_only_on_request(example_design):
+    d = example_design("selective")
+    plain = make_report(d, "markdown", simulate=False).text
+    timed = make_report(d, "markdown", simulate=False, timings=True).text
+    assert "| time |" in timed and re.search(r"\| \d+\.\d\d s \|", timed)
+    assert "| time |" not in plain and "--timings" in plain
