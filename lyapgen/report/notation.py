@@ -367,6 +367,12 @@ class _TexPrinter(LatexPrinter):
     def _print_Float(self, expr):
         return _short_float(expr)
 
+    def _print_Pow(self, expr):
+        if _compound_power(self._notation, expr):
+            base = self._notation.node(expr.base).tex()
+            return r"\left(" + base + r"\right)^{" + self._print(expr.exp) + "}"
+        return super()._print_Pow(expr)
+
 
 class _MathMLPrinter(MathMLPresentationPrinter):
     def __init__(self, notation: Notation):
@@ -379,6 +385,14 @@ class _MathMLPrinter(MathMLPresentationPrinter):
     def _print_Float(self, expr):
         return _el(self.dom, "mn", text=_short_float(expr))
 
+    def _print_Pow(self, expr):
+        if _compound_power(self._notation, expr):
+            base = _el(self.dom, "mrow", _el(self.dom, "mo", text="("),
+                       self._notation.node(expr.base).mml(self.dom),
+                       _el(self.dom, "mo", text=")"))
+            return _el(self.dom, "msup", base, self._print(expr.exp))
+        return super()._print_Pow(expr)
+
     def _print_Piecewise(self, expr):
         rows = []
         for e, c in expr.args:
@@ -388,6 +402,15 @@ class _MathMLPrinter(MathMLPresentationPrinter):
                             _el(self.dom, "mtd", cond)))
         table = _el(self.dom, "mtable", *rows, columnalign="left left")
         return _el(self.dom, "mrow", _el(self.dom, "mo", text="{"), table)
+
+
+def _compound_power(notation, expr) -> bool:
+    """A power of a symbol whose display is more than a letter with a subscript
+    (∂α₁/∂x₁, L_gV, |L_gV|², x⁽³⁾): it needs parentheses, (∂α₁/∂x₁)²."""
+    if not (expr.base.is_Symbol and expr.exp.is_Integer and expr.exp > 1):
+        return False
+    node = notation.node(expr.base)
+    return isinstance(node, (Row, Frac)) or (isinstance(node, Scripts) and node.sup is not None)
 
 
 def _short_float(f) -> str:
