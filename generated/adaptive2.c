@@ -6,7 +6,8 @@
  */
 /* adaptive2: adaptive_backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_i z_i²
  * Total ops: 99 (control 27, xi_dot 25, lyapunov 47)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,33 @@
 #include "adaptive2.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double adaptive2_default_gains[6] = { 1.5, 1.5, 2.0, 0.5, 0.5, 1.0 };
+static const double adaptive2_default_gains[6] = ADAPTIVE2_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: adaptive2_control and the batch's loop use it. */
+LG_ROW void adaptive2_control_row(double x1, double x2, double a_hat1, double a_hat2,
+                                  double b_hat2, double c1, double c2, double gamma_1_1,
+                                  double *lg_o0)
+{
+    const double phi1_a_ = x1*x1;
+    const double phi2_a_ = sin(x1);
+    const double phi2_b_ = x1*x2;
+    const double alpha1_ = -a_hat1*phi1_a_ - x1*c1;
+    const double z2_ = x2 - alpha1_;
+    const double dphi1_a_dx1_ = 2.0*x1;
+    const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
+    const double w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_;
+    const double dalpha1_da_hat1_ = -phi1_a_;
+    const double alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1;
+    *lg_o0 = alpha2_;
+}
 
 void adaptive2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                        const double *lg_gains, double *lg_u)
@@ -30,17 +56,7 @@ void adaptive2_control(const double *lg_x, const double *lg_xi, const double *lg
     const double c1 = lg_g[0];
     const double c2 = lg_g[1];
     const double gamma_1_1 = lg_g[2];
-    const double phi1_a_ = x1*x1;
-    const double phi2_a_ = sin(x1);
-    const double phi2_b_ = x1*x2;
-    const double alpha1_ = -a_hat1*phi1_a_ - x1*c1;
-    const double z2_ = x2 - alpha1_;
-    const double dphi1_a_dx1_ = 2.0*x1;
-    const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
-    const double w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_;
-    const double dalpha1_da_hat1_ = -phi1_a_;
-    const double alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1;
-    lg_u[0] = alpha2_;
+    adaptive2_control_row(x1, x2, a_hat1, a_hat2, b_hat2, c1, c2, gamma_1_1, &lg_u[0]);
 }
 
 void adaptive2_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -126,22 +142,8 @@ void adaptive2_control_batch(size_t lg_count, const double *lg_x, const double *
             lg_in[4][lg_k] = lg_xi[(lg_i + lg_k) * 4 + 3];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double a_hat1 = lg_in[2][lg_k];
-            const double a_hat2 = lg_in[3][lg_k];
-            const double b_hat2 = lg_in[4][lg_k];
-            const double phi1_a_ = x1*x1;
-            const double phi2_a_ = sin(x1);
-            const double phi2_b_ = x1*x2;
-            const double alpha1_ = -a_hat1*phi1_a_ - x1*c1;
-            const double z2_ = x2 - alpha1_;
-            const double dphi1_a_dx1_ = 2.0*x1;
-            const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
-            const double w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_;
-            const double dalpha1_da_hat1_ = -phi1_a_;
-            const double alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1;
-            lg_out[0][lg_k] = alpha2_;
+            adaptive2_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], lg_in[3][lg_k],
+                lg_in[4][lg_k], c1, c2, gamma_1_1, &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -149,5 +151,32 @@ void adaptive2_control_batch(size_t lg_count, const double *lg_x, const double *
     }
     for (; lg_i < lg_count; ++lg_i) {
         adaptive2_control(lg_x + lg_i * 2, lg_xi + lg_i * 4, lg_r, lg_gains, lg_u + lg_i * 1);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void adaptive2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                    double lg_dt, double *lg_u)
+{
+    adaptive2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[ADAPTIVE2_N_CONTROLLER_STATES], lg_k2[ADAPTIVE2_N_CONTROLLER_STATES];
+        double lg_k3[ADAPTIVE2_N_CONTROLLER_STATES], lg_k4[ADAPTIVE2_N_CONTROLLER_STATES];
+        double lg_s[ADAPTIVE2_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        adaptive2_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < ADAPTIVE2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        adaptive2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < ADAPTIVE2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        adaptive2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < ADAPTIVE2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        adaptive2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < ADAPTIVE2_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

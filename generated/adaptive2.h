@@ -26,6 +26,14 @@ extern "C" {
 #define ADAPTIVE2_N_REFERENCE 0
 #define ADAPTIVE2_N_PARAMETERS 2
 #define ADAPTIVE2_N_GAINS 6
+/* The floating-point type of every argument: double (double precision). */
+#define ADAPTIVE2_REAL double
+
+/* Initialisers, e.g. double gains[ADAPTIVE2_N_GAINS] = ADAPTIVE2_DEFAULT_GAINS;
+ * (c1, c2, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2) */
+#define ADAPTIVE2_DEFAULT_GAINS { 1.5, 1.5, 2.0, 0.5, 0.5, 1.0 }
+/* double xi[ADAPTIVE2_N_CONTROLLER_STATES] = ADAPTIVE2_XI0; (nominal estimates: a_hat1, b_hat1, a_hat2, b_hat2) */
+#define ADAPTIVE2_XI0 { 0.0, 0.0, 0.0, 0.0 }
 
 void adaptive2_control(const double *x, const double *xi, const double *r,
                        const double *gains, double *u);
@@ -35,6 +43,13 @@ void adaptive2_control_batch(size_t count, const double *x, const double *xi,
                              const double *r, const double *gains, double *u);
 double adaptive2_lyapunov(const double *x, const double *xi, const double *r,
                           const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void adaptive2_step(const double *x, double *xi, const double *r, const double *gains,
+                    double dt, double *u);
 
 #ifdef __cplusplus
 }

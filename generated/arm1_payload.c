@@ -6,7 +6,8 @@
  */
 /* arm1_payload: robot_adaptive controller. Claim (proven by lyapgen verify): V' = -sᵀ K s ≤ 0
  * Total ops: 54 (control 22, xi_dot 16, lyapunov 16)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,31 @@
 #include "arm1_payload.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double arm1_payload_default_gains[3] = { 5.0, 4.0, 5.0 };
+static const double arm1_payload_default_gains[3] = ARM1_PAYLOAD_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: arm1_payload_control and the batch's loop use it. */
+LG_ROW void arm1_payload_control_row(double q1, double q1_dot, double mp_hat, double q1_d,
+                                     double q1_d_d1, double q1_d_d2, double Lambda, double K,
+                                     double *lg_o0)
+{
+    const double e1_ = q1 - q1_d;
+    const double qr1_d1_ = q1_d_d1 - e1_*Lambda;
+    const double qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1);
+    const double s1_ = q1_dot - qr1_d1_;
+    const double cse0_ = sin(q1);
+    const double Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0;
+    const double Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0;
+    const double u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K;
+    *lg_o0 = u1_;
+}
 
 void arm1_payload_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                           const double *lg_gains, double *lg_u)
@@ -29,15 +53,7 @@ void arm1_payload_control(const double *lg_x, const double *lg_xi, const double 
     const double q1_d_d2 = lg_r[2];
     const double Lambda = lg_g[0];
     const double K = lg_g[1];
-    const double e1_ = q1 - q1_d;
-    const double qr1_d1_ = q1_d_d1 - e1_*Lambda;
-    const double qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1);
-    const double s1_ = q1_dot - qr1_d1_;
-    const double cse0_ = sin(q1);
-    const double Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0;
-    const double Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0;
-    const double u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K;
-    lg_u[0] = u1_;
+    arm1_payload_control_row(q1, q1_dot, mp_hat, q1_d, q1_d_d1, q1_d_d2, Lambda, K, &lg_u[0]);
 }
 
 void arm1_payload_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -102,21 +118,8 @@ void arm1_payload_control_batch(size_t lg_count, const double *lg_x, const doubl
             lg_in[5][lg_k] = lg_r[(lg_i + lg_k) * 3 + 2];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double q1 = lg_in[0][lg_k];
-            const double q1_dot = lg_in[1][lg_k];
-            const double mp_hat = lg_in[2][lg_k];
-            const double q1_d = lg_in[3][lg_k];
-            const double q1_d_d1 = lg_in[4][lg_k];
-            const double q1_d_d2 = lg_in[5][lg_k];
-            const double e1_ = q1 - q1_d;
-            const double qr1_d1_ = q1_d_d1 - e1_*Lambda;
-            const double qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1);
-            const double s1_ = q1_dot - qr1_d1_;
-            const double cse0_ = sin(q1);
-            const double Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0;
-            const double Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0;
-            const double u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K;
-            lg_out[0][lg_k] = u1_;
+            arm1_payload_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], lg_in[3][lg_k],
+                lg_in[4][lg_k], lg_in[5][lg_k], Lambda, K, &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -124,5 +127,32 @@ void arm1_payload_control_batch(size_t lg_count, const double *lg_x, const doubl
     }
     for (; lg_i < lg_count; ++lg_i) {
         arm1_payload_control(lg_x + lg_i * 2, lg_xi + lg_i * 1, lg_r + lg_i * 3, lg_gains, lg_u + lg_i * 1);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void arm1_payload_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                       double lg_dt, double *lg_u)
+{
+    arm1_payload_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[ARM1_PAYLOAD_N_CONTROLLER_STATES], lg_k2[ARM1_PAYLOAD_N_CONTROLLER_STATES];
+        double lg_k3[ARM1_PAYLOAD_N_CONTROLLER_STATES], lg_k4[ARM1_PAYLOAD_N_CONTROLLER_STATES];
+        double lg_s[ARM1_PAYLOAD_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        arm1_payload_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < ARM1_PAYLOAD_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        arm1_payload_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < ARM1_PAYLOAD_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        arm1_payload_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < ARM1_PAYLOAD_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        arm1_payload_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < ARM1_PAYLOAD_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define ARM1_PAYLOAD_N_REFERENCE 3
 #define ARM1_PAYLOAD_N_PARAMETERS 1
 #define ARM1_PAYLOAD_N_GAINS 3
+/* The floating-point type of every argument: double (double precision). */
+#define ARM1_PAYLOAD_REAL double
+
+/* Initialisers, e.g. double gains[ARM1_PAYLOAD_N_GAINS] = ARM1_PAYLOAD_DEFAULT_GAINS;
+ * (Lambda, K, gamma) */
+#define ARM1_PAYLOAD_DEFAULT_GAINS { 5.0, 4.0, 5.0 }
+/* double xi[ARM1_PAYLOAD_N_CONTROLLER_STATES] = ARM1_PAYLOAD_XI0; (nominal estimates: mp_hat) */
+#define ARM1_PAYLOAD_XI0 { 0.0 }
 
 void arm1_payload_control(const double *x, const double *xi, const double *r,
                           const double *gains, double *u);
@@ -35,6 +43,13 @@ void arm1_payload_control_batch(size_t count, const double *x, const double *xi,
                                 const double *r, const double *gains, double *u);
 double arm1_payload_lyapunov(const double *x, const double *xi, const double *r,
                              const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void arm1_payload_step(const double *x, double *xi, const double *r, const double *gains,
+                       double dt, double *u);
 
 #ifdef __cplusplus
 }

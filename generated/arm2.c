@@ -6,7 +6,8 @@
  */
 /* arm2: robot_adaptive controller. Claim (proven by lyapgen verify): V' = -sᵀ K s ≤ 0
  * Total ops: 178 (control 68, xi_dot 68, lyapunov 42)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,29 +15,22 @@
 #include "arm2.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double arm2_default_gains[5] = { 5.0, 5.0, 10.0, 10.0, 2.0 };
+static const double arm2_default_gains[5] = ARM2_DEFAULT_GAINS;
 
-void arm2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
-                  const double *lg_gains, double *lg_u)
+/* The control law for one row, inputs by value: arm2_control and the batch's loop use it. */
+LG_ROW void arm2_control_row(double q1, double q2, double q1_dot, double q2_dot, double m1_hat,
+                             double m2_hat, double q1_d, double q2_d, double q1_d_d1,
+                             double q2_d_d1, double q1_d_d2, double q2_d_d2, double Lambda1,
+                             double Lambda2, double K1, double K2, double *lg_o0, double *lg_o1)
 {
-    const double *lg_g = lg_gains ? lg_gains : arm2_default_gains;
-    const double q1 = lg_x[0];
-    const double q2 = lg_x[1];
-    const double q1_dot = lg_x[2];
-    const double q2_dot = lg_x[3];
-    const double m1_hat = lg_xi[0];
-    const double m2_hat = lg_xi[1];
-    const double q1_d = lg_r[0];
-    const double q2_d = lg_r[1];
-    const double q1_d_d1 = lg_r[2];
-    const double q2_d_d1 = lg_r[3];
-    const double q1_d_d2 = lg_r[4];
-    const double q2_d_d2 = lg_r[5];
-    const double Lambda1 = lg_g[0];
-    const double Lambda2 = lg_g[1];
-    const double K1 = lg_g[2];
-    const double K2 = lg_g[3];
     const double e1_ = q1 - q1_d;
     const double e2_ = q2 - q2_d;
     const double qr1_d1_ = q1_d_d1 - e1_*Lambda1;
@@ -59,8 +53,31 @@ void arm2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
     const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot;
     const double u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1;
     const double u2_ = Y2_2_*m2_hat - s2_*K2;
-    lg_u[0] = u1_;
-    lg_u[1] = u2_;
+    *lg_o0 = u1_;
+    *lg_o1 = u2_;
+}
+
+void arm2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
+                  const double *lg_gains, double *lg_u)
+{
+    const double *lg_g = lg_gains ? lg_gains : arm2_default_gains;
+    const double q1 = lg_x[0];
+    const double q2 = lg_x[1];
+    const double q1_dot = lg_x[2];
+    const double q2_dot = lg_x[3];
+    const double m1_hat = lg_xi[0];
+    const double m2_hat = lg_xi[1];
+    const double q1_d = lg_r[0];
+    const double q2_d = lg_r[1];
+    const double q1_d_d1 = lg_r[2];
+    const double q2_d_d1 = lg_r[3];
+    const double q1_d_d2 = lg_r[4];
+    const double q2_d_d2 = lg_r[5];
+    const double Lambda1 = lg_g[0];
+    const double Lambda2 = lg_g[1];
+    const double K1 = lg_g[2];
+    const double K2 = lg_g[3];
+    arm2_control_row(q1, q2, q1_dot, q2_dot, m1_hat, m2_hat, q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2, Lambda1, Lambda2, K1, K2, &lg_u[0], &lg_u[1]);
 }
 
 void arm2_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -171,42 +188,10 @@ void arm2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi
             lg_in[11][lg_k] = lg_r[(lg_i + lg_k) * 6 + 5];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double q1 = lg_in[0][lg_k];
-            const double q2 = lg_in[1][lg_k];
-            const double q1_dot = lg_in[2][lg_k];
-            const double q2_dot = lg_in[3][lg_k];
-            const double m1_hat = lg_in[4][lg_k];
-            const double m2_hat = lg_in[5][lg_k];
-            const double q1_d = lg_in[6][lg_k];
-            const double q2_d = lg_in[7][lg_k];
-            const double q1_d_d1 = lg_in[8][lg_k];
-            const double q2_d_d1 = lg_in[9][lg_k];
-            const double q1_d_d2 = lg_in[10][lg_k];
-            const double q2_d_d2 = lg_in[11][lg_k];
-            const double e1_ = q1 - q1_d;
-            const double e2_ = q2 - q2_d;
-            const double qr1_d1_ = q1_d_d1 - e1_*Lambda1;
-            const double qr2_d1_ = q2_d_d1 - e2_*Lambda2;
-            const double qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1);
-            const double qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1);
-            const double s1_ = q1_dot - qr1_d1_;
-            const double s2_ = q2_dot - qr2_d1_;
-            const double cse0_ = cos(q1);
-            const double cse1_ = 981.0*cse0_/100.0;
-            const double Y1_1_ = cse1_ + qr1_d2_;
-            const double cse2_ = cos(q2);
-            const double cse3_ = 4.0*cse2_/5.0;
-            const double cse4_ = sin(q2);
-            const double cse5_ = 4.0*cse4_/5.0;
-            const double cse6_ = cse5_*qr2_d1_;
-            const double cse7_ = cse5_*qr1_d1_;
-            const double cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0;
-            const double Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0;
-            const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot;
-            const double u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1;
-            const double u2_ = Y2_2_*m2_hat - s2_*K2;
-            lg_out[0][lg_k] = u1_;
-            lg_out[1][lg_k] = u2_;
+            arm2_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], lg_in[3][lg_k],
+                lg_in[4][lg_k], lg_in[5][lg_k], lg_in[6][lg_k], lg_in[7][lg_k], lg_in[8][lg_k],
+                lg_in[9][lg_k], lg_in[10][lg_k], lg_in[11][lg_k], Lambda1, Lambda2, K1, K2,
+                &lg_out[0][lg_k], &lg_out[1][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
@@ -215,5 +200,32 @@ void arm2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi
     }
     for (; lg_i < lg_count; ++lg_i) {
         arm2_control(lg_x + lg_i * 4, lg_xi + lg_i * 2, lg_r + lg_i * 6, lg_gains, lg_u + lg_i * 2);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void arm2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+               double lg_dt, double *lg_u)
+{
+    arm2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[ARM2_N_CONTROLLER_STATES], lg_k2[ARM2_N_CONTROLLER_STATES];
+        double lg_k3[ARM2_N_CONTROLLER_STATES], lg_k4[ARM2_N_CONTROLLER_STATES];
+        double lg_s[ARM2_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        arm2_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < ARM2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        arm2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < ARM2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        arm2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < ARM2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        arm2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < ARM2_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

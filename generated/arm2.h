@@ -26,6 +26,14 @@ extern "C" {
 #define ARM2_N_REFERENCE 6
 #define ARM2_N_PARAMETERS 2
 #define ARM2_N_GAINS 5
+/* The floating-point type of every argument: double (double precision). */
+#define ARM2_REAL double
+
+/* Initialisers, e.g. double gains[ARM2_N_GAINS] = ARM2_DEFAULT_GAINS;
+ * (Lambda1, Lambda2, K1, K2, gamma) */
+#define ARM2_DEFAULT_GAINS { 5.0, 5.0, 10.0, 10.0, 2.0 }
+/* double xi[ARM2_N_CONTROLLER_STATES] = ARM2_XI0; (nominal estimates: m1_hat, m2_hat) */
+#define ARM2_XI0 { 0.5, 2.0 }
 
 void arm2_control(const double *x, const double *xi, const double *r,
                   const double *gains, double *u);
@@ -35,6 +43,13 @@ void arm2_control_batch(size_t count, const double *x, const double *xi,
                         const double *r, const double *gains, double *u);
 double arm2_lyapunov(const double *x, const double *xi, const double *r,
                      const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void arm2_step(const double *x, double *xi, const double *r, const double *gains,
+               double dt, double *u);
 
 #ifdef __cplusplus
 }

@@ -6,7 +6,8 @@
  */
 /* arm2_pd: robot_pd controller. Claim (proven by lyapgen verify): V' = -q'ᵀ K_D q' ≤ 0
  * Total ops: 59 (control 28, xi_dot 0, lyapunov 31)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,33 @@
 #include "arm2_pd.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double arm2_pd_default_gains[4] = { 60.0, 40.0, 15.0, 10.0 };
+static const double arm2_pd_default_gains[4] = ARM2_PD_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: arm2_pd_control and the batch's loop use it. */
+LG_ROW void arm2_pd_control_row(double q1, double q2, double q1_dot, double q2_dot, double q1_d,
+                                double q2_d, double Kp1, double Kp2, double Kd1, double Kd2,
+                                double *lg_o0, double *lg_o1)
+{
+    const double e1_ = q1 - q1_d;
+    const double e2_ = q2 - q2_d;
+    const double cse0_ = cos(q1);
+    const double cse1_ = 157.0*sin(q1)*sin(q2)/20.0;
+    const double cse2_ = cos(q2);
+    const double G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0;
+    const double G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0;
+    const double u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1;
+    const double u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2;
+    *lg_o0 = u1_;
+    *lg_o1 = u2_;
+}
 
 void arm2_pd_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                      const double *lg_gains, double *lg_u)
@@ -32,17 +58,7 @@ void arm2_pd_control(const double *lg_x, const double *lg_xi, const double *lg_r
     const double Kp2 = lg_g[1];
     const double Kd1 = lg_g[2];
     const double Kd2 = lg_g[3];
-    const double e1_ = q1 - q1_d;
-    const double e2_ = q2 - q2_d;
-    const double cse0_ = cos(q1);
-    const double cse1_ = 157.0*sin(q1)*sin(q2)/20.0;
-    const double cse2_ = cos(q2);
-    const double G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0;
-    const double G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0;
-    const double u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1;
-    const double u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2;
-    lg_u[0] = u1_;
-    lg_u[1] = u2_;
+    arm2_pd_control_row(q1, q2, q1_dot, q2_dot, q1_d, q2_d, Kp1, Kp2, Kd1, Kd2, &lg_u[0], &lg_u[1]);
 }
 
 void arm2_pd_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -102,23 +118,9 @@ void arm2_pd_control_batch(size_t lg_count, const double *lg_x, const double *lg
             lg_in[5][lg_k] = lg_r[(lg_i + lg_k) * 2 + 1];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double q1 = lg_in[0][lg_k];
-            const double q2 = lg_in[1][lg_k];
-            const double q1_dot = lg_in[2][lg_k];
-            const double q2_dot = lg_in[3][lg_k];
-            const double q1_d = lg_in[4][lg_k];
-            const double q2_d = lg_in[5][lg_k];
-            const double e1_ = q1 - q1_d;
-            const double e2_ = q2 - q2_d;
-            const double cse0_ = cos(q1);
-            const double cse1_ = 157.0*sin(q1)*sin(q2)/20.0;
-            const double cse2_ = cos(q2);
-            const double G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0;
-            const double G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0;
-            const double u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1;
-            const double u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2;
-            lg_out[0][lg_k] = u1_;
-            lg_out[1][lg_k] = u2_;
+            arm2_pd_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], lg_in[3][lg_k],
+                lg_in[4][lg_k], lg_in[5][lg_k], Kp1, Kp2, Kd1, Kd2, &lg_out[0][lg_k],
+                &lg_out[1][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
@@ -128,4 +130,12 @@ void arm2_pd_control_batch(size_t lg_count, const double *lg_x, const double *lg
     for (; lg_i < lg_count; ++lg_i) {
         arm2_pd_control(lg_x + lg_i * 4, lg_xi, lg_r + lg_i * 2, lg_gains, lg_u + lg_i * 2);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void arm2_pd_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                  double lg_dt, double *lg_u)
+{
+    arm2_pd_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define ARM2_PD_N_REFERENCE 2
 #define ARM2_PD_N_PARAMETERS 0
 #define ARM2_PD_N_GAINS 4
+/* The floating-point type of every argument: double (double precision). */
+#define ARM2_PD_REAL double
+
+/* Initialisers, e.g. double gains[ARM2_PD_N_GAINS] = ARM2_PD_DEFAULT_GAINS;
+ * (Kp1, Kp2, Kd1, Kd2) */
+#define ARM2_PD_DEFAULT_GAINS { 60.0, 40.0, 15.0, 10.0 }
+/* (static law, no controller state: the initialiser holds one unused element) */
+#define ARM2_PD_XI0 { 0.0 }
 
 void arm2_pd_control(const double *x, const double *xi, const double *r,
                      const double *gains, double *u);
@@ -35,6 +43,13 @@ void arm2_pd_control_batch(size_t count, const double *x, const double *xi,
                            const double *r, const double *gains, double *u);
 double arm2_pd_lyapunov(const double *x, const double *xi, const double *r,
                         const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. This law is static: xi is not read (may be NULL). */
+void arm2_pd_step(const double *x, double *xi, const double *r, const double *gains,
+                  double dt, double *u);
 
 #ifdef __cplusplus
 }

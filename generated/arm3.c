@@ -6,7 +6,8 @@
  */
 /* arm3: robot_adaptive controller. Claim (proven by lyapgen verify): V' = -sᵀ K s ≤ 0
  * Total ops: 603 (control 246, xi_dot 246, lyapunov 111)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,37 +15,24 @@
 #include "arm3.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double arm3_default_gains[5] = { 4.0, 8.0, 6.0, 4.0, 1.0 };
+static const double arm3_default_gains[5] = ARM3_DEFAULT_GAINS;
 
-void arm3_control(const double *lg_x, const double *lg_xi, const double *lg_r,
-                  const double *lg_gains, double *lg_u)
+/* The control law for one row, inputs by value: arm3_control and the batch's loop use it. */
+LG_ROW void arm3_control_row(double q1, double q2, double q3, double q1_dot, double q2_dot,
+                             double q3_dot, double theta1_hat, double I2_hat, double I3_hat,
+                             double m2_hat, double m3_hat, double q1_d, double q2_d, double q3_d,
+                             double q1_d_d1, double q2_d_d1, double q3_d_d1, double q1_d_d2,
+                             double q2_d_d2, double q3_d_d2, double Lambda, double K1, double K2,
+                             double K3, double *lg_o0, double *lg_o1, double *lg_o2)
 {
-    const double *lg_g = lg_gains ? lg_gains : arm3_default_gains;
-    const double q1 = lg_x[0];
-    const double q2 = lg_x[1];
-    const double q3 = lg_x[2];
-    const double q1_dot = lg_x[3];
-    const double q2_dot = lg_x[4];
-    const double q3_dot = lg_x[5];
-    const double theta1_hat = lg_xi[0];
-    const double I2_hat = lg_xi[1];
-    const double I3_hat = lg_xi[2];
-    const double m2_hat = lg_xi[3];
-    const double m3_hat = lg_xi[4];
-    const double q1_d = lg_r[0];
-    const double q2_d = lg_r[1];
-    const double q3_d = lg_r[2];
-    const double q1_d_d1 = lg_r[3];
-    const double q2_d_d1 = lg_r[4];
-    const double q3_d_d1 = lg_r[5];
-    const double q1_d_d2 = lg_r[6];
-    const double q2_d_d2 = lg_r[7];
-    const double q3_d_d2 = lg_r[8];
-    const double Lambda = lg_g[0];
-    const double K1 = lg_g[1];
-    const double K2 = lg_g[2];
-    const double K3 = lg_g[3];
     const double e1_ = q1 - q1_d;
     const double e2_ = q2 - q2_d;
     const double e3_ = q3 - q3_d;
@@ -104,9 +92,40 @@ void arm3_control(const double *lg_x, const double *lg_xi, const double *lg_r,
     const double u1_ = I2_hat*cse0_ + I3_hat*cse1_ + Y1_4_*m2_hat + Y1_5_*m3_hat + qr1_d2_*theta1_hat - s1_*K1;
     const double u2_ = I2_hat*cse0_ + I3_hat*cse1_ + Y2_4_*m2_hat + Y2_5_*m3_hat - s2_*K2;
     const double u3_ = I3_hat*cse1_ + Y3_5_*m3_hat - s3_*K3;
-    lg_u[0] = u1_;
-    lg_u[1] = u2_;
-    lg_u[2] = u3_;
+    *lg_o0 = u1_;
+    *lg_o1 = u2_;
+    *lg_o2 = u3_;
+}
+
+void arm3_control(const double *lg_x, const double *lg_xi, const double *lg_r,
+                  const double *lg_gains, double *lg_u)
+{
+    const double *lg_g = lg_gains ? lg_gains : arm3_default_gains;
+    const double q1 = lg_x[0];
+    const double q2 = lg_x[1];
+    const double q3 = lg_x[2];
+    const double q1_dot = lg_x[3];
+    const double q2_dot = lg_x[4];
+    const double q3_dot = lg_x[5];
+    const double theta1_hat = lg_xi[0];
+    const double I2_hat = lg_xi[1];
+    const double I3_hat = lg_xi[2];
+    const double m2_hat = lg_xi[3];
+    const double m3_hat = lg_xi[4];
+    const double q1_d = lg_r[0];
+    const double q2_d = lg_r[1];
+    const double q3_d = lg_r[2];
+    const double q1_d_d1 = lg_r[3];
+    const double q2_d_d1 = lg_r[4];
+    const double q3_d_d1 = lg_r[5];
+    const double q1_d_d2 = lg_r[6];
+    const double q2_d_d2 = lg_r[7];
+    const double q3_d_d2 = lg_r[8];
+    const double Lambda = lg_g[0];
+    const double K1 = lg_g[1];
+    const double K2 = lg_g[2];
+    const double K3 = lg_g[3];
+    arm3_control_row(q1, q2, q3, q1_dot, q2_dot, q3_dot, theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat, q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, q1_d_d2, q2_d_d2, q3_d_d2, Lambda, K1, K2, K3, &lg_u[0], &lg_u[1], &lg_u[2]);
 }
 
 void arm3_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -297,88 +316,12 @@ void arm3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi
             lg_in[19][lg_k] = lg_r[(lg_i + lg_k) * 9 + 8];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double q1 = lg_in[0][lg_k];
-            const double q2 = lg_in[1][lg_k];
-            const double q3 = lg_in[2][lg_k];
-            const double q1_dot = lg_in[3][lg_k];
-            const double q2_dot = lg_in[4][lg_k];
-            const double q3_dot = lg_in[5][lg_k];
-            const double theta1_hat = lg_in[6][lg_k];
-            const double I2_hat = lg_in[7][lg_k];
-            const double I3_hat = lg_in[8][lg_k];
-            const double m2_hat = lg_in[9][lg_k];
-            const double m3_hat = lg_in[10][lg_k];
-            const double q1_d = lg_in[11][lg_k];
-            const double q2_d = lg_in[12][lg_k];
-            const double q3_d = lg_in[13][lg_k];
-            const double q1_d_d1 = lg_in[14][lg_k];
-            const double q2_d_d1 = lg_in[15][lg_k];
-            const double q3_d_d1 = lg_in[16][lg_k];
-            const double q1_d_d2 = lg_in[17][lg_k];
-            const double q2_d_d2 = lg_in[18][lg_k];
-            const double q3_d_d2 = lg_in[19][lg_k];
-            const double e1_ = q1 - q1_d;
-            const double e2_ = q2 - q2_d;
-            const double e3_ = q3 - q3_d;
-            const double qr1_d1_ = q1_d_d1 - e1_*Lambda;
-            const double qr2_d1_ = q2_d_d1 - e2_*Lambda;
-            const double qr3_d1_ = q3_d_d1 - e3_*Lambda;
-            const double qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1);
-            const double qr2_d2_ = q2_d_d2 - Lambda*(q2_dot - q2_d_d1);
-            const double qr3_d2_ = q3_d_d2 - Lambda*(q3_dot - q3_d_d1);
-            const double s1_ = q1_dot - qr1_d1_;
-            const double s2_ = q2_dot - qr2_d1_;
-            const double s3_ = q3_dot - qr3_d1_;
-            const double cse0_ = qr1_d2_ + qr2_d2_;
-            const double cse1_ = cse0_ + qr3_d2_;
-            const double cse2_ = 4.0*qr2_d2_/25.0;
-            const double cse3_ = cos(q2);
-            const double cse4_ = 2.0*qr2_d2_/5.0;
-            const double cse5_ = 4.0*cse3_*qr1_d2_/5.0;
-            const double cse6_ = sin(q2);
-            const double cse7_ = 2.0*cse6_/5.0;
-            const double cse8_ = q1_dot*qr2_d1_;
-            const double cse9_ = cse7_*q2_dot;
-            const double Y1_4_ = cse2_ + cse5_ + 29.0*qr1_d2_/25.0 + cse3_*cse4_ - cse7_*cse8_ - cse9_*qr1_d1_ - cse9_*qr2_d1_;
-            const double cse10_ = cos(q3);
-            const double cse11_ = sin(q3);
-            const double cse12_ = cse11_*cse6_;
-            const double cse13_ = cse12_*qr1_d2_;
-            const double cse14_ = cse12_/4.0;
-            const double cse16_ = q1_dot*qr3_d1_;
-            const double cse15_ = cse11_/5.0;
-            const double cse17_ = cse15_*cse16_;
-            const double cse18_ = cse15_*qr3_d1_;
-            const double cse19_ = cse18_*q2_dot;
-            const double cse20_ = cse15_*q3_dot;
-            const double cse21_ = cse20_*qr1_d1_;
-            const double cse22_ = cse20_*qr2_d1_;
-            const double cse23_ = cse18_*q3_dot;
-            const double cse24_ = 4.0*cse6_/5.0;
-            const double cse25_ = cse24_*q2_dot;
-            const double cse26_ = cse11_*cse3_/4.0;
-            const double cse27_ = cse10_*cse6_/4.0;
-            const double cse28_ = q2_dot*qr1_d1_;
-            const double cse29_ = q2_dot*qr2_d1_;
-            const double cse30_ = q2_dot*qr3_d1_;
-            const double cse31_ = q3_dot*qr1_d1_;
-            const double cse32_ = q3_dot*qr2_d1_;
-            const double cse33_ = q3_dot*qr3_d1_;
-            const double Y1_5_ = -cse17_ - cse19_ - cse21_ - cse22_ - cse23_ - cse13_/2.0 + qr3_d2_/16.0 + 281.0*qr2_d2_/400.0 + 681.0*qr1_d2_/400.0 - cse14_*qr2_d2_ - cse14_*qr3_d2_ - cse16_*cse26_ - cse16_*cse27_ - cse24_*cse8_ - cse25_*qr1_d1_ - cse25_*qr2_d1_ - cse26_*cse28_ - cse26_*cse29_ - cse26_*cse30_ - cse26_*cse31_ - cse26_*cse32_ - cse26_*cse33_ - cse26_*cse8_ - cse27_*cse28_ - cse27_*cse29_ - cse27_*cse30_ - cse27_*cse31_ - cse27_*cse32_ - cse27_*cse33_ - cse27_*cse8_ + cse10_*qr3_d2_/5.0 + 2.0*cse10_*qr1_d2_/5.0 + 2.0*cse10_*qr2_d2_/5.0 + 4.0*cse3_*qr2_d2_/5.0 + 8.0*cse3_*qr1_d2_/5.0 + cse10_*cse3_*qr1_d2_/2.0 + cse10_*cse3_*qr2_d2_/4.0 + cse10_*cse3_*qr3_d2_/4.0;
-            const double cse34_ = 2.0*qr1_d2_/5.0;
-            const double cse35_ = q1_dot*qr1_d1_;
-            const double Y2_4_ = cse2_ + 4.0*qr1_d2_/25.0 + cse34_*cse3_ + cse35_*cse7_;
-            const double cse36_ = cse10_/5.0;
-            const double cse37_ = -cse13_/4.0 + qr3_d2_/16.0 + cse26_*cse35_ + cse27_*cse35_ + cse10_*cse3_*qr1_d2_/4.0;
-            const double Y2_5_ = cse37_ + cse5_ - cse17_ - cse19_ - cse21_ - cse22_ - cse23_ + 281.0*qr1_d2_/400.0 + 281.0*qr2_d2_/400.0 + cse10_*cse34_ + cse10_*cse4_ + cse24_*cse35_ + cse36_*qr3_d2_;
-            const double cse38_ = cse15_*q2_dot;
-            const double Y3_5_ = cse37_ + qr1_d2_/16.0 + qr2_d2_/16.0 + cse15_*cse35_ + cse15_*cse8_ + cse36_*qr1_d2_ + cse36_*qr2_d2_ + cse38_*qr1_d1_ + cse38_*qr2_d1_;
-            const double u1_ = I2_hat*cse0_ + I3_hat*cse1_ + Y1_4_*m2_hat + Y1_5_*m3_hat + qr1_d2_*theta1_hat - s1_*K1;
-            const double u2_ = I2_hat*cse0_ + I3_hat*cse1_ + Y2_4_*m2_hat + Y2_5_*m3_hat - s2_*K2;
-            const double u3_ = I3_hat*cse1_ + Y3_5_*m3_hat - s3_*K3;
-            lg_out[0][lg_k] = u1_;
-            lg_out[1][lg_k] = u2_;
-            lg_out[2][lg_k] = u3_;
+            arm3_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], lg_in[3][lg_k],
+                lg_in[4][lg_k], lg_in[5][lg_k], lg_in[6][lg_k], lg_in[7][lg_k], lg_in[8][lg_k],
+                lg_in[9][lg_k], lg_in[10][lg_k], lg_in[11][lg_k], lg_in[12][lg_k], lg_in[13][lg_k],
+                lg_in[14][lg_k], lg_in[15][lg_k], lg_in[16][lg_k], lg_in[17][lg_k], lg_in[18][lg_k],
+                lg_in[19][lg_k], Lambda, K1, K2, K3, &lg_out[0][lg_k], &lg_out[1][lg_k],
+                &lg_out[2][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 3 + 0] = lg_out[0][lg_k];
@@ -388,5 +331,32 @@ void arm3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi
     }
     for (; lg_i < lg_count; ++lg_i) {
         arm3_control(lg_x + lg_i * 6, lg_xi + lg_i * 5, lg_r + lg_i * 9, lg_gains, lg_u + lg_i * 3);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void arm3_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+               double lg_dt, double *lg_u)
+{
+    arm3_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[ARM3_N_CONTROLLER_STATES], lg_k2[ARM3_N_CONTROLLER_STATES];
+        double lg_k3[ARM3_N_CONTROLLER_STATES], lg_k4[ARM3_N_CONTROLLER_STATES];
+        double lg_s[ARM3_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        arm3_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < ARM3_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        arm3_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < ARM3_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        arm3_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < ARM3_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        arm3_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < ARM3_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

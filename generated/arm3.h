@@ -26,6 +26,14 @@ extern "C" {
 #define ARM3_N_REFERENCE 9
 #define ARM3_N_PARAMETERS 6
 #define ARM3_N_GAINS 5
+/* The floating-point type of every argument: double (double precision). */
+#define ARM3_REAL double
+
+/* Initialisers, e.g. double gains[ARM3_N_GAINS] = ARM3_DEFAULT_GAINS;
+ * (Lambda, K1, K2, K3, gamma) */
+#define ARM3_DEFAULT_GAINS { 4.0, 8.0, 6.0, 4.0, 1.0 }
+/* double xi[ARM3_N_CONTROLLER_STATES] = ARM3_XI0; (nominal estimates: theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat) */
+#define ARM3_XI0 { 0.3, 0.05, 0.05, 1.0, 1.0 }
 
 void arm3_control(const double *x, const double *xi, const double *r,
                   const double *gains, double *u);
@@ -35,6 +43,13 @@ void arm3_control_batch(size_t count, const double *x, const double *xi,
                         const double *r, const double *gains, double *u);
 double arm3_lyapunov(const double *x, const double *xi, const double *r,
                      const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void arm3_step(const double *x, double *xi, const double *r, const double *gains,
+               double dt, double *u);
 
 #ifdef __cplusplus
 }

@@ -6,7 +6,8 @@
  */
 /* backstepping3: backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_i z_i²
  * Total ops: 151 (control 108, xi_dot 0, lyapunov 43)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,24 +15,21 @@
 #include "backstepping3.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double backstepping3_default_gains[3] = { 2.0, 2.0, 2.0 };
+static const double backstepping3_default_gains[3] = BACKSTEPPING3_DEFAULT_GAINS;
 
-void backstepping3_control(const double *lg_x, const double *lg_xi, const double *lg_r,
-                           const double *lg_gains, double *lg_u)
+/* The control law for one row, inputs by value: backstepping3_control and the batch's loop use it. */
+LG_ROW void backstepping3_control_row(double x1, double x2, double x3, double yr, double yr_d1,
+                                      double yr_d2, double yr_d3, double c1, double c2, double c3,
+                                      double *lg_o0)
 {
-    const double *lg_g = lg_gains ? lg_gains : backstepping3_default_gains;
-    (void)lg_xi;
-    const double x1 = lg_x[0];
-    const double x2 = lg_x[1];
-    const double x3 = lg_x[2];
-    const double yr = lg_r[0];
-    const double yr_d1 = lg_r[1];
-    const double yr_d2 = lg_r[2];
-    const double yr_d3 = lg_r[3];
-    const double c1 = lg_g[0];
-    const double c2 = lg_g[1];
-    const double c3 = lg_g[2];
     const double cse0_ = sin(x1);
     const double cse1_ = cse0_/2.0;
     const double f2_ = x1*x2;
@@ -70,7 +68,25 @@ void backstepping3_control(const double *lg_x, const double *lg_xi, const double
     const double dz2_dyr_d1_ = -cse3_;
     const double dalpha2_dyr_d1_ = cse6_ + cse9_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2;
     const double alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse9_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_;
-    lg_u[0] = alpha3_;
+    *lg_o0 = alpha3_;
+}
+
+void backstepping3_control(const double *lg_x, const double *lg_xi, const double *lg_r,
+                           const double *lg_gains, double *lg_u)
+{
+    const double *lg_g = lg_gains ? lg_gains : backstepping3_default_gains;
+    (void)lg_xi;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double yr_d2 = lg_r[2];
+    const double yr_d3 = lg_r[3];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    backstepping3_control_row(x1, x2, x3, yr, yr_d1, yr_d2, yr_d3, c1, c2, c3, &lg_u[0]);
 }
 
 void backstepping3_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -141,52 +157,9 @@ void backstepping3_control_batch(size_t lg_count, const double *lg_x, const doub
             lg_in[6][lg_k] = lg_r[(lg_i + lg_k) * 4 + 3];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double x3 = lg_in[2][lg_k];
-            const double yr = lg_in[3][lg_k];
-            const double yr_d1 = lg_in[4][lg_k];
-            const double yr_d2 = lg_in[5][lg_k];
-            const double yr_d3 = lg_in[6][lg_k];
-            const double cse0_ = sin(x1);
-            const double cse1_ = cse0_/2.0;
-            const double f2_ = x1*x2;
-            const double f3_ = x2*x2/2.0;
-            const double cse2_ = cos(x1);
-            const double g1_ = 2.0 + cse2_;
-            const double g3_ = 1.0 + x1*x1;
-            const double z1_ = x1 - yr;
-            const double cse3_ = 1.0/g1_;
-            const double cse4_ = yr_d1 - cse1_ - z1_*c1;
-            const double alpha1_ = cse3_*cse4_;
-            const double cse5_ = -x2;
-            const double z2_ = -alpha1_ - cse5_;
-            const double df1_dx1_ = cse2_/2.0;
-            const double dg1_dx1_ = -cse0_;
-            const double cse6_ = cse3_*c1;
-            const double cse7_ = 1.0/(g1_*g1_);
-            const double cse8_ = cse7_*dg1_dx1_;
-            const double dalpha1_dx1_ = -cse6_ - cse3_*df1_dx1_ - cse4_*cse8_;
-            const double cse9_ = cse1_ + g1_*x2;
-            const double alpha2_ = -f2_ + cse3_*yr_d2 + cse6_*yr_d1 + cse9_*dalpha1_dx1_ - g1_*z1_ - z2_*c2;
-            const double z3_ = x3 - alpha2_;
-            const double df1_dx1_dx1_ = -cse1_;
-            const double dg1_dx1_dx1_ = -cse2_;
-            const double cse10_ = cse7_*df1_dx1_;
-            const double cse11_ = cse7_*c1;
-            const double cse12_ = cse11_*dg1_dx1_;
-            const double dalpha1_dx1_dx1_ = cse12_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse11_ + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse7_*dg1_dx1_dx1_;
-            const double dalpha1_dx1_dyr_ = -cse12_;
-            const double dalpha1_dx1_dyr_d1_ = -cse8_;
-            const double dz2_dx1_ = -dalpha1_dx1_;
-            const double dalpha2_dx1_ = cse5_ - g1_ + cse9_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2;
-            const double dalpha2_dx2_ = -x1 - c2 + dalpha1_dx1_*g1_;
-            const double dz2_dyr_ = -cse6_;
-            const double dalpha2_dyr_ = g1_ + cse9_*dalpha1_dx1_dyr_ - dz2_dyr_*c2;
-            const double dz2_dyr_d1_ = -cse3_;
-            const double dalpha2_dyr_d1_ = cse6_ + cse9_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2;
-            const double alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse9_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_;
-            lg_out[0][lg_k] = alpha3_;
+            backstepping3_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k],
+                lg_in[3][lg_k], lg_in[4][lg_k], lg_in[5][lg_k], lg_in[6][lg_k], c1, c2, c3,
+                &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -195,4 +168,12 @@ void backstepping3_control_batch(size_t lg_count, const double *lg_x, const doub
     for (; lg_i < lg_count; ++lg_i) {
         backstepping3_control(lg_x + lg_i * 3, lg_xi, lg_r + lg_i * 4, lg_gains, lg_u + lg_i * 1);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void backstepping3_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                        double lg_dt, double *lg_u)
+{
+    backstepping3_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define CHAIN3_N_REFERENCE 4
 #define CHAIN3_N_PARAMETERS 1
 #define CHAIN3_N_GAINS 4
+/* The floating-point type of every argument: double (double precision). */
+#define CHAIN3_REAL double
+
+/* Initialisers, e.g. double gains[CHAIN3_N_GAINS] = CHAIN3_DEFAULT_GAINS;
+ * (c1, c2, c3, gamma) */
+#define CHAIN3_DEFAULT_GAINS { 2.0, 2.0, 2.0, 1.0 }
+/* double xi[CHAIN3_N_CONTROLLER_STATES] = CHAIN3_XI0; (nominal estimates: theta_hat) */
+#define CHAIN3_XI0 { 0.0 }
 
 void chain3_control(const double *x, const double *xi, const double *r,
                     const double *gains, double *u);
@@ -35,6 +43,13 @@ void chain3_control_batch(size_t count, const double *x, const double *xi,
                           const double *r, const double *gains, double *u);
 double chain3_lyapunov(const double *x, const double *xi, const double *r,
                        const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void chain3_step(const double *x, double *xi, const double *r, const double *gains,
+                 double dt, double *u);
 
 #ifdef __cplusplus
 }

@@ -6,7 +6,8 @@
  */
 /* integral_chain2: integral_adaptive controller. Claim (proven by lyapgen verify): V' = -k s² ≤ 0 (s the filtered tracking error)
  * Total ops: 99 (control 33, xi_dot 29, lyapunov 37)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,37 @@
 #include "integral_chain2.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double integral_chain2_default_gains[3] = { 10.0, 2.0, 5.0 };
+static const double integral_chain2_default_gains[3] = INTEGRAL_CHAIN2_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: integral_chain2_control and the batch's loop use it. */
+LG_ROW void integral_chain2_control_row(double x1, double x2, double theta1_hat, double theta2_hat,
+                                        double theta3_hat, double yr, double yr_d1, double yr_d2,
+                                        double k, double Lambda, double *lg_o0)
+{
+    const double cse0_ = x1 - yr;
+    const double cse1_ = -yr_d1;
+    const double cse2_ = cse1_ + x2;
+    const double s_ = cse2_ + cse0_*Lambda;
+    const double nu_dot_ = yr_d2 - cse2_*Lambda;
+    const double cse3_ = cse0_*Lambda;
+    const double cse4_ = -cse1_ - cse3_;
+    const double cse5_ = cse2_ + cse3_;
+    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_;
+    const double K_x1_theta2_ = cse5_*x1;
+    const double omega_theta1_ = -nu_dot_;
+    const double omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_;
+    const double omega_theta3_ = x1*x2;
+    const double u_ = -omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - omega_theta3_*theta3_hat - s_*k;
+    *lg_o0 = u_;
+}
 
 void integral_chain2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                              const double *lg_gains, double *lg_u)
@@ -31,21 +61,7 @@ void integral_chain2_control(const double *lg_x, const double *lg_xi, const doub
     const double yr_d2 = lg_r[2];
     const double k = lg_g[0];
     const double Lambda = lg_g[1];
-    const double cse0_ = x1 - yr;
-    const double cse1_ = -yr_d1;
-    const double cse2_ = cse1_ + x2;
-    const double s_ = cse2_ + cse0_*Lambda;
-    const double nu_dot_ = yr_d2 - cse2_*Lambda;
-    const double cse3_ = cse0_*Lambda;
-    const double cse4_ = -cse1_ - cse3_;
-    const double cse5_ = cse2_ + cse3_;
-    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_;
-    const double K_x1_theta2_ = cse5_*x1;
-    const double omega_theta1_ = -nu_dot_;
-    const double omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_;
-    const double omega_theta3_ = x1*x2;
-    const double u_ = -omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - omega_theta3_*theta3_hat - s_*k;
-    lg_u[0] = u_;
+    integral_chain2_control_row(x1, x2, theta1_hat, theta2_hat, theta3_hat, yr, yr_d1, yr_d2, k, Lambda, &lg_u[0]);
 }
 
 void integral_chain2_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -131,29 +147,9 @@ void integral_chain2_control_batch(size_t lg_count, const double *lg_x, const do
             lg_in[7][lg_k] = lg_r[(lg_i + lg_k) * 3 + 2];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double theta1_hat = lg_in[2][lg_k];
-            const double theta2_hat = lg_in[3][lg_k];
-            const double theta3_hat = lg_in[4][lg_k];
-            const double yr = lg_in[5][lg_k];
-            const double yr_d1 = lg_in[6][lg_k];
-            const double yr_d2 = lg_in[7][lg_k];
-            const double cse0_ = x1 - yr;
-            const double cse1_ = -yr_d1;
-            const double cse2_ = cse1_ + x2;
-            const double s_ = cse2_ + cse0_*Lambda;
-            const double nu_dot_ = yr_d2 - cse2_*Lambda;
-            const double cse3_ = cse0_*Lambda;
-            const double cse4_ = -cse1_ - cse3_;
-            const double cse5_ = cse2_ + cse3_;
-            const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_;
-            const double K_x1_theta2_ = cse5_*x1;
-            const double omega_theta1_ = -nu_dot_;
-            const double omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_;
-            const double omega_theta3_ = x1*x2;
-            const double u_ = -omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - omega_theta3_*theta3_hat - s_*k;
-            lg_out[0][lg_k] = u_;
+            integral_chain2_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k],
+                lg_in[3][lg_k], lg_in[4][lg_k], lg_in[5][lg_k], lg_in[6][lg_k], lg_in[7][lg_k], k,
+                Lambda, &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -161,5 +157,32 @@ void integral_chain2_control_batch(size_t lg_count, const double *lg_x, const do
     }
     for (; lg_i < lg_count; ++lg_i) {
         integral_chain2_control(lg_x + lg_i * 2, lg_xi + lg_i * 3, lg_r + lg_i * 3, lg_gains, lg_u + lg_i * 1);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void integral_chain2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                          double lg_dt, double *lg_u)
+{
+    integral_chain2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[INTEGRAL_CHAIN2_N_CONTROLLER_STATES], lg_k2[INTEGRAL_CHAIN2_N_CONTROLLER_STATES];
+        double lg_k3[INTEGRAL_CHAIN2_N_CONTROLLER_STATES], lg_k4[INTEGRAL_CHAIN2_N_CONTROLLER_STATES];
+        double lg_s[INTEGRAL_CHAIN2_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        integral_chain2_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < INTEGRAL_CHAIN2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        integral_chain2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < INTEGRAL_CHAIN2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        integral_chain2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < INTEGRAL_CHAIN2_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        integral_chain2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < INTEGRAL_CHAIN2_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

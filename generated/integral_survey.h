@@ -26,6 +26,14 @@ extern "C" {
 #define INTEGRAL_SURVEY_N_REFERENCE 2
 #define INTEGRAL_SURVEY_N_PARAMETERS 3
 #define INTEGRAL_SURVEY_N_GAINS 2
+/* The floating-point type of every argument: double (double precision). */
+#define INTEGRAL_SURVEY_REAL double
+
+/* Initialisers, e.g. double gains[INTEGRAL_SURVEY_N_GAINS] = INTEGRAL_SURVEY_DEFAULT_GAINS;
+ * (k, gamma) */
+#define INTEGRAL_SURVEY_DEFAULT_GAINS { 20.0, 10.0 }
+/* double xi[INTEGRAL_SURVEY_N_CONTROLLER_STATES] = INTEGRAL_SURVEY_XI0; (nominal estimates: theta1_hat, theta2_hat, theta3_hat) */
+#define INTEGRAL_SURVEY_XI0 { 0.5, 0.5, 0.0 }
 
 void integral_survey_control(const double *x, const double *xi, const double *r,
                              const double *gains, double *u);
@@ -35,6 +43,13 @@ void integral_survey_control_batch(size_t count, const double *x, const double *
                                    const double *r, const double *gains, double *u);
 double integral_survey_lyapunov(const double *x, const double *xi, const double *r,
                                 const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void integral_survey_step(const double *x, double *xi, const double *r, const double *gains,
+                          double dt, double *u);
 
 #ifdef __cplusplus
 }

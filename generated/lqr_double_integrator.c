@@ -6,7 +6,8 @@
  */
 /* lqr_double_integrator: lqr controller. Claim (proven by lyapgen verify): V' = -xᵀMx, M = -(P A_cl + A_clᵀ P) ≻ 0 (exact, from the emitted P, K)
  * Total ops: 12 (control 4, xi_dot 0, lyapunov 8)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,7 +15,20 @@
 #include "lqr_double_integrator.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
+
+/* The control law for one row, inputs by value: lqr_double_integrator_control and the batch's loop use it. */
+LG_ROW void lqr_double_integrator_control_row(double x1, double x2, double *lg_o0)
+{
+    *lg_o0 = -1.0*x1 - 1.7320508075689*x2;
+}
 
 void lqr_double_integrator_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                    const double *lg_gains, double *lg_u)
@@ -24,7 +38,7 @@ void lqr_double_integrator_control(const double *lg_x, const double *lg_xi, cons
     (void)lg_r;
     const double x1 = lg_x[0];
     const double x2 = lg_x[1];
-    lg_u[0] = -1.0*x1 - 1.7320508075689*x2;
+    lqr_double_integrator_control_row(x1, x2, &lg_u[0]);
 }
 
 void lqr_double_integrator_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -66,9 +80,7 @@ void lqr_double_integrator_control_batch(size_t lg_count, const double *lg_x, co
             lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            lg_out[0][lg_k] = -1.0*x1 - 1.7320508075689*x2;
+            lqr_double_integrator_control_row(lg_in[0][lg_k], lg_in[1][lg_k], &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -77,4 +89,12 @@ void lqr_double_integrator_control_batch(size_t lg_count, const double *lg_x, co
     for (; lg_i < lg_count; ++lg_i) {
         lqr_double_integrator_control(lg_x + lg_i * 2, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void lqr_double_integrator_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                                double lg_dt, double *lg_u)
+{
+    lqr_double_integrator_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

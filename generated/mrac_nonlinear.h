@@ -26,6 +26,14 @@ extern "C" {
 #define MRAC_NONLINEAR_N_REFERENCE 1
 #define MRAC_NONLINEAR_N_PARAMETERS 2
 #define MRAC_NONLINEAR_N_GAINS 2
+/* The floating-point type of every argument: double (double precision). */
+#define MRAC_NONLINEAR_REAL double
+
+/* Initialisers, e.g. double gains[MRAC_NONLINEAR_N_GAINS] = MRAC_NONLINEAR_DEFAULT_GAINS;
+ * (gamma1, gamma2) */
+#define MRAC_NONLINEAR_DEFAULT_GAINS { 4.0, 4.0 }
+/* double xi[MRAC_NONLINEAR_N_CONTROLLER_STATES] = MRAC_NONLINEAR_XI0; (nominal estimates: x1_m, x2_m, theta1_hat, theta2_hat) */
+#define MRAC_NONLINEAR_XI0 { 0.0, 0.0, 0.0, 0.0 }
 
 void mrac_nonlinear_control(const double *x, const double *xi, const double *r,
                             const double *gains, double *u);
@@ -35,6 +43,13 @@ void mrac_nonlinear_control_batch(size_t count, const double *x, const double *x
                                   const double *r, const double *gains, double *u);
 double mrac_nonlinear_lyapunov(const double *x, const double *xi, const double *r,
                                const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void mrac_nonlinear_step(const double *x, double *xi, const double *r, const double *gains,
+                         double dt, double *u);
 
 #ifdef __cplusplus
 }

@@ -6,7 +6,8 @@
  */
 /* mrac_second_order: mrac controller. Claim (proven by lyapgen verify): V' = -eᵀQ̂e, Q̂ = -(P A_m + A_mᵀP) ≻ 0 (exact, from the emitted P)
  * Total ops: 52 (control 5, xi_dot 17, lyapunov 30)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,22 @@
 #include "mrac_second_order.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double mrac_second_order_default_gains[1] = { 10.0 };
+static const double mrac_second_order_default_gains[1] = MRAC_SECOND_ORDER_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: mrac_second_order_control and the batch's loop use it. */
+LG_ROW void mrac_second_order_control_row(double x1, double x2, double k1_hat, double k2_hat,
+                                          double kr_hat, double r, double *lg_o0)
+{
+    *lg_o0 = k1_hat*x1 + k2_hat*x2 + kr_hat*r;
+}
 
 void mrac_second_order_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                const double *lg_gains, double *lg_u)
@@ -27,7 +42,7 @@ void mrac_second_order_control(const double *lg_x, const double *lg_xi, const do
     const double k2_hat = lg_xi[3];
     const double kr_hat = lg_xi[4];
     const double r = lg_r[0];
-    lg_u[0] = k1_hat*x1 + k2_hat*x2 + kr_hat*r;
+    mrac_second_order_control_row(x1, x2, k1_hat, k2_hat, kr_hat, r, &lg_u[0]);
 }
 
 void mrac_second_order_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -96,13 +111,8 @@ void mrac_second_order_control_batch(size_t lg_count, const double *lg_x, const 
             lg_in[5][lg_k] = lg_r[(lg_i + lg_k) * 1 + 0];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double k1_hat = lg_in[2][lg_k];
-            const double k2_hat = lg_in[3][lg_k];
-            const double kr_hat = lg_in[4][lg_k];
-            const double r = lg_in[5][lg_k];
-            lg_out[0][lg_k] = k1_hat*x1 + k2_hat*x2 + kr_hat*r;
+            mrac_second_order_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k],
+                lg_in[3][lg_k], lg_in[4][lg_k], lg_in[5][lg_k], &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -110,5 +120,32 @@ void mrac_second_order_control_batch(size_t lg_count, const double *lg_x, const 
     }
     for (; lg_i < lg_count; ++lg_i) {
         mrac_second_order_control(lg_x + lg_i * 2, lg_xi + lg_i * 5, lg_r + lg_i * 1, lg_gains, lg_u + lg_i * 1);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void mrac_second_order_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                            double lg_dt, double *lg_u)
+{
+    mrac_second_order_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[MRAC_SECOND_ORDER_N_CONTROLLER_STATES], lg_k2[MRAC_SECOND_ORDER_N_CONTROLLER_STATES];
+        double lg_k3[MRAC_SECOND_ORDER_N_CONTROLLER_STATES], lg_k4[MRAC_SECOND_ORDER_N_CONTROLLER_STATES];
+        double lg_s[MRAC_SECOND_ORDER_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        mrac_second_order_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < MRAC_SECOND_ORDER_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        mrac_second_order_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < MRAC_SECOND_ORDER_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        mrac_second_order_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < MRAC_SECOND_ORDER_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        mrac_second_order_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < MRAC_SECOND_ORDER_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

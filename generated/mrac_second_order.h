@@ -26,6 +26,14 @@ extern "C" {
 #define MRAC_SECOND_ORDER_N_REFERENCE 1
 #define MRAC_SECOND_ORDER_N_PARAMETERS 3
 #define MRAC_SECOND_ORDER_N_GAINS 1
+/* The floating-point type of every argument: double (double precision). */
+#define MRAC_SECOND_ORDER_REAL double
+
+/* Initialisers, e.g. double gains[MRAC_SECOND_ORDER_N_GAINS] = MRAC_SECOND_ORDER_DEFAULT_GAINS;
+ * (gamma) */
+#define MRAC_SECOND_ORDER_DEFAULT_GAINS { 10.0 }
+/* double xi[MRAC_SECOND_ORDER_N_CONTROLLER_STATES] = MRAC_SECOND_ORDER_XI0; (nominal estimates: x1_m, x2_m, k1_hat, k2_hat, kr_hat) */
+#define MRAC_SECOND_ORDER_XI0 { 0.0, 0.0, -6.0, -5.0, 6.0 }
 
 void mrac_second_order_control(const double *x, const double *xi, const double *r,
                                const double *gains, double *u);
@@ -35,6 +43,13 @@ void mrac_second_order_control_batch(size_t count, const double *x, const double
                                      const double *r, const double *gains, double *u);
 double mrac_second_order_lyapunov(const double *x, const double *xi, const double *r,
                                   const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void mrac_second_order_step(const double *x, double *xi, const double *r, const double *gains,
+                            double dt, double *u);
 
 #ifdef __cplusplus
 }

@@ -6,7 +6,8 @@
  */
 /* redesign_adaptive: lyapunov_redesign controller. Claim (proven by lyapgen verify): V' = ∂V0/∂x (f + g u0)  (the nominal derivative; θ̃ terms cancel)
  * Total ops: 37 (control 10, xi_dot 9, lyapunov 18)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,25 @@
 #include "redesign_adaptive.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double redesign_adaptive_default_gains[2] = { 2.0, 2.0 };
+static const double redesign_adaptive_default_gains[2] = REDESIGN_ADAPTIVE_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: redesign_adaptive_control and the batch's loop use it. */
+LG_ROW void redesign_adaptive_control_row(double x1, double x2, double theta1_hat,
+                                          double theta2_hat, double *lg_o0)
+{
+    const double u0_ = -1.0*x1 - 1.7320508075689*x2;
+    const double omega_theta1_ = x1*x1;
+    const double omega_theta2_ = sin(x2);
+    *lg_o0 = u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat;
+}
 
 void redesign_adaptive_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                const double *lg_gains, double *lg_u)
@@ -26,10 +44,7 @@ void redesign_adaptive_control(const double *lg_x, const double *lg_xi, const do
     const double x2 = lg_x[1];
     const double theta1_hat = lg_xi[0];
     const double theta2_hat = lg_xi[1];
-    const double u0_ = -1.0*x1 - 1.7320508075689*x2;
-    const double omega_theta1_ = x1*x1;
-    const double omega_theta2_ = sin(x2);
-    lg_u[0] = u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat;
+    redesign_adaptive_control_row(x1, x2, theta1_hat, theta2_hat, &lg_u[0]);
 }
 
 void redesign_adaptive_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -85,14 +100,8 @@ void redesign_adaptive_control_batch(size_t lg_count, const double *lg_x, const 
             lg_in[3][lg_k] = lg_xi[(lg_i + lg_k) * 2 + 1];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double theta1_hat = lg_in[2][lg_k];
-            const double theta2_hat = lg_in[3][lg_k];
-            const double u0_ = -1.0*x1 - 1.7320508075689*x2;
-            const double omega_theta1_ = x1*x1;
-            const double omega_theta2_ = sin(x2);
-            lg_out[0][lg_k] = u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat;
+            redesign_adaptive_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k],
+                lg_in[3][lg_k], &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -100,5 +109,32 @@ void redesign_adaptive_control_batch(size_t lg_count, const double *lg_x, const 
     }
     for (; lg_i < lg_count; ++lg_i) {
         redesign_adaptive_control(lg_x + lg_i * 2, lg_xi + lg_i * 2, lg_r, lg_gains, lg_u + lg_i * 1);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void redesign_adaptive_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                            double lg_dt, double *lg_u)
+{
+    redesign_adaptive_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES], lg_k2[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES];
+        double lg_k3[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES], lg_k4[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES];
+        double lg_s[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        redesign_adaptive_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < REDESIGN_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        redesign_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < REDESIGN_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        redesign_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < REDESIGN_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        redesign_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < REDESIGN_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define REDESIGN_ADAPTIVE_N_REFERENCE 0
 #define REDESIGN_ADAPTIVE_N_PARAMETERS 2
 #define REDESIGN_ADAPTIVE_N_GAINS 2
+/* The floating-point type of every argument: double (double precision). */
+#define REDESIGN_ADAPTIVE_REAL double
+
+/* Initialisers, e.g. double gains[REDESIGN_ADAPTIVE_N_GAINS] = REDESIGN_ADAPTIVE_DEFAULT_GAINS;
+ * (gamma1, gamma2) */
+#define REDESIGN_ADAPTIVE_DEFAULT_GAINS { 2.0, 2.0 }
+/* double xi[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES] = REDESIGN_ADAPTIVE_XI0; (nominal estimates: theta1_hat, theta2_hat) */
+#define REDESIGN_ADAPTIVE_XI0 { 0.0, 0.0 }
 
 void redesign_adaptive_control(const double *x, const double *xi, const double *r,
                                const double *gains, double *u);
@@ -35,6 +43,13 @@ void redesign_adaptive_control_batch(size_t count, const double *x, const double
                                      const double *r, const double *gains, double *u);
 double redesign_adaptive_lyapunov(const double *x, const double *xi, const double *r,
                                   const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void redesign_adaptive_step(const double *x, double *xi, const double *r, const double *gains,
+                            double dt, double *u);
 
 #ifdef __cplusplus
 }

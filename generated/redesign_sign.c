@@ -6,7 +6,8 @@
  */
 /* redesign_sign: lyapunov_redesign controller. Claim (proven by lyapgen verify): V' ≤ ∂V0/∂x (f + g u0)  (V is V0; robust redesign, sign mode)
  * Total ops: 16 (control 9, xi_dot 0, lyapunov 7)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,7 +15,22 @@
 #include "redesign_sign.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
+
+/* The control law for one row, inputs by value: redesign_sign_control and the batch's loop use it. */
+LG_ROW void redesign_sign_control_row(double x1, double x2, double *lg_o0)
+{
+    const double u0_ = -x1 - x2 + sin(x1);
+    const double LgV0_ = x1 + 2.0*x2;
+    *lg_o0 = u0_ - 2.0*((double)((LgV0_) > 0.0) - (double)((LgV0_) < 0.0))/5.0;
+}
 
 void redesign_sign_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                            const double *lg_gains, double *lg_u)
@@ -24,9 +40,7 @@ void redesign_sign_control(const double *lg_x, const double *lg_xi, const double
     (void)lg_r;
     const double x1 = lg_x[0];
     const double x2 = lg_x[1];
-    const double u0_ = -x1 - x2 + sin(x1);
-    const double LgV0_ = x1 + 2.0*x2;
-    lg_u[0] = u0_ - 2.0*((double)((LgV0_) > 0.0) - (double)((LgV0_) < 0.0))/5.0;
+    redesign_sign_control_row(x1, x2, &lg_u[0]);
 }
 
 void redesign_sign_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -68,11 +82,7 @@ void redesign_sign_control_batch(size_t lg_count, const double *lg_x, const doub
             lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double u0_ = -x1 - x2 + sin(x1);
-            const double LgV0_ = x1 + 2.0*x2;
-            lg_out[0][lg_k] = u0_ - 2.0*((double)((LgV0_) > 0.0) - (double)((LgV0_) < 0.0))/5.0;
+            redesign_sign_control_row(lg_in[0][lg_k], lg_in[1][lg_k], &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -81,4 +91,12 @@ void redesign_sign_control_batch(size_t lg_count, const double *lg_x, const doub
     for (; lg_i < lg_count; ++lg_i) {
         redesign_sign_control(lg_x + lg_i * 2, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void redesign_sign_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                        double lg_dt, double *lg_u)
+{
+    redesign_sign_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

@@ -6,7 +6,8 @@
  */
 /* selective: backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_i z_i² + Σ z_i h_i ≤ -Σ c_i z_i²  (h_i: drift terms kept by selective cancellation)
  * Total ops: 10 (control 8, xi_dot 0, lyapunov 2)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,24 @@
 #include "selective.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double selective_default_gains[1] = { 1.0 };
+static const double selective_default_gains[1] = SELECTIVE_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: selective_control and the batch's loop use it. */
+LG_ROW void selective_control_row(double x, double c1, double *lg_o0)
+{
+    const double cse0_ = x*x*x;
+    const double f1_ = -cse0_ + 2.0*cos(x);
+    const double alpha1_ = -cse0_ - f1_ - x*c1;
+    *lg_o0 = alpha1_;
+}
 
 void selective_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                        const double *lg_gains, double *lg_u)
@@ -25,10 +42,7 @@ void selective_control(const double *lg_x, const double *lg_xi, const double *lg
     (void)lg_r;
     const double x = lg_x[0];
     const double c1 = lg_g[0];
-    const double cse0_ = x*x*x;
-    const double f1_ = -cse0_ + 2.0*cos(x);
-    const double alpha1_ = -cse0_ - f1_ - x*c1;
-    lg_u[0] = alpha1_;
+    selective_control_row(x, c1, &lg_u[0]);
 }
 
 void selective_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -70,11 +84,7 @@ void selective_control_batch(size_t lg_count, const double *lg_x, const double *
             lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 1 + 0];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x = lg_in[0][lg_k];
-            const double cse0_ = x*x*x;
-            const double f1_ = -cse0_ + 2.0*cos(x);
-            const double alpha1_ = -cse0_ - f1_ - x*c1;
-            lg_out[0][lg_k] = alpha1_;
+            selective_control_row(lg_in[0][lg_k], c1, &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -83,4 +93,12 @@ void selective_control_batch(size_t lg_count, const double *lg_x, const double *
     for (; lg_i < lg_count; ++lg_i) {
         selective_control(lg_x + lg_i * 1, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void selective_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                    double lg_dt, double *lg_u)
+{
+    selective_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

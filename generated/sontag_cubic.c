@@ -6,7 +6,8 @@
  */
 /* sontag_cubic: sontag controller. Claim (proven by lyapgen verify): V' = -√(a² + |b|⁴) where b = L_gV ≠ 0; V' = a = L_fV where b = 0
  * Total ops: 17 (control 15, xi_dot 0, lyapunov 2)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,7 +15,24 @@
 #include "sontag_cubic.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
+
+/* The control law for one row, inputs by value: sontag_cubic_control and the batch's loop use it. */
+LG_ROW void sontag_cubic_control_row(double x, double *lg_o0)
+{
+    const double LfV_ = -x*x*x*x;
+    const double LgV_sq_ = x*x;
+    const double cse0_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
+    const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse0_ - LfV_)) : ((LfV_ + cse0_)/LgV_sq_)));
+    *lg_o0 = -kappa_*x;
+}
 
 void sontag_cubic_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                           const double *lg_gains, double *lg_u)
@@ -23,11 +41,7 @@ void sontag_cubic_control(const double *lg_x, const double *lg_xi, const double 
     (void)lg_xi;
     (void)lg_r;
     const double x = lg_x[0];
-    const double LfV_ = -x*x*x*x;
-    const double LgV_sq_ = x*x;
-    const double cse0_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
-    const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse0_ - LfV_)) : ((LfV_ + cse0_)/LgV_sq_)));
-    lg_u[0] = -kappa_*x;
+    sontag_cubic_control_row(x, &lg_u[0]);
 }
 
 void sontag_cubic_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -67,12 +81,7 @@ void sontag_cubic_control_batch(size_t lg_count, const double *lg_x, const doubl
             lg_in[0][lg_k] = lg_x[(lg_i + lg_k) * 1 + 0];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x = lg_in[0][lg_k];
-            const double LfV_ = -x*x*x*x;
-            const double LgV_sq_ = x*x;
-            const double cse0_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
-            const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse0_ - LfV_)) : ((LfV_ + cse0_)/LgV_sq_)));
-            lg_out[0][lg_k] = -kappa_*x;
+            sontag_cubic_control_row(lg_in[0][lg_k], &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -81,4 +90,12 @@ void sontag_cubic_control_batch(size_t lg_count, const double *lg_x, const doubl
     for (; lg_i < lg_count; ++lg_i) {
         sontag_cubic_control(lg_x + lg_i * 1, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void sontag_cubic_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                       double lg_dt, double *lg_u)
+{
+    sontag_cubic_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

@@ -26,6 +26,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="what to emit (default: all)")
     d.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 if regenerating would change DIR")
+    d.add_argument("--precision", choices=("double", "single"), default="double",
+                   help="floating-point type of the C code: double (default) or single "
+                        "(float throughout, for single-precision FPUs)")
 
     v = sub.add_parser("verify", help="prove V' along the closed loop (and simulate if the plant "
                                       "has a simulation block)")
@@ -101,7 +104,8 @@ def _run(args) -> int:
         if not report.passed:
             print("\n".join(report.lines()), file=sys.stderr)
             raise ClaimError(f"{plant.name}: the derived law failed its proof; nothing was written")
-        result = generate(d, args.output, target=args.target, check=args.check)
+        result = generate(d, args.output, target=args.target, check=args.check,
+                          precision=args.precision)
         print(design_summary(d, result, report))
         if args.check and result.changed:
             print(f"lyapgen: {args.output} is out of date: " + ", ".join(result.changed),

@@ -16,7 +16,7 @@ from pathlib import Path
 from ..design.result import Design
 from ..errors import PlantError, Problem
 from .ir import ControllerIR, build_ir
-from .render import render_c, render_numpy
+from .render import PRECISIONS, render_c, render_numpy
 
 __all__ = ["generate", "render", "load_module", "GenerateResult", "ControllerIR", "build_ir"]
 
@@ -29,22 +29,27 @@ class GenerateResult:
     sizes: dict = field(default_factory=dict)      # name -> bytes
 
 
-def render(design: Design, target: str = "all") -> tuple:
-    """Return (ir, {file name: text}) for the chosen target (numpy | c | all)."""
+def render(design: Design, target: str = "all", precision: str = "double") -> tuple:
+    """Return (ir, {file name: text}) for the chosen target (numpy | c | all); ``precision``
+    (double | single) is the C code's floating-point type."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     ir = build_ir(design)
     out = {}
     if target in ("numpy", "all"):
         out[f"{ir.name}.py"] = render_numpy(ir)
     if target in ("c", "all"):
-        c, h = render_c(ir)
+        c, h = render_c(ir, precision)
         out[f"{ir.name}.c"] = c
         out[f"{ir.name}.h"] = h
     return ir, out
 
 
-def generate(design: Design, outdir="generated", target: str = "all", check: bool = False) -> GenerateResult:
-    """Emit the controller files into ``outdir``; with ``check`` write nothing, report changes."""
-    ir, files = render(design, target)
+def generate(design: Design, outdir="generated", target: str = "all", check: bool = False,
+             precision: str = "double") -> GenerateResult:
+    """Emit the controller files into ``outdir``; with ``check`` write nothing, report changes.
+    ``precision="single"`` emits the C code in ``float``."""
+    ir, files = render(design, target, precision)
     outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
         raise PlantError(Problem(None, "", None, f"output path {outdir} exists and is not a directory"))

@@ -40,6 +40,10 @@ class _Printer:
     def doprint(self, expr) -> str:
         return self._p(sp.sympify(expr))[0]
 
+    def number(self, value) -> str:
+        """The literal of a constant (a round-trip double by default)."""
+        return number_literal(value)
+
     def _wrap(self, expr, prec) -> str:
         s, p = self._p(expr)
         return f"({s})" if p < prec else s
@@ -48,12 +52,12 @@ class _Printer:
         if e.is_Symbol:
             return e.name, _PREC_ATOM
         if e.is_Number:
-            s = number_literal(e)
+            s = self.number(e)
             return (s, _PREC_ATOM) if not s.startswith("-") else (s, _PREC_ADD)
         if e is sp.pi:
             return self.pi(), _PREC_ATOM
         if e is sp.E:
-            return self.call("exp", [number_literal(1)]), _PREC_ATOM
+            return self.call("exp", [self.number(1)]), _PREC_ATOM
         if e.is_Add:
             return self._add(e)
         if e.is_Mul:
@@ -102,7 +106,7 @@ class _Printer:
                 den.append(sp.Integer(f.q))
             else:
                 num.append(f)
-        num_s = "*".join(self._wrap(f, _PREC_MUL) for f in num) if num else number_literal(1)
+        num_s = "*".join(self._wrap(f, _PREC_MUL) for f in num) if num else self.number(1)
         if not den:
             return num_s, _PREC_MUL
         den_s = [self._guarded(self._wrap(f, _PREC_POW + 1) if len(den) == 1 else
@@ -118,15 +122,15 @@ class _Printer:
         if x.is_Integer:
             k = int(x)
             if k < 0:
-                return f"{number_literal(1)}/{self._guarded(self._wrap(b ** (-k), _PREC_POW + 1))}", _PREC_MUL
+                return f"{self.number(1)}/{self._guarded(self._wrap(b ** (-k), _PREC_POW + 1))}", _PREC_MUL
             if k <= MAX_PRODUCT_POWER:
                 bs = self._wrap(b, _PREC_POW + 1)
                 return "*".join([bs] * k), _PREC_MUL
-            return self.call("pow", [self.doprint(b), number_literal(k)]), _PREC_ATOM
+            return self.call("pow", [self.doprint(b), self.number(k)]), _PREC_ATOM
         if x == sp.Rational(1, 2):
             return self.call("sqrt", [self._guarded_arg(self.doprint(b))]), _PREC_ATOM
         if x == sp.Rational(-1, 2):
-            return (f"{number_literal(1)}/"
+            return (f"{self.number(1)}/"
                     f"{self._guarded(self.call('sqrt', [self._guarded_arg(self.doprint(b))]))}"), _PREC_MUL
         if x.is_Rational and x.q == 2 and x.p > 0:
             k = int(x.p // 2)
@@ -219,23 +223,28 @@ class CPrinter(_Printer):
                  "sqrt": "sqrt", "tanh": "tanh", "sinh": "sinh", "cosh": "cosh", "atan": "atan",
                  "atan2": "atan2", "asin": "asin", "acos": "acos", "Abs": "fabs", "pow": "pow"}
 
+    real = "double"
+    suffix = ""            # of the <math.h> functions: "" (double) or "f" (float)
+
     def pi(self):
-        return "3.141592653589793"
+        return self.number(sp.pi)
+
+    def _sign(self, a):
+        zero, T = self.number(0), self.real
+        return f"(({T})(({a}) > {zero}) - ({T})(({a}) < {zero}))"
 
     def call(self, name, args):
         if name == "sign":
-            a = args[0]
-            return f"(double)(({a}) > 0.0) - (double)(({a}) < 0.0)"
-        return f"{self.functions[name]}({', '.join(args)})"
+            return self._sign(args[0])
+        return f"{self.functions[name]}{self.suffix}({', '.join(args)})"
 
     def _p(self, e):
         if isinstance(e, sp.sign):
-            a = self.doprint(e.args[0])
-            return f"((double)(({a}) > 0.0) - (double)(({a}) < 0.0))", _PREC_ATOM
+            return self._sign(self.doprint(e.args[0])), _PREC_ATOM
         return super()._p(e)
 
     def minmax(self, e):
-        fn = "fmin" if isinstance(e, sp.Min) else "fmax"
+        fn = ("fmin" if isinstance(e, sp.Min) else "fmax") + self.suffix
         args = [self.doprint(a) for a in e.args]
         out = args[0]
         for a in args[1:]:
@@ -260,6 +269,33 @@ class CPrinter(_Printer):
         for expr, c in reversed(pieces[:-1]):
             out = f"(({self.doprint(c)}) ? ({self.doprint(expr)}) : {out})"
         return out
+
+
+class CFloatPrinter(CPrinter):
+    """C in single precision: ``float`` literals (``1.5f``) and the f-suffixed <math.h>
+    functions (``sinf``, ``fabsf``, ``fminf``), so nothing is promoted to double."""
+
+    real = "float"
+    suffix = "f"
+
+    def number(self, value) -> str:
+        return float_literal(value)
+
+
+def float_literal(value) -> str:
+    """The shortest literal that rounds to the same IEEE single as ``value`` (``0.1f``)."""
+    import numpy as np
+    v = np.float32(float(value))
+    if not np.isfinite(v):
+        raise ValueError(f"constant {value} is not finite in single precision")
+    s = repr(float(v)) if float(v).is_integer() and abs(v) < 1e16 else np.format_float_positional(
+        v, unique=True, trim="0") if 1e-4 <= abs(v) < 1e16 else np.format_float_scientific(
+        v, unique=True, trim="0")
+    if "e" not in s and "." not in s:
+        s += ".0"
+    if s.endswith("."):
+        s += "0"
+    return s + "f"
 
 
 class MathPrinter(_Printer):

@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import importlib.resources
+import textwrap
 
 import jinja2
 
 from .ir import ControllerIR, FunctionIR
-from .printers import CPrinter, MathPrinter, NumPyKernelPrinter, number_literal
+from .printers import CFloatPrinter, CPrinter, MathPrinter, NumPyKernelPrinter, number_literal
 
 _ENV = None
 
@@ -128,21 +129,20 @@ def _float_tuple(items) -> str:
     return "(" + ", ".join(items) + ("," if len(items) == 1 else "") + ")"
 
 
-def _c_function(ir: ControllerIR, f: FunctionIR, p: str) -> dict:
-    pr = CPrinter()
+def _c_function(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
     params = {"x": "lg_x", "xi": "lg_xi", "r": "lg_r", "theta": "lg_theta"}
     if f.name == "lyapunov":
-        sig = (f"double {p}_lyapunov(const double *lg_x, const double *lg_xi, const double *lg_r,\n"
-               f"{' ' * (len(p) + 18)}const double *lg_theta, const double *lg_gains)")
+        sig = (f"{T} {p}_lyapunov(const {T} *lg_x, const {T} *lg_xi, const {T} *lg_r,\n"
+               f"{' ' * (len(p) + len(T) + 12)}const {T} *lg_theta, const {T} *lg_gains)")
         used_arrays = ["x", "xi", "r", "theta"]
     else:
         out = "lg_u" if f.name == "control" else "lg_xi_dot"
-        sig = (f"void {p}_{f.name}(const double *lg_x, const double *lg_xi, const double *lg_r,\n"
-               f"{' ' * (len(p) + len(f.name) + 7)}const double *lg_gains, double *{out})")
+        sig = (f"void {p}_{f.name}(const {T} *lg_x, const {T} *lg_xi, const {T} *lg_r,\n"
+               f"{' ' * (len(p) + len(f.name) + 7)}const {T} *lg_gains, {T} *{out})")
         used_arrays = ["x", "xi", "r"]
     prologue = []
     if f.gains:
-        prologue.append(f"const double *lg_g = lg_gains ? lg_gains : {p}_default_gains;")
+        prologue.append(f"const {T} *lg_g = lg_gains ? lg_gains : {p}_default_gains;")
     else:
         prologue.append("(void)lg_gains;")
     for arr in used_arrays:
@@ -153,10 +153,16 @@ def _c_function(ir: ControllerIR, f: FunctionIR, p: str) -> dict:
         prologue.append(f"(void){out};")
     for arr in used_arrays:
         for i, name in f.reads.get(arr, []):
-            prologue.append(f"const double {name} = {params[arr]}[{i}];")
+            prologue.append(f"const {T} {name} = {params[arr]}[{i}];")
     for i, name in f.gains:
-        prologue.append(f"const double {name} = lg_g[{i}];")
-    body = [f"const double {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
+        prologue.append(f"const {T} {name} = lg_g[{i}];")
+    if f.name == "control":
+        # the law itself is the row function that the batch shares
+        args = [name for arr in ("x", "xi", "r") for _, name in f.reads.get(arr, [])]
+        args += [name for _, name in f.gains] + [f"&lg_u[{k}]" for k in range(len(f.outputs))]
+        return dict(signature=sig, prologue=prologue, body=[],
+                    outputs=[f"{p}_control_row({', '.join(args)});"])
+    body = [f"const {T} {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
     if f.name == "lyapunov":
         outputs = [f"return {pr.doprint(f.outputs[0])};"]
     else:
@@ -164,37 +170,58 @@ def _c_function(ir: ControllerIR, f: FunctionIR, p: str) -> dict:
     return dict(signature=sig, prologue=prologue, body=body, outputs=outputs)
 
 
+def _c_row(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
+    """``LG_ROW void <name>_control_row(inputs..., gains..., T *u0, ...)`` (static inline): the law
+    for one row, its inputs by value; ``<name>_control`` and the batch both call it."""
+    params = [f"{T} {name}" for arr in ("x", "xi", "r") for _, name in f.reads.get(arr, [])]
+    params += [f"{T} {name}" for _, name in f.gains]
+    params += [f"{T} *lg_o{k}" for k in range(len(f.outputs))]
+    head = f"LG_ROW void {p}_control_row("
+    lines, cur = [], head
+    for k, prm in enumerate(params):
+        piece = prm + (", " if k < len(params) - 1 else ")")
+        if len(cur) + len(piece.rstrip()) > 99 and cur.strip() != head.strip():
+            lines.append(cur.rstrip())
+            cur = " " * len(head)
+        cur += piece
+    lines.append(cur.rstrip() if params else head + "void)")
+    body = [f"const {T} {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
+    body += [f"*lg_o{k} = {pr.doprint(e)};" for k, e in enumerate(f.outputs)]
+    return dict(signature="\n".join(lines), body=body)
+
+
 # Rows per block of the C batch function: the law runs on a block in a loop over its
 # rows, which gcc -O3 vectorises (8 doubles = one AVX-512 register, two AVX2 ones).
 C_BLOCK = 8
 
 
-def _c_batch(ir: ControllerIR, f: FunctionIR, p: str) -> dict:
+def _c_batch(ir: ControllerIR, f: FunctionIR, p: str, T: str) -> dict:
     """The block-vectorised ``<name>_control_batch``.
 
     Each block of C_BLOCK rows is transposed into one small array per input column;
-    the straight-line law then runs in a loop over the block's rows, reading and
+    the row function (inlined) then runs in a loop over the block's rows, reading and
     writing those arrays with unit stride, so the compiler turns every operation into
     a vector instruction. Rows past the last full block use ``<name>_control``.
     """
-    pr = CPrinter()
     sizes = {"x": len(ir.states), "xi": len(ir.controller_states), "r": len(ir.reference)}
     B = "LG_BLOCK"
-    prologue, load, rows = [], [], []
+    prologue, load = [], []
     if f.gains:
-        prologue.append(f"const double *lg_g = lg_gains ? lg_gains : {p}_default_gains;")
+        prologue.append(f"const {T} *lg_g = lg_gains ? lg_gains : {p}_default_gains;")
     for i, name in f.gains:
-        prologue.append(f"const double {name} = lg_g[{i}];")
+        prologue.append(f"const {T} {name} = lg_g[{i}];")
     columns = [(arr, i, name) for arr in ("x", "xi", "r") for i, name in f.reads.get(arr, [])]
     for arr in ("x", "xi", "r"):
         if not f.reads.get(arr):
             prologue.append(f"(void)lg_{arr};")
     for c, (arr, i, name) in enumerate(columns):
         load.append(f"lg_in[{c}][lg_k] = lg_{arr}[(lg_i + lg_k) * {sizes[arr]} + {i}];")
-        rows.append(f"const double {name} = lg_in[{c}][lg_k];")
-    rows += [f"const double {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
     n_out = len(f.outputs)
-    rows += [f"lg_out[{k}][lg_k] = {pr.doprint(e)};" for k, e in enumerate(f.outputs)]
+    args = [f"lg_in[{c}][lg_k]" for c in range(len(columns))] + [name for _, name in f.gains]
+    args += [f"&lg_out[{k}][lg_k]" for k in range(n_out)]
+    call = f"{p}_control_row({', '.join(args)});"
+    rows = textwrap.wrap(call, 100 - 12, subsequent_indent="    ", break_long_words=False,
+                         break_on_hyphens=False)
     store = [f"lg_u[(lg_i + lg_k) * {n_out} + {k}] = lg_out[{k}][lg_k];" for k in range(n_out)]
     tail = ", ".join([f"lg_x + lg_i * {sizes['x']}",
                       f"lg_xi + lg_i * {sizes['xi']}" if sizes["xi"] else "lg_xi",
@@ -204,18 +231,33 @@ def _c_batch(ir: ControllerIR, f: FunctionIR, p: str) -> dict:
                 store=store, tail=f"{p}_control({tail});", block=C_BLOCK, B=B)
 
 
-def render_c(ir: ControllerIR) -> tuple:
+PRECISIONS = ("double", "single")
+
+
+def render_c(ir: ControllerIR, precision: str = "double") -> tuple:
+    """(source, header) in ``double`` or, with ``precision="single"``, ``float``."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     env = environment()
     p = ir.name
     P = ir.name.upper()
-    ctx = dict(ir=ir, p=p, P=P, guard=f"LYAPGEN_{P}_H",
+    pr = CPrinter() if precision == "double" else CFloatPrinter()
+    T = pr.real
+    w = len(T) - 6      # the signatures' continuation lines align with "double"
+    ctx = dict(ir=ir, p=p, P=P, T=T, guard=f"LYAPGEN_{P}_H", precision=precision,
                pad=" " * (len(p) + 14), pad2=" " * (len(p) + 13), pad3=" " * (len(p) + 20),
-               pad4=" " * (len(p) + 17),
-               default_gains=", ".join(number_literal(v) for _, v in ir.gains) or "0.0")
+               pad4=" " * (len(p) + 17 + w), pad5=" " * (len(p) + 11),
+               number=pr.number,
+               default_gains=", ".join(pr.number(v) for _, v in ir.gains) or pr.number(0),
+               xi0=", ".join(pr.number(v) for v in ir.xi0) or pr.number(0),
+               half=pr.number(0.5), two=pr.number(2))
     h = env.get_template("c/controller.h.jinja").render(
         header=header(ir, "c/controller.h.jinja", "/*"), **ctx)
-    funcs = [_c_function(ir, f, p) for f in ir.functions]
-    batch = _c_batch(ir, ir.function("control"), p)
+    funcs = [_c_function(ir, f, p, pr, T) for f in ir.functions]
+    control = ir.function("control")
+    row = _c_row(ir, control, p, pr, T)
+    batch = _c_batch(ir, control, p, T)
     c = env.get_template("c/controller.c.jinja").render(
-        header=header(ir, "c/controller.c.jinja", "/*"), functions=funcs, batch=batch, **ctx)
+        header=header(ir, "c/controller.c.jinja", "/*"), functions=funcs, row=row, batch=batch,
+        **ctx)
     return c, h
