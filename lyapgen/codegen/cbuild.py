@@ -134,10 +134,9 @@ def load_c(c_path, h_path=None, *, flags=None) -> CController:
         return int(m.group(1))
     sizes = dict(x=define("N_STATES"), u=define("N_INPUTS"), xi=define("N_CONTROLLER_STATES"),
                  r=define("N_REFERENCE"), theta=define("N_PARAMETERS"))
-    src = c_path.read_text()
     m = re.search(r"gains \(in this order; NULL = defaults\): (.*)", header)
     names = tuple(s.strip() for s in m.group(1).split(",")) if m and "(none)" not in m.group(1) else ()
-    dm = re.search(rf"{name}_default_gains\[\d+\] = {{ (.*) }};", src)
+    dm = re.search(rf"#define {P}_DEFAULT_GAINS {{ (.*) }}", header)
     defaults = [float(v) for v in dm.group(1).split(",")][: len(names)] if dm else []
     lib = compile_shared(c_path, h_path, flags=flags)
     return CController(lib, name, sizes, names, defaults)
