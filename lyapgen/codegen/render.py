@@ -214,7 +214,7 @@ def _c_batch(ir: ControllerIR, f: FunctionIR, p: str, T: str) -> dict:
     for arr in ("x", "xi", "r"):
         if not f.reads.get(arr):
             prologue.append(f"(void)lg_{arr};")
-    for c, (arr, i, name) in enumerate(columns):
+    for c, (arr, i, _name) in enumerate(columns):
         load.append(f"lg_in[{c}][lg_k] = lg_{arr}[(lg_i + lg_k) * {sizes[arr]} + {i}];")
     n_out = len(f.outputs)
     args = [f"lg_in[{c}][lg_k]" for c in range(len(columns))] + [name for _, name in f.gains]
