@@ -6,7 +6,8 @@
  */
 /* triangular2: backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_i z_i²  (every step of every chain)
  * Total ops: 68 (control 44, xi_dot 0, lyapunov 24)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,43 @@
 #include "triangular2.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double triangular2_default_gains[4] = { 2.0, 2.0, 2.0, 2.0 };
+static const double triangular2_default_gains[4] = TRIANGULAR2_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: triangular2_control and the batch's loop use it. */
+LG_ROW void triangular2_control_row(double x1, double x2, double x3, double x4, double yr1,
+                                    double yr1_d1, double yr1_d2, double yr2, double yr2_d1,
+                                    double yr2_d2, double c1, double c2, double c3, double c4,
+                                    double *lg_o0, double *lg_o1)
+{
+    const double f1_ = sin(x1)/2.0;
+    const double f2_ = x1*x3;
+    const double cse0_ = cos(x1);
+    const double g2_ = 2.0 + cse0_;
+    const double f3_ = x3*x3;
+    const double z1_ = x1 - yr1;
+    const double alpha1_ = yr1_d1 - f1_ - z1_*c1;
+    const double z2_ = x2 - alpha1_;
+    const double df1_dx1_ = cse0_/2.0;
+    const double dalpha1_dx1_ = -df1_dx1_ - c1;
+    const double alpha2_ = (yr1_d2 - f2_ - z1_ + dalpha1_dx1_*(f1_ + x2) + yr1_d1*c1 - z2_*c2)/g2_;
+    const double z3_ = x3 - yr2;
+    const double alpha3_ = yr2_d1 - f3_ - z3_*c3;
+    const double z4_ = x4 - alpha3_;
+    const double f4_ = alpha2_*x1 + x2*x4;
+    const double df3_dx3_ = 2.0*x3;
+    const double dalpha3_dx3_ = -df3_dx3_ - c3;
+    const double alpha4_ = yr2_d2 - f4_ - z3_ + dalpha3_dx3_*(f3_ + x4) + yr2_d1*c3 - z4_*c4;
+    *lg_o0 = alpha2_;
+    *lg_o1 = alpha4_;
+}
 
 void triangular2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                          const double *lg_gains, double *lg_u)
@@ -36,26 +72,7 @@ void triangular2_control(const double *lg_x, const double *lg_xi, const double *
     const double c2 = lg_g[1];
     const double c3 = lg_g[2];
     const double c4 = lg_g[3];
-    const double f1_ = sin(x1)/2.0;
-    const double f2_ = x1*x3;
-    const double cse0_ = cos(x1);
-    const double g2_ = 2.0 + cse0_;
-    const double f3_ = x3*x3;
-    const double z1_ = x1 - yr1;
-    const double alpha1_ = yr1_d1 - f1_ - z1_*c1;
-    const double z2_ = x2 - alpha1_;
-    const double df1_dx1_ = cse0_/2.0;
-    const double dalpha1_dx1_ = -df1_dx1_ - c1;
-    const double alpha2_ = (yr1_d2 - f2_ - z1_ + dalpha1_dx1_*(f1_ + x2) + yr1_d1*c1 - z2_*c2)/g2_;
-    const double z3_ = x3 - yr2;
-    const double alpha3_ = yr2_d1 - f3_ - z3_*c3;
-    const double z4_ = x4 - alpha3_;
-    const double f4_ = alpha2_*x1 + x2*x4;
-    const double df3_dx3_ = 2.0*x3;
-    const double dalpha3_dx3_ = -df3_dx3_ - c3;
-    const double alpha4_ = yr2_d2 - f4_ - z3_ + dalpha3_dx3_*(f3_ + x4) + yr2_d1*c3 - z4_*c4;
-    lg_u[0] = alpha2_;
-    lg_u[1] = alpha4_;
+    triangular2_control_row(x1, x2, x3, x4, yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2, c1, c2, c3, c4, &lg_u[0], &lg_u[1]);
 }
 
 void triangular2_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -124,36 +141,9 @@ void triangular2_control_batch(size_t lg_count, const double *lg_x, const double
             lg_in[9][lg_k] = lg_r[(lg_i + lg_k) * 6 + 5];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double x3 = lg_in[2][lg_k];
-            const double x4 = lg_in[3][lg_k];
-            const double yr1 = lg_in[4][lg_k];
-            const double yr1_d1 = lg_in[5][lg_k];
-            const double yr1_d2 = lg_in[6][lg_k];
-            const double yr2 = lg_in[7][lg_k];
-            const double yr2_d1 = lg_in[8][lg_k];
-            const double yr2_d2 = lg_in[9][lg_k];
-            const double f1_ = sin(x1)/2.0;
-            const double f2_ = x1*x3;
-            const double cse0_ = cos(x1);
-            const double g2_ = 2.0 + cse0_;
-            const double f3_ = x3*x3;
-            const double z1_ = x1 - yr1;
-            const double alpha1_ = yr1_d1 - f1_ - z1_*c1;
-            const double z2_ = x2 - alpha1_;
-            const double df1_dx1_ = cse0_/2.0;
-            const double dalpha1_dx1_ = -df1_dx1_ - c1;
-            const double alpha2_ = (yr1_d2 - f2_ - z1_ + dalpha1_dx1_*(f1_ + x2) + yr1_d1*c1 - z2_*c2)/g2_;
-            const double z3_ = x3 - yr2;
-            const double alpha3_ = yr2_d1 - f3_ - z3_*c3;
-            const double z4_ = x4 - alpha3_;
-            const double f4_ = alpha2_*x1 + x2*x4;
-            const double df3_dx3_ = 2.0*x3;
-            const double dalpha3_dx3_ = -df3_dx3_ - c3;
-            const double alpha4_ = yr2_d2 - f4_ - z3_ + dalpha3_dx3_*(f3_ + x4) + yr2_d1*c3 - z4_*c4;
-            lg_out[0][lg_k] = alpha2_;
-            lg_out[1][lg_k] = alpha4_;
+            triangular2_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], lg_in[3][lg_k],
+                lg_in[4][lg_k], lg_in[5][lg_k], lg_in[6][lg_k], lg_in[7][lg_k], lg_in[8][lg_k],
+                lg_in[9][lg_k], c1, c2, c3, c4, &lg_out[0][lg_k], &lg_out[1][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
@@ -163,4 +153,12 @@ void triangular2_control_batch(size_t lg_count, const double *lg_x, const double
     for (; lg_i < lg_count; ++lg_i) {
         triangular2_control(lg_x + lg_i * 4, lg_xi, lg_r + lg_i * 6, lg_gains, lg_u + lg_i * 2);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void triangular2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                      double lg_dt, double *lg_u)
+{
+    triangular2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define TRIANGULAR2_N_REFERENCE 6
 #define TRIANGULAR2_N_PARAMETERS 0
 #define TRIANGULAR2_N_GAINS 4
+/* The floating-point type of every argument: double (double precision). */
+#define TRIANGULAR2_REAL double
+
+/* Initialisers, e.g. double gains[TRIANGULAR2_N_GAINS] = TRIANGULAR2_DEFAULT_GAINS;
+ * (c1, c2, c3, c4) */
+#define TRIANGULAR2_DEFAULT_GAINS { 2.0, 2.0, 2.0, 2.0 }
+/* (static law, no controller state: the initialiser holds one unused element) */
+#define TRIANGULAR2_XI0 { 0.0 }
 
 void triangular2_control(const double *x, const double *xi, const double *r,
                          const double *gains, double *u);
@@ -35,6 +43,13 @@ void triangular2_control_batch(size_t count, const double *x, const double *xi,
                                const double *r, const double *gains, double *u);
 double triangular2_lyapunov(const double *x, const double *xi, const double *r,
                             const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. This law is static: xi is not read (may be NULL). */
+void triangular2_step(const double *x, double *xi, const double *r, const double *gains,
+                      double dt, double *u);
 
 #ifdef __cplusplus
 }

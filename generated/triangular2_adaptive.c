@@ -6,7 +6,8 @@
  */
 /* triangular2_adaptive: adaptive_backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_i z_i²  (every step of every chain)
  * Total ops: 133 (control 56, xi_dot 33, lyapunov 44)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,46 @@
 #include "triangular2_adaptive.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double triangular2_adaptive_default_gains[5] = { 3.0, 3.0, 3.0, 3.0, 10.0 };
+static const double triangular2_adaptive_default_gains[5] = TRIANGULAR2_ADAPTIVE_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: triangular2_adaptive_control and the batch's loop use it. */
+LG_ROW void triangular2_adaptive_control_row(double x1, double x2, double x3, double x4,
+                                             double a_hat1, double a_hat2, double b_hat3,
+                                             double b_hat4, double yr, double yr_d1, double yr_d2,
+                                             double c1, double c2, double c3, double c4,
+                                             double gamma, double *lg_o0, double *lg_o1)
+{
+    const double phi1_a_ = x1*x1;
+    const double f30_ = x2/2.0;
+    const double cse0_ = x3*x3;
+    const double beta4_ = 1.0 + cse0_;
+    const double z1_ = x1 - yr;
+    const double alpha1_ = -a_hat1*phi1_a_ - z1_*c1;
+    const double z2_ = x2 - alpha1_ - yr_d1;
+    const double dphi1_a_dx1_ = 2.0*x1;
+    const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
+    const double w2_a_ = -dalpha1_dx1_*phi1_a_;
+    const double dalpha1_da_hat1_ = -phi1_a_;
+    const double alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2 + dalpha1_da_hat1_*phi1_a_*z1_*gamma;
+    const double u1_ = alpha2_ + yr_d2;
+    const double alpha3_ = -f30_ - b_hat3*x3 - x3*c3;
+    const double z4_ = x4 - alpha3_;
+    const double dalpha3_dx3_ = -b_hat3 - c3;
+    const double w4_b_ = -dalpha3_dx3_*x3;
+    const double dalpha3_db_hat3_ = -x3;
+    const double alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma;
+    const double u2_ = alpha4_/beta4_;
+    *lg_o0 = u1_;
+    *lg_o1 = u2_;
+}
 
 void triangular2_adaptive_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                   const double *lg_gains, double *lg_u)
@@ -37,28 +76,7 @@ void triangular2_adaptive_control(const double *lg_x, const double *lg_xi, const
     const double c3 = lg_g[2];
     const double c4 = lg_g[3];
     const double gamma = lg_g[4];
-    const double phi1_a_ = x1*x1;
-    const double f30_ = x2/2.0;
-    const double cse0_ = x3*x3;
-    const double beta4_ = 1.0 + cse0_;
-    const double z1_ = x1 - yr;
-    const double alpha1_ = -a_hat1*phi1_a_ - z1_*c1;
-    const double z2_ = x2 - alpha1_ - yr_d1;
-    const double dphi1_a_dx1_ = 2.0*x1;
-    const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
-    const double w2_a_ = -dalpha1_dx1_*phi1_a_;
-    const double dalpha1_da_hat1_ = -phi1_a_;
-    const double alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2 + dalpha1_da_hat1_*phi1_a_*z1_*gamma;
-    const double u1_ = alpha2_ + yr_d2;
-    const double alpha3_ = -f30_ - b_hat3*x3 - x3*c3;
-    const double z4_ = x4 - alpha3_;
-    const double dalpha3_dx3_ = -b_hat3 - c3;
-    const double w4_b_ = -dalpha3_dx3_*x3;
-    const double dalpha3_db_hat3_ = -x3;
-    const double alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma;
-    const double u2_ = alpha4_/beta4_;
-    lg_u[0] = u1_;
-    lg_u[1] = u2_;
+    triangular2_adaptive_control_row(x1, x2, x3, x4, a_hat1, a_hat2, b_hat3, b_hat4, yr, yr_d1, yr_d2, c1, c2, c3, c4, gamma, &lg_u[0], &lg_u[1]);
 }
 
 void triangular2_adaptive_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -158,39 +176,10 @@ void triangular2_adaptive_control_batch(size_t lg_count, const double *lg_x, con
             lg_in[10][lg_k] = lg_r[(lg_i + lg_k) * 3 + 2];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double x3 = lg_in[2][lg_k];
-            const double x4 = lg_in[3][lg_k];
-            const double a_hat1 = lg_in[4][lg_k];
-            const double a_hat2 = lg_in[5][lg_k];
-            const double b_hat3 = lg_in[6][lg_k];
-            const double b_hat4 = lg_in[7][lg_k];
-            const double yr = lg_in[8][lg_k];
-            const double yr_d1 = lg_in[9][lg_k];
-            const double yr_d2 = lg_in[10][lg_k];
-            const double phi1_a_ = x1*x1;
-            const double f30_ = x2/2.0;
-            const double cse0_ = x3*x3;
-            const double beta4_ = 1.0 + cse0_;
-            const double z1_ = x1 - yr;
-            const double alpha1_ = -a_hat1*phi1_a_ - z1_*c1;
-            const double z2_ = x2 - alpha1_ - yr_d1;
-            const double dphi1_a_dx1_ = 2.0*x1;
-            const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
-            const double w2_a_ = -dalpha1_dx1_*phi1_a_;
-            const double dalpha1_da_hat1_ = -phi1_a_;
-            const double alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2 + dalpha1_da_hat1_*phi1_a_*z1_*gamma;
-            const double u1_ = alpha2_ + yr_d2;
-            const double alpha3_ = -f30_ - b_hat3*x3 - x3*c3;
-            const double z4_ = x4 - alpha3_;
-            const double dalpha3_dx3_ = -b_hat3 - c3;
-            const double w4_b_ = -dalpha3_dx3_*x3;
-            const double dalpha3_db_hat3_ = -x3;
-            const double alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma;
-            const double u2_ = alpha4_/beta4_;
-            lg_out[0][lg_k] = u1_;
-            lg_out[1][lg_k] = u2_;
+            triangular2_adaptive_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k],
+                lg_in[3][lg_k], lg_in[4][lg_k], lg_in[5][lg_k], lg_in[6][lg_k], lg_in[7][lg_k],
+                lg_in[8][lg_k], lg_in[9][lg_k], lg_in[10][lg_k], c1, c2, c3, c4, gamma,
+                &lg_out[0][lg_k], &lg_out[1][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
@@ -199,5 +188,32 @@ void triangular2_adaptive_control_batch(size_t lg_count, const double *lg_x, con
     }
     for (; lg_i < lg_count; ++lg_i) {
         triangular2_adaptive_control(lg_x + lg_i * 4, lg_xi + lg_i * 4, lg_r + lg_i * 3, lg_gains, lg_u + lg_i * 2);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void triangular2_adaptive_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                               double lg_dt, double *lg_u)
+{
+    triangular2_adaptive_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES], lg_k2[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES];
+        double lg_k3[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES], lg_k4[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES];
+        double lg_s[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        triangular2_adaptive_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        triangular2_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        triangular2_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        triangular2_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define TRIANGULAR2_ADAPTIVE_N_REFERENCE 3
 #define TRIANGULAR2_ADAPTIVE_N_PARAMETERS 2
 #define TRIANGULAR2_ADAPTIVE_N_GAINS 5
+/* The floating-point type of every argument: double (double precision). */
+#define TRIANGULAR2_ADAPTIVE_REAL double
+
+/* Initialisers, e.g. double gains[TRIANGULAR2_ADAPTIVE_N_GAINS] = TRIANGULAR2_ADAPTIVE_DEFAULT_GAINS;
+ * (c1, c2, c3, c4, gamma) */
+#define TRIANGULAR2_ADAPTIVE_DEFAULT_GAINS { 3.0, 3.0, 3.0, 3.0, 10.0 }
+/* double xi[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES] = TRIANGULAR2_ADAPTIVE_XI0; (nominal estimates: a_hat1, a_hat2, b_hat3, b_hat4) */
+#define TRIANGULAR2_ADAPTIVE_XI0 { 0.0, 0.0, 0.0, 0.0 }
 
 void triangular2_adaptive_control(const double *x, const double *xi, const double *r,
                                   const double *gains, double *u);
@@ -35,6 +43,13 @@ void triangular2_adaptive_control_batch(size_t count, const double *x, const dou
                                         const double *r, const double *gains, double *u);
 double triangular2_adaptive_lyapunov(const double *x, const double *xi, const double *r,
                                      const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void triangular2_adaptive_step(const double *x, double *xi, const double *r, const double *gains,
+                               double dt, double *u);
 
 #ifdef __cplusplus
 }

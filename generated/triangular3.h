@@ -26,6 +26,14 @@ extern "C" {
 #define TRIANGULAR3_N_REFERENCE 6
 #define TRIANGULAR3_N_PARAMETERS 2
 #define TRIANGULAR3_N_GAINS 7
+/* The floating-point type of every argument: double (double precision). */
+#define TRIANGULAR3_REAL double
+
+/* Initialisers, e.g. double gains[TRIANGULAR3_N_GAINS] = TRIANGULAR3_DEFAULT_GAINS;
+ * (c1, c2, c3, c4, c5, c6, gamma) */
+#define TRIANGULAR3_DEFAULT_GAINS { 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 1.0 }
+/* double xi[TRIANGULAR3_N_CONTROLLER_STATES] = TRIANGULAR3_XI0; (nominal estimates: a_hat, b_hat) */
+#define TRIANGULAR3_XI0 { 0.0, 0.2 }
 
 void triangular3_control(const double *x, const double *xi, const double *r,
                          const double *gains, double *u);
@@ -35,6 +43,13 @@ void triangular3_control_batch(size_t count, const double *x, const double *xi,
                                const double *r, const double *gains, double *u);
 double triangular3_lyapunov(const double *x, const double *xi, const double *r,
                             const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void triangular3_step(const double *x, double *xi, const double *r, const double *gains,
+                      double dt, double *u);
 
 #ifdef __cplusplus
 }
