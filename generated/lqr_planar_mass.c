@@ -6,7 +6,8 @@
  */
 /* lqr_planar_mass: lqr controller. Claim (proven by lyapgen verify): V' = -xᵀMx, M = -(P A_cl + A_clᵀ P) ≻ 0 (exact, from the emitted P, K)
  * Total ops: 25 (control 8, xi_dot 0, lyapunov 17)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,7 +15,22 @@
 #include "lqr_planar_mass.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
+
+/* The control law for one row, inputs by value: lqr_planar_mass_control and the batch's loop use it. */
+LG_ROW void lqr_planar_mass_control_row(double px, double py, double vx, double vy, double *lg_o0,
+                                        double *lg_o1)
+{
+    *lg_o0 = -1.0*px - 1.7320508075689*vx;
+    *lg_o1 = -1.0*py - 1.7320508075689*vy;
+}
 
 void lqr_planar_mass_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                              const double *lg_gains, double *lg_u)
@@ -26,8 +42,7 @@ void lqr_planar_mass_control(const double *lg_x, const double *lg_xi, const doub
     const double py = lg_x[1];
     const double vx = lg_x[2];
     const double vy = lg_x[3];
-    lg_u[0] = -1.0*px - 1.7320508075689*vx;
-    lg_u[1] = -1.0*py - 1.7320508075689*vy;
+    lqr_planar_mass_control_row(px, py, vx, vy, &lg_u[0], &lg_u[1]);
 }
 
 void lqr_planar_mass_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -73,12 +88,8 @@ void lqr_planar_mass_control_batch(size_t lg_count, const double *lg_x, const do
             lg_in[3][lg_k] = lg_x[(lg_i + lg_k) * 4 + 3];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double px = lg_in[0][lg_k];
-            const double py = lg_in[1][lg_k];
-            const double vx = lg_in[2][lg_k];
-            const double vy = lg_in[3][lg_k];
-            lg_out[0][lg_k] = -1.0*px - 1.7320508075689*vx;
-            lg_out[1][lg_k] = -1.0*py - 1.7320508075689*vy;
+            lqr_planar_mass_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k],
+                lg_in[3][lg_k], &lg_out[0][lg_k], &lg_out[1][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
@@ -88,4 +99,12 @@ void lqr_planar_mass_control_batch(size_t lg_count, const double *lg_x, const do
     for (; lg_i < lg_count; ++lg_i) {
         lqr_planar_mass_control(lg_x + lg_i * 4, lg_xi, lg_r, lg_gains, lg_u + lg_i * 2);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void lqr_planar_mass_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                          double lg_dt, double *lg_u)
+{
+    lqr_planar_mass_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

@@ -6,7 +6,8 @@
  */
 /* sontag_two_inputs: sontag controller. Claim (proven by lyapgen verify): V' = -√(a² + |b|⁴) where b = L_gV ≠ 0; V' = a = L_fV where b = 0
  * Total ops: 29 (control 24, xi_dot 0, lyapunov 5)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,7 +15,27 @@
 #include "sontag_two_inputs.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
+
+/* The control law for one row, inputs by value: sontag_two_inputs_control and the batch's loop use it. */
+LG_ROW void sontag_two_inputs_control_row(double x1, double x2, double *lg_o0, double *lg_o1)
+{
+    const double cse0_ = x1*x1;
+    const double LfV_ = cse0_*x2 + x2*sin(x1);
+    const double LgV_u2_ = x2*(1.0 + cse0_);
+    const double LgV_sq_ = LgV_u2_*LgV_u2_ + x1*x1;
+    const double cse1_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
+    const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse1_ - LfV_)) : ((LfV_ + cse1_)/LgV_sq_)));
+    *lg_o0 = -kappa_*x1;
+    *lg_o1 = -LgV_u2_*kappa_;
+}
 
 void sontag_two_inputs_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                                const double *lg_gains, double *lg_u)
@@ -24,14 +45,7 @@ void sontag_two_inputs_control(const double *lg_x, const double *lg_xi, const do
     (void)lg_r;
     const double x1 = lg_x[0];
     const double x2 = lg_x[1];
-    const double cse0_ = x1*x1;
-    const double LfV_ = cse0_*x2 + x2*sin(x1);
-    const double LgV_u2_ = x2*(1.0 + cse0_);
-    const double LgV_sq_ = LgV_u2_*LgV_u2_ + x1*x1;
-    const double cse1_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
-    const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse1_ - LfV_)) : ((LfV_ + cse1_)/LgV_sq_)));
-    lg_u[0] = -kappa_*x1;
-    lg_u[1] = -LgV_u2_*kappa_;
+    sontag_two_inputs_control_row(x1, x2, &lg_u[0], &lg_u[1]);
 }
 
 void sontag_two_inputs_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -73,16 +87,8 @@ void sontag_two_inputs_control_batch(size_t lg_count, const double *lg_x, const 
             lg_in[1][lg_k] = lg_x[(lg_i + lg_k) * 2 + 1];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double cse0_ = x1*x1;
-            const double LfV_ = cse0_*x2 + x2*sin(x1);
-            const double LgV_u2_ = x2*(1.0 + cse0_);
-            const double LgV_sq_ = LgV_u2_*LgV_u2_ + x1*x1;
-            const double cse1_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
-            const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse1_ - LfV_)) : ((LfV_ + cse1_)/LgV_sq_)));
-            lg_out[0][lg_k] = -kappa_*x1;
-            lg_out[1][lg_k] = -LgV_u2_*kappa_;
+            sontag_two_inputs_control_row(lg_in[0][lg_k], lg_in[1][lg_k], &lg_out[0][lg_k],
+                &lg_out[1][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
@@ -92,4 +98,12 @@ void sontag_two_inputs_control_batch(size_t lg_count, const double *lg_x, const 
     for (; lg_i < lg_count; ++lg_i) {
         sontag_two_inputs_control(lg_x + lg_i * 2, lg_xi, lg_r, lg_gains, lg_u + lg_i * 2);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void sontag_two_inputs_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                            double lg_dt, double *lg_u)
+{
+    sontag_two_inputs_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define SONTAG_TWO_INPUTS_N_REFERENCE 0
 #define SONTAG_TWO_INPUTS_N_PARAMETERS 0
 #define SONTAG_TWO_INPUTS_N_GAINS 0
+/* The floating-point type of every argument: double (double precision). */
+#define SONTAG_TWO_INPUTS_REAL double
+
+/* Initialisers, e.g. double gains[SONTAG_TWO_INPUTS_N_GAINS] = SONTAG_TWO_INPUTS_DEFAULT_GAINS;
+ * (this controller has no gains: the initialiser holds one unused element) */
+#define SONTAG_TWO_INPUTS_DEFAULT_GAINS { 0.0 }
+/* (static law, no controller state: the initialiser holds one unused element) */
+#define SONTAG_TWO_INPUTS_XI0 { 0.0 }
 
 void sontag_two_inputs_control(const double *x, const double *xi, const double *r,
                                const double *gains, double *u);
@@ -35,6 +43,13 @@ void sontag_two_inputs_control_batch(size_t count, const double *x, const double
                                      const double *r, const double *gains, double *u);
 double sontag_two_inputs_lyapunov(const double *x, const double *xi, const double *r,
                                   const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. This law is static: xi is not read (may be NULL). */
+void sontag_two_inputs_step(const double *x, double *xi, const double *r, const double *gains,
+                            double dt, double *u);
 
 #ifdef __cplusplus
 }
