@@ -174,13 +174,13 @@ def _md_text(s: str) -> str:
     return re.sub(r"([\\`*_\[\]<>|#])", r"\\\1", s)
 
 
-def _md_parts(nt, parts) -> str:
+def _md_parts(nt, parts, *, cell: bool = False) -> str:
+    """Prose with inline math; in a table ``cell`` a ``|`` of the math (|x|) is escaped."""
     out = []
     for p in parts:
-        if isinstance(p, M):
-            out.append(f"${nt.latex(p.expr)}$")
-        elif isinstance(p, N):
-            out.append(f"${p.node.tex()}$")
+        if isinstance(p, (M, N)):
+            tex = nt.latex(p.expr) if isinstance(p, M) else p.node.tex()
+            out.append("$" + (tex.replace("|", r"\|") if cell else tex) + "$")
         else:
             out.append(_md_text(str(p)))
     return "".join(out)
@@ -204,7 +204,8 @@ def to_markdown(doc, figure_names=None) -> str:
             out.append("| " + " | ".join(_md_text(c) for c in b.header) + " |")
             out.append("|" + "---|" * len(b.header))
             for row in b.rows:
-                out.append("| " + " | ".join(_md_parts(nt, c).replace("\n", " ") for c in row)
+                out.append("| " + " | ".join(_md_parts(nt, c, cell=True).replace("\n", " ")
+                                             for c in row)
                            + " |")
             out.append("")
         elif isinstance(b, Figure):

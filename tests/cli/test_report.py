@@ -57,6 +57,15 @@ def test_markdown_report_of_every_example(path, example_design):
         assert heading in text
     assert "[passed]" not in text and "| passed |" in text    # each check with its status
     assert "/work" not in text and str(ROOT) not in text      # no absolute paths
+    # every table row has as many cells as its header (a |x| inside a cell is escaped)
+    cells = None
+    for line in text.splitlines():
+        if line.startswith("|"):
+            n = len(re.findall(r"(?<!\\)\|", line))
+            cells = n if cells is None else cells
+            assert n == cells, line
+        else:
+            cells = None
     # the inlined law never appears: every α_i is shown by its definition in named terms
     G = d.graph
     for a_i in d.quantities.get("alpha", ()):
