@@ -1,6 +1,7 @@
 """The strict-feedback methods as the method table names them: one chain
 (:mod:`lyapgen.design.strict_feedback`) or, for several inputs, triangular chains
-(:mod:`lyapgen.design.triangular`, eq. 143).
+(:mod:`lyapgen.design.triangular`, eq. 143); ``backstepping`` falls back to block strict
+feedback (:mod:`lyapgen.design.block`) when the inputs do not enter triangularly.
 
 A single-input plant refused by the one-chain design gets a hint when it would fit
 the triangular form with its inputs reordered (:func:`triangular.order_hint`).
@@ -18,7 +19,19 @@ def _run(name: str, plant: Plant, options) -> Design:
     adaptive = name != "backstepping"
     options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
     if len(plant.inputs) > 1:
-        return getattr(triangular, name)(plant, options)
+        try:
+            return getattr(triangular, name)(plant, options)
+        except DesignError as exc:
+            if adaptive:
+                raise
+            from . import block
+            try:
+                return block.block_backstepping(plant, options)
+            except DesignError as other:
+                p, q = exc.problems[0], other.problems[0]
+                note = f"; nor is it a block strict-feedback plant: {q.message}"
+                raise DesignError((Problem(p.file, p.path, p.line, p.message + note),)
+                                  + exc.problems[1:]) from None
     try:
         return getattr(strict_feedback, name)(plant, options)
     except DesignError as exc:
