@@ -235,8 +235,22 @@ design:
 
 
 def test_refuses_inputs_that_do_not_enter_triangularly():
+    # u1 + u2 in both last equations: not triangular, and the block matrix is singular
+    text = BASE.format(x1="x2", x2="u1 + u2", x3="x4", x4="u2 + u1 + x1")
+    msg = _refused(text, "the inputs do not enter triangularly", "dynamics.x2")
+    assert "nor is it a block strict-feedback plant" in msg and "identically zero" in msg
+    adaptive = text.replace("method: backstepping", "method: adaptive_backstepping").replace(
+        "x1: x2\n", "x1: x2 + theta*x1\n").replace("dynamics:", "parameters:\n  theta: "
+                                                    "{unknown: true}\ndynamics:")
+    msg = _refused(adaptive, "the inputs do not enter triangularly", "dynamics.x2")
+    assert "block" not in msg
+
+
+def test_not_triangular_but_block_is_designed_as_blocks():
     text = BASE.format(x1="x2", x2="u1 + u2", x3="x4", x4="u2 - u1")
-    _refused(text, "the inputs do not enter triangularly", "dynamics.x2")
+    d = design(plant_from_text(text))
+    assert d.summary[:2] == ("block 1: (x1, x3)", "block 2: (x2, x4)")
+    assert verify(d).passed
 
 
 def test_refuses_a_singular_input_gain():
@@ -251,16 +265,27 @@ def test_refuses_an_inner_equation_that_uses_a_later_chain():
 
 
 def test_refuses_a_state_that_is_not_affine_in_the_next():
-    text = BASE.format(x1="x2 + sin(x3)", x2="u1", x3="x4", x4="u2 + u1")
+    text = BASE.format(x1="x2 + sin(x3)", x2="u1", x3="x4 + theta*x3", x4="u2 + u1").replace(
+        "method: backstepping", "method: tuning_functions").replace(
+        "dynamics:", "parameters:\n  theta: {unknown: true}\ndynamics:")
     _refused(text, "x1' is not affine in x3", "dynamics.x1")
+    # with known parameters the same coupling is a block plant: blocks (x1, x3), (x2, x4)
+    known = BASE.format(x1="x2 + sin(x3)", x2="u1", x3="x4", x4="u2 + u1")
+    assert design(plant_from_text(known)).summary[0] == "block 1: (x1, x3)"
 
 
 def test_refuses_a_closed_loop_rate_that_needs_a_later_input():
     # chain of u1: x2 <- u1 with x2' = u1 + x4: fine for u1's law; but the chain of u2
     # (x1 -> x3 -> x4, x1' = x3 + x2) differentiates u1's law, which holds x4, whose rate
     # holds u2 itself
-    text = BASE.format(x1="x3 + x2", x2="u1 + x4**2", x3="x4", x4="u2 + x2")
+    text = BASE.format(x1="x3 + x2 + theta*x1", x2="u1 + x4**2", x3="x4", x4="u2 + x2")
+    text = text.replace("method: backstepping", "method: adaptive_backstepping").replace(
+        "dynamics:", "parameters:\n  theta: {unknown: true}\ndynamics:")
     _refused(text, "contains the input u2, whose law comes later", "dynamics.x4")
+    # with known parameters it is a block plant: blocks (x1, x3), (x2, x4), G_1 = I
+    known = BASE.format(x1="x3 + x2", x2="u1 + x4**2", x3="x4", x4="u2 + x2")
+    d = design(plant_from_text(known))
+    assert d.summary[0] == "block 1: (x1, x3)" and verify(d).passed
 
 
 def test_refuses_a_state_no_input_reaches():
