@@ -236,6 +236,10 @@ def name_node(name: str) -> Node:
         name = name[3:]
     if name in _SPECIAL:
         return _special(_SPECIAL[name])
+    m = re.fullmatch(r"det([A-Z])(\d*)", name)         # determinant detG1 -> det G_1
+    if m:
+        mat = Scripts(Ident(m.group(1)), Num(m.group(2))) if m.group(2) else Ident(m.group(1))
+        return Row((Op("det", r"\det"), mat))
     m = re.fullmatch(r"([A-Za-z])(\d+)_m", name)      # reference-model state x1_m -> x_{m,1}
     if m:
         return Scripts(Ident(m.group(1)), _join_sub([Ident("m"), Num(m.group(2))]))
