@@ -40,7 +40,8 @@ class PlantError(LyapgenError, ValueError):
     Carries one or more :class:`Problem` records; ``str()`` prints one line each.
     """
 
-    def __init__(self, problems: Iterable[Problem] | Problem | str, *, file=None, path="", line=None):
+    def __init__(self, problems: Iterable[Problem] | Problem | str, *, file=None, path="",
+                 line=None):
         if isinstance(problems, str):
             problems = [Problem(file, path, line, problems)]
         elif isinstance(problems, Problem):

@@ -32,13 +32,13 @@ import random
 import sympy as sp
 
 from ..plant.model import Plant
-from ..plant.options import IntegralOptions
 from ..plant.model import design_error as _err
-from .structure import check_linear_in
+from ..plant.options import IntegralOptions
 from .gains import matrix_gain, scalar_gain
 from .graph import Graph
 from .integrals import NU_VAR, QUADRATURE_NODES, S_VAR, Integrals
 from .result import Claim, Design, ProofPlan
+from .structure import check_linear_in
 
 DEFAULT_K = 1
 DEFAULT_GAMMA = 1

@@ -20,10 +20,10 @@ import sympy as sp
 
 from ..plant.model import Plant
 from ..plant.options import LqrOptions
-from .structure_matched import linear_system
 from .graph import Graph
 from .lyap import LQRSolution, quadratic_form, solve_lqr, weight_matrix
 from .result import Claim, Design
+from .structure_matched import linear_system
 
 
 def lqr_weights(options: LqrOptions, n: int, m: int):

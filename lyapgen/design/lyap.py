@@ -24,9 +24,9 @@ import numpy as np
 import sympy as sp
 
 from ..errors import PlantError
-from ..plant.model import Plant, design_error as _err
+from ..plant.model import Plant
+from ..plant.model import design_error as _err
 from ..plant.options import Numbers
-
 
 # -- floats <-> exact ---------------------------------------------------------------------
 SIGNIFICANT_DIGITS = 14

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..errors import DesignError
-from ..plant.model import Plant, design_error as _err
+from ..plant.model import Plant
+from ..plant.model import design_error as _err
 
 PD_SAMPLES = 64          # sample configurations for the positive-definiteness check
 RANK_SAMPLES = 12        # sample points per unknown column for the base-parameter rank
@@ -123,8 +124,9 @@ def mechanics(plant: Plant, *, check_definite: bool = True) -> Mechanics:
             for b in range(a + 1, n):
                 if sp.expand(D[a, b] - D[b, a]) != 0:
                     raise _err(plant, source, f"the inertia matrix is not symmetric: entry "
-                                              f"({a + 1}, {b + 1}) = {plant.inertia_matrix[a, b]} but "
-                                              f"({b + 1}, {a + 1}) = {plant.inertia_matrix[b, a]}")
+                                              f"({a + 1}, {b + 1}) = {plant.inertia_matrix[a, b]} "
+                                              f"but ({b + 1}, {a + 1}) = "
+                                              f"{plant.inertia_matrix[b, a]}")
         D = sp.Matrix(n, n, lambda a, b: D[min(a, b), max(a, b)])
     P = canonical(plant.potential_energy, q)
     G = sp.Matrix([canonical(sp.diff(P, qk), q) for qk in q])
@@ -225,9 +227,6 @@ class Regressor:
     monomials: tuple         # every parameter monomial found before the reduction
     base: tuple = ()         # the monomials whose columns form Y (one per base parameter)
 
-    def mapping_lines(self) -> list:
-        return [f"θ{j + 1} = {th}" for j, th in enumerate(self.lumped)]
-
 
 def _split_term(term, unknowns):
     """term = (numeric·state part, parameter monomial), or None if a factor mixes both."""
@@ -290,7 +289,8 @@ def regressor(plant: Plant, mech: Mechanics) -> Regressor:
         cols[m] = [sp.expand(e) for e in cols[m]]
     order = [m for m in order if any(e != 0 for e in cols[m])]
     if not order:
-        return Regressor(sp.zeros(n, 0), sp.Matrix([sp.expand(e) for e in Y0]), (), (), v, a, (), ())
+        Y0 = sp.Matrix([sp.expand(e) for e in Y0])
+        return Regressor(sp.zeros(n, 0), Y0, (), (), v, a, (), ())
     base, merged = _reduce(mech, cols, order, v, a)
     lumped = tuple(sp.Add(*[c * m for c, m in merged[j]]) for j in range(len(base)))
     Y = sp.Matrix(n, len(base), lambda k, j: cols[base[j]][k])
@@ -305,10 +305,10 @@ def _nonlinear(plant: Plant, mech: Mechanics, factor) -> DesignError:
             plant.potential_energy.has(s) for s in factor.free_symbols & set(mech.unknowns)) \
             and not (mech.D.has(*[s for s in factor.free_symbols & set(mech.unknowns)])):
         key = "potential_energy"
-    return _err(plant, key, f"the unknown parameter(s) {', '.join(pars)} enter the dynamics through "
-                            f"{factor}, mixed with the coordinates or velocities; the dynamics are "
-                            "not linear in any combination of the parameters, so no regressor "
-                            "(linear reparameterisation) exists")
+    return _err(plant, key, f"the unknown parameter(s) {', '.join(pars)} enter the dynamics "
+                            f"through {factor}, mixed with the coordinates or velocities; the "
+                            "dynamics are not linear in any combination of the parameters, so "
+                            "no regressor (linear reparameterisation) exists")
 
 
 def _reduce(mech: Mechanics, cols: dict, order: list, v, a):
@@ -337,7 +337,8 @@ def _reduce(mech: Mechanics, cols: dict, order: list, v, a):
         B = np.column_stack([A[b] for b in base])
         c, *_ = np.linalg.lstsq(B, A[m], rcond=None)
         coeffs = [sp.nsimplify(float(x), rational=True, tolerance=1e-10) for x in c]
-        ok = all(sp.expand(cols[m][k] - sp.Add(*[cj * cols[b][k] for cj, b in zip(coeffs, base)])) == 0
+        ok = all(sp.expand(cols[m][k] - sp.Add(*[cj * cols[b][k]
+                                                 for cj, b in zip(coeffs, base)])) == 0
                  for k in range(mech.n))
         if not ok:
             # not provably dependent: keep it as its own column

@@ -25,14 +25,20 @@ from __future__ import annotations
 import sympy as sp
 
 from ..plant.model import Plant
+from ..plant.model import design_error as _err
 from ..plant.options import MracOptions
-from .structure_matched import companion
 from .gains import matrix_gain
 from .graph import Graph
-from .lyap import (exact_matrix, float_matrix, ldl_pivots, quadratic_form, solve_lyapunov,
-                   weight_matrix)
+from .lyap import (
+    exact_matrix,
+    float_matrix,
+    ldl_pivots,
+    quadratic_form,
+    solve_lyapunov,
+    weight_matrix,
+)
 from .result import Claim, Design
-from ..plant.model import design_error as _err
+from .structure_matched import companion
 
 DEFAULT_GAMMA = 1
 
@@ -50,7 +56,8 @@ def reference_model(options: MracOptions, n: int):
             raise rm.error(f"the reference model needs {n} poles (one per state), got "
                            f"{len(rm.poles)}", "poles")
         s = sp.Symbol("s")
-        coeffs = sp.Poly(sp.Mul(*[s - p for p in rm.poles]), s).all_coeffs()  # [1, c_{n-1}, ..., c_0]
+        # [1, c_{n-1}, ..., c_0]
+        coeffs = sp.Poly(sp.Mul(*[s - p for p in rm.poles]), s).all_coeffs()
         a_m = tuple(reversed(coeffs[1:]))
     else:
         if len(rm.coefficients) != n:
@@ -134,7 +141,8 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
     theta = plant.unknowns
     nominal = {p.symbol: p.nominal for p in plant.unknown_parameters}
     if comp.lti:
-        k_hat = tuple(sp.Symbol(_unique(plant, f"k{i + 1}_hat", taken), real=True) for i in range(n))
+        k_hat = tuple(sp.Symbol(_unique(plant, f"k{i + 1}_hat", taken), real=True)
+                      for i in range(n))
         kr_hat = sp.Symbol(_unique(plant, "kr_hat", taken), real=True)
         TH = sp.Matrix(list(k_hat) + [kr_hat])
         phi = sp.Matrix(list(x) + [r])
@@ -155,14 +163,16 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
             th0 = [sp.Integer(0)] * (n + 1)
         est = tuple(k_hat) + (kr_hat,)
         summary.append("matching (corrected eq. 23): k_i* = (a_i - a_mi)/g, k_r* = g_m/g with "
-                       f"g = {g} (sign {'+' if sgn > 0 else '-'}), a = ({', '.join(str(v) for v in a)})")
+                       f"g = {g} (sign {'+' if sgn > 0 else '-'}), a = "
+                       f"({', '.join(str(v) for v in a)})")
         quantities = dict(k_star=tuple(k_star), kr_star=(kr_star,), a=tuple(a), a_m=a_m,
                           g_m=(g_m,), e=tuple(e), P=tuple(P), Q_hat=tuple(Qhat))
         assumptions = ("Γ = Γᵀ > 0", f"sign of g = {g} known", "Q̂ ≻ 0 exact")
         text = "V' = -eᵀQ̂e, Q̂ = -(P A_m + A_mᵀP) ≻ 0 (exact, from the emitted P)"
     else:
         p = len(comp.theta)
-        th_hat = tuple(sp.Symbol(_unique(plant, f"{t.name}_hat", taken), real=True) for t in comp.theta)
+        th_hat = tuple(sp.Symbol(_unique(plant, f"{t.name}_hat", taken), real=True)
+                       for t in comp.theta)
         TH = sp.Matrix(th_hat)
         Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
         phi_syms = [G.define("phi" + (f"_{t.name}" if p > 1 else ""), ph)

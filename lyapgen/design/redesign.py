@@ -23,14 +23,14 @@ from __future__ import annotations
 import sympy as sp
 
 from ..plant.model import Plant
+from ..plant.model import design_error as _err
 from ..plant.options import RedesignOptions
-from .structure_matched import Matched, first_violation, matched, sample_points
 from .gains import matrix_gain
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
 from .lyap import eig_bounds, exact_matrix, is_positive_definite
 from .result import Assumption, Claim, Design, Slack
-from ..plant.model import design_error as _err
+from .structure_matched import Matched, first_violation, matched, sample_points
 
 DEFAULT_GAMMA = 1
 
@@ -184,7 +184,8 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
                 raise unc.error(f"the bound Δ(x) must be nonnegative; Δ = {bad[1]:.3g} at "
                                 f"{where}", "bound")
         _check_disturbance(plant, bound)
-        names = {s.name for s in x} | {s.name for s in plant.inputs} | {p.name for p in plant.parameters}
+        names = ({s.name for s in x} | {s.name for s in plant.inputs}
+                 | {p.name for p in plant.parameters})
         dname = "delta"
         k = 2
         while dname in names:
@@ -218,8 +219,8 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
             if ub is not None:
                 ultimate, lo_M, hi_P = ub
                 summary.append(f"ultimately bounded: W = -xᵀMx, λ_min(M) ≥ {float(lo_M):.6g}, "
-                               f"λ_max(P) ≤ {float(hi_P):.6g} (exact LDLᵀ); the ball |x|² ≤ ε/λ_min(M) "
-                               f"(eq. 58) lies in V0 ≤ {float(ultimate):.6g}")
+                               f"λ_max(P) ≤ {float(hi_P):.6g} (exact LDLᵀ); the ball "
+                               f"|x|² ≤ ε/λ_min(M) (eq. 58) lies in V0 ≤ {float(ultimate):.6g}")
             else:
                 summary.append("ultimate bound not computed: V0 or the nominal derivative is not a "
                                "quadratic form")

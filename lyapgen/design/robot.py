@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .mechanics import Mechanics, mechanics, regressor
 from ..plant.model import Plant
+from ..plant.model import design_error as _err
 from ..plant.options import RobotAdaptiveOptions, RobotPdOptions
 from .gains import matrix_gain
 from .graph import Graph
+from .mechanics import Mechanics, mechanics, regressor
 from .result import Claim, Design, ProofPlan
-from ..plant.model import design_error as _err
 
 DEFAULT_KP = 20
 DEFAULT_KD = 10
@@ -93,8 +93,8 @@ def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
     """
     if plant.unknowns:
         names = ", ".join(p.name for p in plant.unknown_parameters)
-        raise _err(plant, "parameters", f"robot_pd compensates gravity with the true G(q), so every "
-                                        f"parameter must be known; {names} "
+        raise _err(plant, "parameters", f"robot_pd compensates gravity with the true G(q), so "
+                                        f"every parameter must be known; {names} "
                                         f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
                                         "unknown (give values, or use robot_adaptive)")
     options.refuse("cancellation")
@@ -124,7 +124,8 @@ def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
         "stable (K_D ≻ 0 damps every joint).")
     summary = [f"mechanics: D(q) from {mech.source}, C(q, q') from the Christoffel symbols, "
                "G = ∂P/∂q; Ḋ - 2C skew (proven symbolically)",
-               f"set point: {'design.setpoint ' + str(list(qdes)) if not reference else 'REFERENCE ' + ', '.join(r.name for r in reference)}",
+               "set point: " + ("design.setpoint " + str(list(qdes)) if not reference
+                                else "REFERENCE " + ", ".join(r.name for r in reference)),
                lasalle]
     return Design(
         method="robot_pd", plant=plant, states=tuple(q) + tuple(qd), inputs=plant.inputs,
@@ -160,7 +161,8 @@ def _define_D(graph: Graph, D: sp.Matrix) -> sp.Matrix:
     syms = {}
     for a in range(n):
         for b in range(a, n):
-            syms[(a, b)] = graph.define(f"D{a + 1}{b + 1}" if n < 10 else f"D{a + 1}_{b + 1}", D[a, b])
+            name = f"D{a + 1}{b + 1}" if n < 10 else f"D{a + 1}_{b + 1}"
+            syms[(a, b)] = graph.define(name, D[a, b])
     return sp.Matrix(n, n, lambda a, b: syms[(min(a, b), max(a, b))])
 
 
@@ -233,8 +235,10 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     graph = Graph(list(q) + list(qd) + list(reference) + hats)
     E = sp.Matrix([graph.define(f"e{k + 1}", q[k] - qdes[0][k]) for k in range(n)])
     edot = sp.Matrix(qd) - sp.Matrix(qdes[1])
-    qr1 = sp.Matrix([graph.define(f"qr{k + 1}_d1", (sp.Matrix(qdes[1]) - Lam * E)[k]) for k in range(n)])
-    qr2 = sp.Matrix([graph.define(f"qr{k + 1}_d2", (sp.Matrix(qdes[2]) - Lam * edot)[k]) for k in range(n)])
+    qr1 = sp.Matrix([graph.define(f"qr{k + 1}_d1", (sp.Matrix(qdes[1]) - Lam * E)[k])
+                     for k in range(n)])
+    qr2 = sp.Matrix([graph.define(f"qr{k + 1}_d2", (sp.Matrix(qdes[2]) - Lam * edot)[k])
+                     for k in range(n)])
     s = sp.Matrix([graph.define(f"s{k + 1}", qd[k] - qr1[k]) for k in range(n)])
     place = dict(zip(reg.v, qr1))
     place.update(zip(reg.a, qr2))

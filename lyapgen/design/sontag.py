@@ -22,11 +22,11 @@ import sympy as sp
 
 from ..plant.model import Plant
 from ..plant.options import SontagOptions
-from .structure_matched import control_affine, first_violation, linearisation, sample_points
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
 from .lyap import quadratic_form
 from .result import Claim, Design
+from .structure_matched import control_affine, first_violation, linearisation, sample_points
 
 
 def sontag_kappa(a, beta):

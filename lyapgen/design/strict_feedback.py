@@ -23,10 +23,10 @@ import sympy as sp
 
 from ..plant.model import Plant
 from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
-from .structure import StrictFeedback, strict_feedback
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
+from .structure import StrictFeedback, strict_feedback
 
 DEFAULT_C = 2
 DEFAULT_GAMMA = 1
@@ -58,7 +58,8 @@ def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method
     n = len(x)
     u = plant.inputs[0]
     if plant.output is not None:
-        reference = tuple(sp.Symbol("yr" if k == 0 else f"yr_d{k}", real=True) for k in range(n + 1))
+        reference = tuple(sp.Symbol("yr" if k == 0 else f"yr_d{k}", real=True)
+                          for k in range(n + 1))
         rates = tuple(list(reference[1:]) + [sp.Symbol(f"yr_d{n + 1}", real=True)])
         yr = reference
     else:
@@ -80,7 +81,8 @@ def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method
 def _claim_text(slack) -> str:
     if not slack:
         return "V' = -Σ c_i z_i²"
-    return "V' = -Σ c_i z_i² + Σ z_i h_i ≤ -Σ c_i z_i²  (h_i: drift terms kept by selective cancellation)"
+    return ("V' = -Σ c_i z_i² + Σ z_i h_i ≤ -Σ c_i z_i²  (h_i: drift terms kept by selective "
+            "cancellation)")
 
 
 def _opaque(s: _Setup, extra) -> tuple:
@@ -184,7 +186,8 @@ def _finish(s: _Setup, method, control, xi, xi_dot, V, claim, plan, quantities,
     return Design(
         method=method, plant=plant, states=s.x, inputs=plant.inputs,
         controller_states=tuple(xi), xi0=tuple(xi0), reference=s.reference,
-        reference_rates=s.reference_rates, reference_map=tuple((0, k) for k in range(len(s.reference))),
+        reference_rates=s.reference_rates,
+        reference_map=tuple((0, k) for k in range(len(s.reference))),
         parameters=theta, gains=tuple(s.gains),
         graph=s.graph, control=tuple(control), xi_dot=tuple(xi_dot), lyapunov=V,
         claim=claim, plant_rhs=plant.dynamics, quantities=quantities, proof_plan=plan,
@@ -210,7 +213,8 @@ def _adaptive_claim_and_plan(s: _Setup, z, alpha, slack, gsubs):
                      subs={x[k + 1]: z[k + 1] + yr[k + 1] + alpha[k] for k in range(n - 1)},
                      keep=_opaque(s, z), keep_derivatives_of=_opaque(s, alpha),
                      description="exact symbolic identity in the z-coordinates "
-                                 "(x_{i+1} = z_{i+1} + y_r^(i) + α_i; partial derivatives kept as symbols)")
+                                 "(x_{i+1} = z_{i+1} + y_r^(i) + α_i; partial derivatives "
+                                 "kept as symbols)")
     return claim, plan
 
 
@@ -296,7 +300,8 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
         prev = alpha[i - 1] if i else sp.Integer(0)
         dprev_dx = [G.diff(prev, x[k]) for k in range(i)]
         wi = sp.Matrix([G.define(f"w{i + 1}" + (f"_{s.sf.theta[j].name}" if p > 1 else ""),
-                                 s.phi[i][j] - sp.Add(*[dprev_dx[k] * s.phi[k][j] for k in range(i)]))
+                                 s.phi[i][j] - sp.Add(*[dprev_dx[k] * s.phi[k][j]
+                                                        for k in range(i)]))
                         for j in range(p)])
         w.append(wi)
         upd.append(Gamma * wi * zi)

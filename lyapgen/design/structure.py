@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..plant.model import Plant, design_error as _err
+from ..plant.model import Plant
+from ..plant.model import design_error as _err
 
 
 def single_input(plant: Plant, method: str) -> sp.Symbol:
@@ -58,7 +59,8 @@ def check_linear_in(plant: Plant, key: str, expr, theta, what: str):
             term = _nonlinear_term(expr, theta)
             shown = f" ({term})" if term is not None else ""
             raise _err(plant, key, f"parameter {th.name} enters {what} nonlinearly{shown}; "
-                                   "adaptive designs need dynamics linear in the unknown parameters")
+                                   "adaptive designs need dynamics linear in the unknown "
+                                   "parameters")
 
 
 def nonvanishing(plant: Plant, key: str, gain, what: str, variables, *, equation=None) -> None:
@@ -78,7 +80,8 @@ def nonvanishing(plant: Plant, key: str, gain, what: str, variables, *, equation
     at0 = gain.subs({v: 0 for v in variables})
     if at0 == 0:
         zero = ", ".join(f"{v.name} = 0" for v in variables)
-        raise _err(plant, key, f"{lead}{what} = {gain} vanishes at {zero}; the design divides by it")
+        raise _err(plant, key, f"{lead}{what} = {gain} vanishes at {zero}; the design "
+                               "divides by it")
     if len(variables) == 1 and gain.is_polynomial(variables[0]):
         try:
             roots = sp.Poly(gain, variables[0]).real_roots()
@@ -120,8 +123,9 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
     u = single_input(plant, method)
     theta = plant.unknowns
     if theta and not adaptive:
-        raise _err(plant, f"parameters.{theta[0].name}", f"unknown parameter {theta[0].name} with method {method}: "
-                                        "use adaptive_backstepping or tuning_functions")
+        raise _err(plant, f"parameters.{theta[0].name}",
+                   f"unknown parameter {theta[0].name} with method {method}: "
+                   "use adaptive_backstepping or tuning_functions")
     if adaptive and not theta:
         raise _err(plant, "parameters", f"method {method} estimates unknown parameters, but none "
                                         "is declared unknown; use backstepping")
@@ -131,7 +135,8 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
         last = i == n - 1
         nxt = u if last else x[i + 1]
         allowed = set(x[: i + 1]) | {nxt} | set(theta)
-        extra = sorted(e.free_symbols - allowed, key=lambda s: (x.index(s) if s in x else n, s.name))
+        extra = sorted(e.free_symbols - allowed,
+                       key=lambda s: (x.index(s) if s in x else n, s.name))
         if extra:
             bad = extra[0]
             if bad == u:
@@ -148,7 +153,8 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
         if any(gi.has(t) for t in theta):
             raise _err(plant, key, f"an unknown parameter enters the gain of {nxt.name} in "
                                    f"{xi.name}' ({gi}); the input gains must be known")
-        what = f"the {'input' if last else 'virtual-control'} gain of {xi.name}' (coefficient of {nxt.name})"
+        what = (f"the {'input' if last else 'virtual-control'} gain of {xi.name}' "
+                f"(coefficient of {nxt.name})")
         nonvanishing(plant, key, gi, what, x, equation=f"{xi.name}' = {e}")
         if adaptive and not last and gi != 1:
             raise _err(plant, key, f"{xi.name}' = ... + ({gi})*{nxt.name}: adaptive designs here "

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..plant.model import Plant, design_error as _err
+from ..plant.model import Plant
+from ..plant.model import design_error as _err
 from .structure import check_linear_in, single_input
 
 
@@ -174,8 +175,9 @@ def matched(plant: Plant, *, method: str, adaptive: bool) -> Matched:
                    "uncertainty is the matched signal δ(x, t) (simulation.disturbance), so every "
                    "parameter must be known; use uncertainty: adaptive for unknown parameters")
     if adaptive and not theta:
-        raise _err(plant, "design.uncertainty", "uncertainty: adaptive estimates unknown parameters, "
-                                                "but no parameter is declared unknown")
+        raise _err(plant, "design.uncertainty", "uncertainty: adaptive estimates unknown "
+                                                "parameters, but no parameter is declared "
+                                                "unknown")
     ca = control_affine(plant, method=method, allow_unknowns=True)
     g = tuple(ca.G[:, 0])
     f = []

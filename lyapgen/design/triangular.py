@@ -38,11 +38,11 @@ from ..errors import PlantError
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
-from .structure import check_linear_in, nonvanishing
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .strict_feedback import DEFAULT_C, DEFAULT_GAMMA, _selective_terms
+from .structure import check_linear_in, nonvanishing
 
 # -- structure --------------------------------------------------------------------
 

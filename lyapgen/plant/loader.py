@@ -67,7 +67,8 @@ def load_plant(path) -> Plant:
                                      f"file may have at most {MAX_BYTES}"))
         data = path.read_bytes()
     except OSError as exc:
-        raise PlantError(Problem(file, "", None, f"cannot read the plant file: {exc.strerror}")) from None
+        raise PlantError(Problem(file, "", None,
+                                 f"cannot read the plant file: {exc.strerror}")) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
@@ -379,7 +380,8 @@ class _Reader:
                         raise self.err(bnode, "bounds must be [lower, upper]")
                     lo, hi = (number(i) for i in items)
                     if not lo < hi:
-                        raise self.err(bnode, f"bounds must satisfy lower < upper, got [{lo}, {hi}]")
+                        raise self.err(bnode, "bounds must satisfy lower < upper, got "
+                                              f"[{lo}, {hi}]")
                     if sign == "positive" and hi <= 0 or sign == "negative" and lo >= 0:
                         raise self.err(bnode, f"bounds [{lo}, {hi}] contradict sign: {sign}")
                     bounds = (lo, hi)
@@ -403,7 +405,8 @@ class _Reader:
                 if sign == "negative" and nominal >= 0 and nnode is not None:
                     raise self.err(nnode, "nominal value contradicts sign: negative")
                 if bounds and not (bounds[0] <= nominal <= bounds[1]):
-                    raise self.err(nnode or pnode, f"nominal value {nominal} lies outside the bounds")
+                    raise self.err(nnode or pnode,
+                                   f"nominal value {nominal} lies outside the bounds")
                 assumptions = {"real": True}
                 if sign == "positive":
                     assumptions["positive"] = True
@@ -445,7 +448,7 @@ class _Reader:
                 if p.bounds and not (p.bounds[0] <= true[p.symbol] <= p.bounds[1]):
                     raise self.err(v, f"true value {true[p.symbol]} of {k} lies outside its "
                                       f"declared bounds [{p.bounds[0]}, {p.bounds[1]}]")
-        for k, p in unknown.items():
+        for p in unknown.values():
             if p.symbol not in true:
                 true[p.symbol] = p.nominal
         x0n = node.get("x0")
@@ -470,9 +473,10 @@ class _Reader:
         if rnode is not None:
             if coordinates:
                 rnode.require_map("a mapping: one expression in t per coordinate")
-                rnode.check_keys([c.name for c in coordinates], required=[c.name for c in coordinates])
-                reference = tuple(expression(rnode.get(c.name), {"t": t}, "a reference may use only t")
-                                  for c in coordinates)
+                cnames = [c.name for c in coordinates]
+                rnode.check_keys(cnames, required=cnames)
+                reference = tuple(expression(rnode.get(c), {"t": t}, "a reference may use only t")
+                                  for c in cnames)
             elif len(outputs) > 1:
                 out = [o.name for o in outputs]
                 rnode.require_map(f"a mapping: one expression in t per output ({', '.join(out)})")

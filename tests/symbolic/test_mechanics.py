@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from lyapgen.design.mechanics import canonical, mechanics, regressor
 from lyapgen.plant import load_plant
 from lyapgen.plant.loader import plant_from_text
-from lyapgen.design.mechanics import canonical, mechanics, regressor
 
 EX = Path(__file__).resolve().parents[2] / "examples"
 ROBOTS = ["arm2", "arm3", "arm1_payload", "arm2_pd"]

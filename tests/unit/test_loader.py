@@ -202,14 +202,16 @@ def test_missing_file_not_utf8_empty_directory(tmp_path):
         plant_from_text("- just\n- a list\n")
 
 
-# -- unknown keys (with hints) and missing keys -----------------------------------------------------
+# -- unknown keys (with hints) and missing keys ----------------------------------------------------
 @pytest.mark.parametrize("old, new, path, fragment", [
     ("dynamics:", "dynamcs:  #!", "dynamcs", "unknown key 'dynamcs'; did you mean 'dynamics'?"),
     ("  gains:", "  gain:  #!", "design.gain", "did you mean 'gains'?"),
-    ("    nominal: 0.5", "    nominl: 0.5  #!", "parameters.theta.nominl", "did you mean 'nominal'?"),
+    ("    nominal: 0.5", "    nominl: 0.5  #!", "parameters.theta.nominl",
+     "did you mean 'nominal'?"),
     ("  t_final: 20", "  t_fnal: 20  #!", "simulation.t_fnal", "did you mean 't_final'?"),
     ("    gamma: 1.0", "    gama: 1.0  #!", "design.gains.gama", "did you mean 'gamma'?"),
-    ("  x2: m*u", "  x2: m*u\n  x3: u  #!", "dynamics.x3", "unknown key 'x3'; allowed here: x1, x2"),
+    ("  x2: m*u", "  x2: m*u\n  x3: u  #!", "dynamics.x3",
+     "unknown key 'x3'; allowed here: x1, x2"),
     ("  method: tuning_functions", "  method: tuning_function  #!", "design.method",
      "unknown method 'tuning_function'; did you mean 'tuning_functions'?"),
     ("  method: tuning_functions", "  method: tuning_functions\n  Q: 1  #!", "design.Q",
@@ -273,17 +275,21 @@ def test_all_unknown_keys_reported_at_once(tmp_path):
     ("  reference: sin(t)", "  reference: sin(t)\n  disturbance: u*t  #!", "simulation.disturbance",
      "name 'u' is not declared (a disturbance may use the states and t)"),
     ("states: [x1, x2]", "states: [x1, x1]  #!", "states[1]", "name 'x1' is declared twice"),
-    ("inputs: [u]", "inputs: [x2]  #!", "inputs[0]", "name 'x2' is declared twice (also at states[1])"),
+    ("inputs: [u]", "inputs: [x2]  #!", "inputs[0]",
+     "name 'x2' is declared twice (also at states[1])"),
     ("  m: 2.0", "  x1: 2.0  #!", "parameters.x1", "name 'x1' is declared twice"),
     ("states: [x1, x2]", "states: [x1, sin]  #!", "states[1]", "name 'sin' is reserved"),
     ("states: [x1, x2]", "states: [x1, pi]  #!", "states[1]", "name 'pi' is reserved"),
     ("states: [x1, x2]", "states: [x1, t]  #!", "states[1]", "name 't' is reserved"),
     ("states: [x1, x2]", "states: [x1, lambda]  #!", "states[1]", "Python or C keyword"),
     ("states: [x1, x2]", "states: [x1, double]  #!", "states[1]", "Python or C keyword"),
-    ("states: [x1, x2]", "states: [x1, x_]  #!", "states[1]", "reserved for lyapgen's intermediate"),
-    ("states: [x1, x2]", "states: [x1, lg_x]  #!", "states[1]", "reserved for lyapgen's intermediate"),
+    ("states: [x1, x2]", "states: [x1, x_]  #!", "states[1]",
+     "reserved for lyapgen's intermediate"),
+    ("states: [x1, x2]", "states: [x1, lg_x]  #!", "states[1]",
+     "reserved for lyapgen's intermediate"),
     ("states: [x1, x2]", "states: [x1, yr_d1]  #!", "states[1]", "name 'yr_d1' is reserved"),
-    ("states: [x1, x2]", "states: [x1, theta_hat]  #!", "states[1]", "name the parameter estimates"),
+    ("states: [x1, x2]", "states: [x1, theta_hat]  #!", "states[1]",
+     "name the parameter estimates"),
     ("states: [x1, x2]", "states: [x1, c2]  #!", "states[1]", "has a gain 'c'"),
     ("  m: 2.0", "  gamma: 2.0  #!", "parameters.gamma", "has a gain 'gamma'"),
     ("states: [x1, x2]", "states: [x1, 2x]  #!", "states[1]", "must be identifiers"),
@@ -302,24 +308,29 @@ def test_names(tmp_path, old, new, path, fragment):
 
 # -- wrong types --------------------------------------------------------------------------------
 @pytest.mark.parametrize("old, new, path, fragment", [
-    ("states: [x1, x2]", "states: x1  #!", "states", "expected a list of state names, got the text 'x1'"),
+    ("states: [x1, x2]", "states: x1  #!", "states",
+     "expected a list of state names, got the text 'x1'"),
     ("dynamics:\n  x1: x2 + theta*x1**2\n  x2: m*u", "dynamics: [x2, u]  #!", "dynamics",
      "expected a mapping: one expression per state, got a list"),
-    ("output: x1", "output: 3  #!", "output", "output must be one of the states (x1, x2), got the number 3"),
+    ("output: x1", "output: 3  #!", "output",
+     "output must be one of the states (x1, x2), got the number 3"),
     ("output: x1", "output: u  #!", "output", "output must be one of the states"),
-    ("description: a test plant", "description: [a]  #!", "description", "description must be text"),
+    ("description: a test plant", "description: [a]  #!", "description",
+     "description must be text"),
     ("  method: tuning_functions", "  method: [a]  #!", "design.method", "got a list"),
     ("design:\n  method: tuning_functions\n  gains:\n    c: [2, 2]\n    gamma: 1.0",
      "design: backstepping  #!", "design", "expected a mapping with at least 'method'"),
     ("    unknown: true", "    unknown: maybe  #!", "parameters.theta.unknown",
      "unknown must be true or false, got the text 'maybe'"),
-    ("  t_final: 20", "  t_final: true  #!", "simulation.t_final", "expected a number, got the boolean True"),
+    ("  t_final: 20", "  t_final: true  #!", "simulation.t_final",
+     "expected a number, got the boolean True"),
     ("  t_final: 20", "  t_final: ten  #!", "simulation.t_final", "name 'ten' is not declared"),
     ("  x0: [0.5, 0]", "  x0: [0.5, no]  #!", "simulation.x0[1]", "boolean"),
     ("  x0: [0.5, 0]", "  x0: [0.5, [0]]  #!", "simulation.x0[1]", "got a list"),
     ("  x0: [0.5, 0]", "  x0: 0.5  #!", "simulation.x0", "expected a list of initial states"),
     ("  x0: [0.5, 0]", "  x0: [0.5, 0]\n  xi0: 3  #!", "simulation.xi0", "expected a list or null"),
-    ("  t_final: 20", "  t_final: !!python/object/apply:os.system ['true']  #!", "simulation.t_final",
+    ("  t_final: 20", "  t_final: !!python/object/apply:os.system ['true']  #!",
+     "simulation.t_final",
      "YAML tag"),
     ("  t_final: 20", "  t_final: !!python/name:os.system  #!", "simulation.t_final", "YAML tag"),
     ("  t_final: 20", "  t_final: !custom 20  #!", "simulation.t_final", "YAML tag '!custom'"),
@@ -335,26 +346,33 @@ def test_wrong_types(tmp_path, old, new, path, fragment):
     refuse(tmp_path, edit(BASE, old, new), path, fragment)
 
 
-# -- parameter blocks ---------------------------------------------------------------------------------
+# -- parameter blocks ------------------------------------------------------------------------------
 @pytest.mark.parametrize("old, new, path, fragment", [
     ("    bounds: [0, 5]", "    bounds: [5, 0]  #!", "parameters.theta.bounds", "lower < upper"),
-    ("    bounds: [0, 5]", "    bounds: [1]  #!", "parameters.theta.bounds", "bounds must be [lower, upper]"),
-    ("    bounds: [0, 5]", "    bounds: 5  #!", "parameters.theta.bounds", "expected a list [lower, upper]"),
+    ("    bounds: [0, 5]", "    bounds: [1]  #!", "parameters.theta.bounds",
+     "bounds must be [lower, upper]"),
+    ("    bounds: [0, 5]", "    bounds: 5  #!", "parameters.theta.bounds",
+     "expected a list [lower, upper]"),
     ("    bounds: [0, 5]", "    bounds: [-5, -1]  #!", "parameters.theta.bounds",
      "contradict sign: positive"),
     ("    bounds: [0, 5]", "    bounds: [0, x1]  #!", "parameters.theta.bounds[1]", "not declared"),
-    ("    sign: positive", "    sign: up  #!", "parameters.theta.sign", "sign must be 'positive' or 'negative'"),
-    ("    nominal: 0.5", "    nominal: -0.5  #!", "parameters.theta.nominal", "contradicts sign: positive"),
-    ("    nominal: 0.5", "    nominal: abc  #!", "parameters.theta.nominal", "name 'abc' is not declared"),
+    ("    sign: positive", "    sign: up  #!", "parameters.theta.sign",
+     "sign must be 'positive' or 'negative'"),
+    ("    nominal: 0.5", "    nominal: -0.5  #!", "parameters.theta.nominal",
+     "contradicts sign: positive"),
+    ("    nominal: 0.5", "    nominal: abc  #!", "parameters.theta.nominal",
+     "name 'abc' is not declared"),
     ("    nominal: 0.5", "    nominal: 0.5\n    value: 1  #!", "parameters.theta.value",
      "an unknown parameter has no 'value'"),
     ("  m: 2.0", "  m: {unknown: false, value: 2, nominal: 1}  #!", "parameters.m.nominal",
      "'nominal' is for unknown parameters"),
     ("  m: 2.0", "  m: {unknown: false}  #!", "parameters.m.value", "missing key 'value'"),
-    ("  m: 2.0", "  m:  #!", "parameters.m", "parameter m: a number (a known constant) or a mapping"),
+    ("  m: 2.0", "  m:  #!", "parameters.m",
+     "parameter m: a number (a known constant) or a mapping"),
     ("  m: 2.0", "  m: [2]  #!", "parameters.m", "got a list"),
     ("  m: 2.0", "  m: 2*x1  #!", "parameters.m", "name 'x1' is not declared"),
-    ("  m: 2.0", "  m: {value: 2, colour: red}  #!", "parameters.m.colour", "allowed here: unknown"),
+    ("  m: 2.0", "  m: {value: 2, colour: red}  #!", "parameters.m.colour",
+     "allowed here: unknown"),
     ("parameters:\n  theta:\n    unknown: true\n    nominal: 0.5\n    sign: positive\n"
      "    bounds: [0, 5]\n  m: 2.0", "parameters: [theta, m]  #!", "parameters",
      "expected a mapping of parameter names"),
@@ -369,9 +387,10 @@ def test_nominal_outside_bounds(tmp_path):
     refuse(tmp_path, text, "parameters.theta.nominal", "lies outside the bounds")
 
 
-# -- the simulation block ---------------------------------------------------------------------------
+# -- the simulation block --------------------------------------------------------------------------
 @pytest.mark.parametrize("old, new, path, fragment", [
-    ("  x0: [0.5, 0]", "  x0: [0.5, 0, 0]  #!", "simulation.x0", "x0 needs 2 values (one per state x1, x2), got 3"),
+    ("  x0: [0.5, 0]", "  x0: [0.5, 0, 0]  #!", "simulation.x0",
+     "x0 needs 2 values (one per state x1, x2), got 3"),
     ("  t_final: 20", "  t_final: -1  #!", "simulation.t_final", "t_final must be positive"),
     ("  t_final: 20", "  t_final: 1e9  #!", "simulation.t_final", "absurdly long"),
     ("  parameters: {theta: 0.7}", "  parameters: {theta: -0.7}  #!", "simulation.parameters.theta",
@@ -396,7 +415,7 @@ def test_simulation_block(tmp_path, old, new, path, fragment):
     refuse(tmp_path, text, path, fragment)
 
 
-# -- gains ----------------------------------------------------------------------------------------------
+# -- gains -----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("old, new, path, fragment", [
     ("    c: [2, 2]", "    c: [2, -1]  #!", "design.gains.c[1]", "gain c must be positive, got -1"),
     ("    c: [2, 2]", "    c: 0  #!", "design.gains.c", "gain c must be positive, got 0"),
@@ -406,10 +425,13 @@ def test_simulation_block(tmp_path, old, new, path, fragment):
     ("    gamma: 1.0", "    gamma: true  #!", "design.gains.gamma", "got the boolean True"),
     ("    gamma: 1.0", "    gamma: {a: 1}  #!", "design.gains.gamma", "got a mapping"),
     ("    gamma: 1.0", "    gamma: [[1, 0], [0]]  #!", "design.gains.gamma[1]", "square matrix"),
-    ("    gamma: 1.0", "    gamma: [[1, 0], 2]  #!", "design.gains.gamma", "mixes numbers and rows"),
+    ("    gamma: 1.0", "    gamma: [[1, 0], 2]  #!", "design.gains.gamma",
+     "mixes numbers and rows"),
     ("    gamma: 1.0", "    gamma: [[-1]]  #!", "design.gains.gamma[0][0]", "positive definite"),
-    ("    gamma: 1.0", "    gamma: 1.0\n    Kp: 3  #!", "design.gains.Kp", "allowed here: c, gamma"),
-    ("  gains:", "  gains: 3  #!\n  old_gains:", "design.gains", "expected a mapping of gain names"),
+    ("    gamma: 1.0", "    gamma: 1.0\n    Kp: 3  #!", "design.gains.Kp",
+     "allowed here: c, gamma"),
+    ("  gains:", "  gains: 3  #!\n  old_gains:", "design.gains",
+     "expected a mapping of gain names"),
 ])
 def test_gains(tmp_path, old, new, path, fragment):
     text = edit(BASE, old, new)
@@ -429,8 +451,10 @@ def test_gains_in_yaml_string_form_and_matrix():
      "takes a mechanical plant"),
     ("potential_energy: m1*g*l1*(1 - cos(q1))\n", "", "potential_energy", "missing key"),
     ("kinetic_energy: 0.5*m1*l1**2*q1_dot**2 + 0.5*q2_dot**2\n", "", "", None),
-    ("inputs: [tau1, tau2]", "inputs: [tau1]  #!", "inputs", "one generalised force per coordinate"),
-    ("potential_energy: m1*g*l1*(1 - cos(q1))", "potential_energy: q1_dot**2  #!", "potential_energy",
+    ("inputs: [tau1, tau2]", "inputs: [tau1]  #!", "inputs",
+     "one generalised force per coordinate"),
+    ("potential_energy: m1*g*l1*(1 - cos(q1))", "potential_energy: q1_dot**2  #!",
+     "potential_energy",
      "name 'q1_dot' cannot be used here"),
     ("potential_energy: m1*g*l1*(1 - cos(q1))", "potential_energy: tau1*q1  #!", "potential_energy",
      "cannot depend on the inputs"),

@@ -4,9 +4,9 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
+from lyapgen.design.structure import strict_feedback
 from lyapgen.errors import DesignError, PlantError
 from lyapgen.plant import plant_from_text
-from lyapgen.design.structure import strict_feedback
 
 TEMPLATE = """\
 name: sf
