@@ -52,7 +52,8 @@ def generate(design: Design, outdir="generated", target: str = "all", check: boo
     ir, files = render(design, target, precision)
     outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
-        raise PlantError(Problem(None, "", None, f"output path {outdir} exists and is not a directory"))
+        raise PlantError(Problem(None, "", None,
+                                 f"output path {outdir} exists and is not a directory"))
     result = GenerateResult(ir)
     pending = []
     for name, text in files.items():

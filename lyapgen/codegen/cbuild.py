@@ -80,7 +80,8 @@ class CController:
         for a, n in zip(arrays, sizes):
             a = np.asarray(a, dtype=float)
             if n == 0:
-                a = np.zeros(a.shape[:-1] + (0,)) if a.ndim >= 1 and a.shape[-1:] == (0,) else np.zeros((0,))
+                empty = a.ndim >= 1 and a.shape[-1:] == (0,)
+                a = np.zeros(a.shape[:-1] + (0,)) if empty else np.zeros((0,))
             arrs.append(a)
         shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrs))
         count = int(np.prod(shape, dtype=np.int64))
@@ -93,8 +94,8 @@ class CController:
         shape, count, (X, XI, R) = self._prepare((x, xi, r), (n["x"], n["xi"], n["r"]))
         out = np.empty((count, n["u"]))
         g = self._gains(gains)
-        getattr(self.lib, f"{self.name}_control_batch")(count, self._ptr(X), self._ptr(XI), self._ptr(R),
-                                                self._ptr(g), self._ptr(out))
+        batch = getattr(self.lib, f"{self.name}_control_batch")
+        batch(count, self._ptr(X), self._ptr(XI), self._ptr(R), self._ptr(g), self._ptr(out))
         return out.reshape(shape + (n["u"],))
 
     def _rowwise(self, fn, arrays, sizes, nout, gains, scalar=False):
@@ -135,7 +136,8 @@ def load_c(c_path, h_path=None, *, flags=None) -> CController:
     sizes = dict(x=define("N_STATES"), u=define("N_INPUTS"), xi=define("N_CONTROLLER_STATES"),
                  r=define("N_REFERENCE"), theta=define("N_PARAMETERS"))
     m = re.search(r"gains \(in this order; NULL = defaults\): (.*)", header)
-    names = tuple(s.strip() for s in m.group(1).split(",")) if m and "(none)" not in m.group(1) else ()
+    listed = m and "(none)" not in m.group(1)
+    names = tuple(s.strip() for s in m.group(1).split(",")) if listed else ()
     dm = re.search(rf"#define {P}_DEFAULT_GAINS {{ (.*) }}", header)
     defaults = [float(v) for v in dm.group(1).split(",")][: len(names)] if dm else []
     lib = compile_shared(c_path, h_path, flags=flags)

@@ -122,7 +122,8 @@ class _Printer:
         if x.is_Integer:
             k = int(x)
             if k < 0:
-                return f"{self.number(1)}/{self._guarded(self._wrap(b ** (-k), _PREC_POW + 1))}", _PREC_MUL
+                den = self._guarded(self._wrap(b ** (-k), _PREC_POW + 1))
+                return f"{self.number(1)}/{den}", _PREC_MUL
             if k <= MAX_PRODUCT_POWER:
                 bs = self._wrap(b, _PREC_POW + 1)
                 return "*".join([bs] * k), _PREC_MUL
@@ -130,8 +131,8 @@ class _Printer:
         if x == sp.Rational(1, 2):
             return self.call("sqrt", [self._guarded_arg(self.doprint(b))]), _PREC_ATOM
         if x == sp.Rational(-1, 2):
-            return (f"{self.number(1)}/"
-                    f"{self._guarded(self.call('sqrt', [self._guarded_arg(self.doprint(b))]))}"), _PREC_MUL
+            den = self._guarded(self.call("sqrt", [self._guarded_arg(self.doprint(b))]))
+            return f"{self.number(1)}/{den}", _PREC_MUL
         if x.is_Rational and x.q == 2 and x.p > 0:
             k = int(x.p // 2)
             return self._p(sp.Mul(b ** k, sp.sqrt(b), evaluate=False))
@@ -634,7 +635,7 @@ class NumPyKernelPrinter:
                 out_loc[v[1]] = f"lg_o{k}"
             else:
                 tail.append((k, v))
-        for k, v in tail:
+        for _, v in tail:
             if v[0] == "v":
                 last[v[1]] = end
         loc = {r: n for r, n in input_regs.items()}
