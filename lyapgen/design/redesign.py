@@ -137,6 +137,9 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
     if plant.output is not None:
         raise _err(plant, "output", "method lyapunov_redesign regulates x to 0; remove 'output'")
     options.refuse("cancellation", "adaptation")
+    if len(plant.inputs) > 1:
+        from .redesign_mimo import multi_input
+        return multi_input(plant, options)
     unc = options.uncertainty
     kind, mode, eps = unc.kind, unc.mode, unc.epsilon
     md = matched(plant, method="lyapunov_redesign", adaptive=kind == "adaptive")
