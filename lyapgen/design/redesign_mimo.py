@@ -65,7 +65,7 @@ def matched_columns(plant: Plant, method: str):
         if any(sp.cancel(v) != 0 for v in G * sp.Matrix(omega) - d):  # pragma: no cover
             raise _err(plant, "dynamics", f"internal: ω for {th.name} does not solve G ω = d")
         cols.append(omega)
-    Omega = sp.Matrix(len(u), len(theta), lambda j, l: cols[l][j])
+    Omega = sp.Matrix(len(u), len(theta), lambda j, q: cols[q][j])
     return f, G, Omega
 
 
