@@ -6,7 +6,8 @@
  */
 /* block2: backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_k z_k²  (vector z_i, V = ½Σ|z_i|²)
  * Total ops: 193 (control 151, xi_dot 0, lyapunov 42)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,28 +15,22 @@
 #include "block2.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double block2_default_gains[4] = { 2.0, 2.0, 2.0, 2.0 };
+static const double block2_default_gains[4] = BLOCK2_DEFAULT_GAINS;
 
-void block2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
-                    const double *lg_gains, double *lg_u)
+/* The control law for one row, inputs by value: block2_control and the batch's loop use it. */
+LG_ROW void block2_control_row(double x1, double x2, double x3, double x4, double yr1,
+                               double yr1_d1, double yr1_d2, double yr2, double yr2_d1,
+                               double yr2_d2, double c1, double c2, double c3, double c4,
+                               double *lg_o0, double *lg_o1)
 {
-    const double *lg_g = lg_gains ? lg_gains : block2_default_gains;
-    (void)lg_xi;
-    const double x1 = lg_x[0];
-    const double x2 = lg_x[1];
-    const double x3 = lg_x[2];
-    const double x4 = lg_x[3];
-    const double yr1 = lg_r[0];
-    const double yr1_d1 = lg_r[1];
-    const double yr1_d2 = lg_r[2];
-    const double yr2 = lg_r[3];
-    const double yr2_d1 = lg_r[4];
-    const double yr2_d2 = lg_r[5];
-    const double c1 = lg_g[0];
-    const double c2 = lg_g[1];
-    const double c3 = lg_g[2];
-    const double c4 = lg_g[3];
     const double f1_ = x1*x1;
     const double cse0_ = sin(x1);
     const double cse1_ = cos(x1);
@@ -96,8 +91,30 @@ void block2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
     const double cse16_ = 1.0/detG2_;
     const double alpha3_ = cse16_*(-v4_ + G2_22_*v3_);
     const double alpha4_ = cse16_*(v3_ + G2_11_*v4_);
-    lg_u[0] = alpha3_;
-    lg_u[1] = alpha4_;
+    *lg_o0 = alpha3_;
+    *lg_o1 = alpha4_;
+}
+
+void block2_control(const double *lg_x, const double *lg_xi, const double *lg_r,
+                    const double *lg_gains, double *lg_u)
+{
+    const double *lg_g = lg_gains ? lg_gains : block2_default_gains;
+    (void)lg_xi;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double x4 = lg_x[3];
+    const double yr1 = lg_r[0];
+    const double yr1_d1 = lg_r[1];
+    const double yr1_d2 = lg_r[2];
+    const double yr2 = lg_r[3];
+    const double yr2_d1 = lg_r[4];
+    const double yr2_d2 = lg_r[5];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double c4 = lg_g[3];
+    block2_control_row(x1, x2, x3, x4, yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2, c1, c2, c3, c4, &lg_u[0], &lg_u[1]);
 }
 
 void block2_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -174,78 +191,9 @@ void block2_control_batch(size_t lg_count, const double *lg_x, const double *lg_
             lg_in[9][lg_k] = lg_r[(lg_i + lg_k) * 6 + 5];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double x3 = lg_in[2][lg_k];
-            const double x4 = lg_in[3][lg_k];
-            const double yr1 = lg_in[4][lg_k];
-            const double yr1_d1 = lg_in[5][lg_k];
-            const double yr1_d2 = lg_in[6][lg_k];
-            const double yr2 = lg_in[7][lg_k];
-            const double yr2_d1 = lg_in[8][lg_k];
-            const double yr2_d2 = lg_in[9][lg_k];
-            const double f1_ = x1*x1;
-            const double cse0_ = sin(x1);
-            const double cse1_ = cos(x1);
-            const double G1_11_ = 2.0 + cse1_;
-            const double cse2_ = sin(x2);
-            const double G1_12_ = cse2_/2.0;
-            const double G1_21_ = cse0_/2.0;
-            const double cse3_ = cos(x2);
-            const double G1_22_ = 2.0 + cse3_;
-            const double f3_ = x1*x4;
-            const double f4_ = x3*x3;
-            const double G2_11_ = 3.0 + sin(x4);
-            const double G2_22_ = 2.0 + cos(x3);
-            const double z1_ = x1 - yr1;
-            const double z2_ = x2 - yr2;
-            const double v1_ = yr1_d1 - f1_ - z1_*c1;
-            const double v2_ = yr2_d1 - cse0_ - z2_*c2;
-            const double detG1_ = G1_11_*G1_22_ - G1_12_*G1_21_;
-            const double cse4_ = 1.0/detG1_;
-            const double cse5_ = G1_22_*v1_ - G1_12_*v2_;
-            const double alpha1_ = cse4_*cse5_;
-            const double cse6_ = G1_11_*v2_ - G1_21_*v1_;
-            const double alpha2_ = cse4_*cse6_;
-            const double z3_ = x3 - alpha1_;
-            const double z4_ = x4 - alpha2_;
-            const double dG1_11_dx1_ = -cse0_;
-            const double dG1_21_dx1_ = cse1_/2.0;
-            const double ddetG1_dx1_ = G1_22_*dG1_11_dx1_ - G1_12_*dG1_21_dx1_;
-            const double df1_dx1_ = 2.0*x1;
-            const double dv1_dx1_ = -df1_dx1_ - c1;
-            const double dv2_dx1_ = -cse1_;
-            const double cse7_ = G1_12_*cse4_;
-            const double cse8_ = 1.0/(detG1_*detG1_);
-            const double cse9_ = cse5_*cse8_;
-            const double dalpha1_dx1_ = -cse7_*dv2_dx1_ - cse9_*ddetG1_dx1_ + G1_22_*cse4_*dv1_dx1_;
-            const double dG1_12_dx2_ = cse3_/2.0;
-            const double dG1_22_dx2_ = -cse2_;
-            const double ddetG1_dx2_ = G1_11_*dG1_22_dx2_ - G1_21_*dG1_12_dx2_;
-            const double dv2_dx2_ = -c2;
-            const double dalpha1_dx2_ = -cse7_*dv2_dx2_ - cse9_*ddetG1_dx2_ + cse4_*dG1_22_dx2_*v1_ - cse4_*dG1_12_dx2_*v2_;
-            const double cse10_ = G1_22_*cse4_;
-            const double dalpha1_dyr1_ = cse10_*c1;
-            const double dalpha1_dyr2_ = -cse7_*c2;
-            const double dalpha1_dyr2_d1_ = -cse7_;
-            const double cse11_ = f1_ + G1_11_*x3 + G1_12_*x4;
-            const double cse12_ = cse0_ + G1_21_*x3 + G1_22_*x4;
-            const double v3_ = -f3_ + cse10_*yr1_d2 + cse11_*dalpha1_dx1_ + cse12_*dalpha1_dx2_ + dalpha1_dyr1_*yr1_d1 + dalpha1_dyr2_*yr2_d1 + dalpha1_dyr2_d1_*yr2_d2 - G1_11_*z1_ - G1_21_*z2_ - z3_*c3;
-            const double cse13_ = G1_21_*cse4_;
-            const double cse14_ = cse6_*cse8_;
-            const double dalpha2_dx1_ = -cse13_*dv1_dx1_ - cse14_*ddetG1_dx1_ + G1_11_*cse4_*dv2_dx1_ + cse4_*dG1_11_dx1_*v2_ - cse4_*dG1_21_dx1_*v1_;
-            const double cse15_ = G1_11_*cse4_;
-            const double dalpha2_dx2_ = cse15_*dv2_dx2_ - cse14_*ddetG1_dx2_;
-            const double dalpha2_dyr1_ = -cse13_*c1;
-            const double dalpha2_dyr1_d1_ = -cse13_;
-            const double dalpha2_dyr2_ = cse15_*c2;
-            const double v4_ = -f4_ + cse11_*dalpha2_dx1_ + cse12_*dalpha2_dx2_ + cse15_*yr2_d2 + dalpha2_dyr1_*yr1_d1 + dalpha2_dyr1_d1_*yr1_d2 + dalpha2_dyr2_*yr2_d1 - G1_12_*z1_ - G1_22_*z2_ - z4_*c4;
-            const double detG2_ = 1.0 + G2_11_*G2_22_;
-            const double cse16_ = 1.0/detG2_;
-            const double alpha3_ = cse16_*(-v4_ + G2_22_*v3_);
-            const double alpha4_ = cse16_*(v3_ + G2_11_*v4_);
-            lg_out[0][lg_k] = alpha3_;
-            lg_out[1][lg_k] = alpha4_;
+            block2_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], lg_in[3][lg_k],
+                lg_in[4][lg_k], lg_in[5][lg_k], lg_in[6][lg_k], lg_in[7][lg_k], lg_in[8][lg_k],
+                lg_in[9][lg_k], c1, c2, c3, c4, &lg_out[0][lg_k], &lg_out[1][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 2 + 0] = lg_out[0][lg_k];
@@ -255,4 +203,12 @@ void block2_control_batch(size_t lg_count, const double *lg_x, const double *lg_
     for (; lg_i < lg_count; ++lg_i) {
         block2_control(lg_x + lg_i * 4, lg_xi, lg_r + lg_i * 6, lg_gains, lg_u + lg_i * 2);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void block2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                 double lg_dt, double *lg_u)
+{
+    block2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

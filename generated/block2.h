@@ -26,6 +26,14 @@ extern "C" {
 #define BLOCK2_N_REFERENCE 6
 #define BLOCK2_N_PARAMETERS 0
 #define BLOCK2_N_GAINS 4
+/* The floating-point type of every argument: double (double precision). */
+#define BLOCK2_REAL double
+
+/* Initialisers, e.g. double gains[BLOCK2_N_GAINS] = BLOCK2_DEFAULT_GAINS;
+ * (c1, c2, c3, c4) */
+#define BLOCK2_DEFAULT_GAINS { 2.0, 2.0, 2.0, 2.0 }
+/* (static law, no controller state: the initialiser holds one unused element) */
+#define BLOCK2_XI0 { 0.0 }
 
 void block2_control(const double *x, const double *xi, const double *r,
                     const double *gains, double *u);
@@ -35,6 +43,13 @@ void block2_control_batch(size_t count, const double *x, const double *xi,
                           const double *r, const double *gains, double *u);
 double block2_lyapunov(const double *x, const double *xi, const double *r,
                        const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. This law is static: xi is not read (may be NULL). */
+void block2_step(const double *x, double *xi, const double *r, const double *gains,
+                 double dt, double *u);
 
 #ifdef __cplusplus
 }
