@@ -305,7 +305,7 @@ def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
         gains=(k_gain,) + ((l_gain,) if l_gain else ()) + tuple(g_gains),
         graph=graph, control=(u_law,), xi_dot=xi_dot, lyapunov=V, claim=claim,
         plant_rhs=tuple(plant.dynamics[i] for i in range(n - 1)) + ((f + u) / m,),
-        quantities=quantities, proof_plan=plan, summary=tuple(summary))
+        quantities=quantities, proof_plan=plan, summary=tuple(summary), error=(e_sym[0],))
 
 
 def _claim_text(n: int) -> str:

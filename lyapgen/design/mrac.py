@@ -203,4 +203,4 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
         xi0=xi0, reference=(r,), reference_rates=(r_rate,), reference_map=((0, 0),),
         parameters=tuple(theta), gains=tuple(ggains), graph=G, control=control,
         xi_dot=xi_dot, lyapunov=V, claim=claim, plant_rhs=plant.dynamics,
-        quantities=quantities, summary=tuple(summary))
+        quantities=quantities, summary=tuple(summary), error=tuple(e))

@@ -110,6 +110,23 @@ class Claim:
 
 
 @dataclass(frozen=True)
+class ImplicitRates:
+    """Rates given implicitly by ``matrix · rates = rhs`` (a mechanical plant's accelerations).
+
+    ``rates`` are symbols used in :attr:`ProofPlan.rates`; ``rhs`` may contain the
+    inputs. ``multiplier`` is λ with ∂R/∂rates = matrixᵀ λ for the proof residual R:
+    the proof checks that the plant's rates solve the equations, that R is affine in
+    ``rates`` with that gradient, and replaces (∂R/∂rates)·rates by λᵀ rhs — no
+    inverse of ``matrix`` is ever formed.
+    """
+
+    rates: tuple
+    matrix: sp.Matrix
+    rhs: tuple
+    multiplier: tuple
+
+
+@dataclass(frozen=True)
 class ProofPlan:
     """How to prove the claim exactly without expanding the law.
 
@@ -127,11 +144,7 @@ class ProofPlan:
     keep: tuple
     keep_derivatives_of: tuple
     description: str
-    # Implicitly given rates, e.g. a mechanical plant's accelerations: entries
-    # (a, M, b, lam) say the rates ``a`` (symbols used in ``rates``) solve
-    # M a = b (b may contain the inputs). The proof checks that the plant's rates
-    # solve it, that the residual is affine in ``a`` with ∂R/∂a = Mᵀ lam, and
-    # replaces (∂R/∂a)·a by lamᵀ b — no M⁻¹ is ever formed.
+    # Implicitly given rates (ImplicitRates records), e.g. a mechanical plant's accelerations.
     implicit: tuple = ()
     # Exact definitions of intermediates the design emits approximately (e.g. an
     # integral ∫_0^1 g ds emitted by Gauss–Legendre quadrature, here a SymPy
@@ -168,6 +181,11 @@ class Design:
         is (0, 2) and ``q2_d_d1`` is (1, 1).
     quantities : mapping
         The textbook objects by name (``z``, ``alpha``, ``w``, ``tau``, ...), each a tuple.
+        For display (summary, report); nothing downstream depends on a name in it.
+    error : tuple of Expr
+        The design's own error signal (MRAC's x − x_m, robot_pd's q − q_d, the integral
+        design's e), in x, ξ and r; the harness reports |error| when no output is tracked.
+        () when the design has none (the harness then reports |x|).
     """
 
     method: str
@@ -193,6 +211,7 @@ class Design:
     uncertain: tuple = ()          # symbols in plant_rhs that stand for unknown signals (δ)
     discontinuous: bool = False    # the law has sign(): integrate with a fixed step
     ultimate_bound: Optional[sp.Expr] = None   # for ultimately bounded designs: ball radius in V
+    error: tuple = ()              # the error signal the harness reports (see above)
 
     def __repr__(self) -> str:
         """A few lines for a REPL: method, sizes, ξ, r, the claim and the gains."""

@@ -30,7 +30,7 @@ from ..plant.options import RobotAdaptiveOptions, RobotPdOptions
 from .gains import matrix_gain
 from .graph import Graph
 from .mechanics import Mechanics, mechanics, regressor
-from .result import Claim, Design, ProofPlan
+from .result import Claim, Design, ImplicitRates, ProofPlan
 
 DEFAULT_KP = 20
 DEFAULT_KD = 10
@@ -133,6 +133,7 @@ def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
         reference_map=rmap, parameters=(), gains=tuple(gp + gd), graph=graph,
         control=tuple(u), xi_dot=(), lyapunov=V, claim=claim,
         plant_rhs=_plant_rhs(mech, plant.inputs), quantities=dict(e=tuple(e), G=tuple(Gq)),
+        error=tuple(e),
         proof_plan=plan, summary=tuple(summary))
 
 
@@ -175,7 +176,7 @@ def _plan(plant: Plant, mech: Mechanics, lam, what: str) -> ProofPlan:
         rates=rates, subs={}, keep=(), keep_derivatives_of=(),
         description=("exact symbolic identity: q'' eliminated with D q'' = u - C q' - G "
                      f"(∂V/∂q' = D λ), then expanded; {what} inlined"),
-        implicit=((acc, mech.D, tuple(b), tuple(lam)),))
+        implicit=(ImplicitRates(tuple(acc), mech.D, tuple(b), tuple(lam)),))
 
 
 # -- robot_adaptive ----------------------------------------------------------------
@@ -282,5 +283,6 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
         controller_states=tuple(hats), xi0=tuple(xi0), reference=reference, reference_rates=rates,
         reference_map=rmap, parameters=plant.unknowns, gains=tuple(g_l + g_k + g_g), graph=graph,
         control=tuple(u), xi_dot=xi_dot, lyapunov=V, claim=claim,
-        plant_rhs=_plant_rhs(mech, plant.inputs), quantities=quantities, proof_plan=plan,
+        plant_rhs=_plant_rhs(mech, plant.inputs), quantities=quantities, error=tuple(E),
+        proof_plan=plan,
         summary=tuple(summary))

@@ -75,19 +75,6 @@ def _linear_term(term, vars_):
     return c, v
 
 
-def check_controllable(plant: Plant, A: sp.Matrix, B: sp.Matrix, *, method: str) -> None:
-    """Refuse an uncontrollable (A, B) (exact rank of the controllability matrix)."""
-    n = A.rows
-    blocks, Ak = [], B
-    for _ in range(n):
-        blocks.append(Ak)
-        Ak = A * Ak
-    r = sp.Matrix.hstack(*blocks).rank()
-    if r < n:
-        raise _err(plant, "dynamics", f"the plant is not controllable: rank [B AB ... A^{n - 1}B] "
-                                      f"= {r} < {n}; method {method} needs a controllable plant")
-
-
 def linearisation(plant: Plant, f: tuple, G: sp.Matrix, *, method: str):
     """A = ∂f/∂x(0), B = G(0) for x' = f(x) + G(x)u, after checking f(0) = 0."""
     x = plant.states

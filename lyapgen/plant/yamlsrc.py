@@ -42,9 +42,6 @@ class YNode:
         """A :class:`PlantError` about this value, at its key's line (``dynamics:``)."""
         return PlantError(Problem(self.file, self.path, self.head_line, message))
 
-    def problem(self, message: str) -> Problem:
-        return Problem(self.file, self.path, self.head_line, message)
-
     @property
     def is_map(self) -> bool:
         return isinstance(self.value, dict)

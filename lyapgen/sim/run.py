@@ -134,7 +134,7 @@ def error_signal(setup: Setup, x, xi, r, t):
     """(|error|, label, tracked output or None, its reference or None).
 
     Tracking with an ``output``: y − y_r. A mechanical plant with a reference:
-    |q − q_d|. Otherwise the design's own error ``quantities['e']`` if it names
+    |q − q_d|. Otherwise the design's own error ``Design.error`` if it has
     one (e.g. MRAC's x − x_m), else the regulation error |x|.
     """
     d = setup.design
@@ -157,7 +157,7 @@ def error_signal(setup: Setup, x, xi, r, t):
         k = sig.shape[1]
         q = x[..., :k]
         return np.sqrt(((q - sig) ** 2).sum(-1)), "tracking error |q − q_d|", None, None
-    e = d.quantities.get("e") if hasattr(d.quantities, "get") else None
+    e = d.error
     if e:
         fn = _quantity(setup, e)
         vals = fn(x, xi, r)

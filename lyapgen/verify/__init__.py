@@ -182,7 +182,7 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
         # the proof's dynamics must be the plant's
         lhs = graph.inline([plan.rates[x] for x in design.states])
         rhs = list(design.plant_rhs)
-        implicit_rates = {a for entry in plan.implicit for a in entry[0]}
+        implicit_rates = {a for entry in plan.implicit for a in entry.rates}
         for a, b, x in zip(lhs, rhs, design.states):
             if a in implicit_rates:
                 continue
@@ -344,7 +344,8 @@ def _eliminate_implicit(design: Design, R, subs):
     plan = design.proof_plan
     usub = dict(zip(design.inputs, design.control))
     rate_of = {r: x for x, r in plan.rates.items()}
-    for avars, M, b, lam in plan.implicit:
+    for entry in plan.implicit:
+        avars, M, b, lam = entry.rates, entry.matrix, entry.rhs, entry.multiplier
         M = sp.Matrix(M)
         # the plant's rates solve M a = b
         f = sp.Matrix([design.plant_rhs[design.states.index(rate_of[a])] for a in avars])

@@ -250,3 +250,15 @@ def test_non_default_values_refused_until_implemented(text, path, fragment):
 def test_default_values_of_new_keys_are_accepted():
     p = load(sf("  adaptation: {modification: none}\n"))
     assert design(p).method == "tuning_functions"
+
+
+# -- records crossing layers are typed ------------------------------------------------------------
+def test_error_signal_and_implicit_rates_are_explicit_fields(example_design):
+    from lyapgen.design.result import ImplicitRates
+    mrac = example_design("mrac_second_order")
+    assert mrac.error == mrac.quantities["e"] and len(mrac.error) == 2
+    pd = example_design("arm2_pd")
+    assert pd.error and all(isinstance(e, ImplicitRates) for e in pd.proof_plan.implicit)
+    entry = pd.proof_plan.implicit[0]
+    assert len(entry.rates) == len(entry.rhs) == len(entry.multiplier) == entry.matrix.rows
+    assert example_design("chain3").error == ()
