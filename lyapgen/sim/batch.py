@@ -33,8 +33,13 @@ def draw_batch(setup: Setup, n: int, seed: int = 0, vary_parameters: float = 0.0
 
 def run_batch(setup: Setup, n: int, seed: int = 0, vary_parameters: float = 0.0,
               progress: bool = True, method=None) -> Run:
+    """The batch; by default through the compiled closed loop (:mod:`.compiled`), the
+    NumPy integrators when ``method`` names one ("dopri45", "rk4", "solve_ivp")."""
     x0, theta = draw_batch(setup, n, seed, vary_parameters)
     prog = Progress(f"batch of {n}", enabled=progress)
+    if method in (None, "compiled"):
+        from .compiled import simulate_compiled
+        return simulate_compiled(setup, x0, theta, progress=prog)
     return simulate(setup, x0, theta, method=method, progress=prog)
 
 

@@ -86,6 +86,7 @@ class TruePlant:
         self.n = len(design.states)
         self.m = len(design.inputs)
         self.p = len(design.parameters)
+        self.rhs = rhs                 # the expressions (lyapgen.sim.compiled prints them to C)
         args = list(design.states) + list(design.inputs) + list(design.parameters) + [t]
         self._f = _columns(rhs, args, lambda cols: len(cols[-1]))
 
@@ -123,6 +124,7 @@ class References:
         self.signals = signals
         self.n = len(design.reference)
         entries = [sp.diff(signals[s], t, k) if k else signals[s] for s, k in design.reference_map]
+        self.entries = entries         # REFERENCE as expressions in t (for lyapgen.sim.compiled)
         self._r = _columns(entries, [t], lambda cols: len(cols[0]))
         self._y = _columns(list(signals), [t], lambda cols: len(cols[0]))
 

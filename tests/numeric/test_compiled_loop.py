@@ -1,0 +1,130 @@
+"""The compiled closed loop (lyapgen.sim.compiled) against SciPy and the NumPy harness.
+
+Tolerance: on every bundled example the compiled Dormand-Prince 5(4) at rtol 1e-10,
+atol 1e-12 and SciPy's DOP853 (solve_ivp, the harness's Python closed loop) at the
+same tolerances agree on the first ``HORIZON`` seconds of the nominal run within
+``AGREE`` x max(1, max |y|) on every grid sample (measured: <= 6e-9 over the whole
+horizon of every example). A discontinuous law (sign) is integrated by fixed-step RK4
+on both sides (error control only chases the switching surface), which must agree to
+rounding.
+"""
+import functools
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lyapgen.design import design
+from lyapgen.plant import load_plant
+from lyapgen.sim import make_setup, metrics
+from lyapgen.sim import compiled as K
+from lyapgen.sim.batch import draw_batch
+from lyapgen.sim.core import ClosedLoop
+from lyapgen.sim.integrate import rk4_fixed, solve_single
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
+HEAVY = {"arm3", "arm2"}
+HORIZON = 2.0
+AGREE = 1e-6
+TIGHT = K.LoopOptions(rtol=1e-10, atol=1e-12)
+
+
+@functools.lru_cache(maxsize=None)
+def _setup(name, kind="numpy"):
+    return make_setup(design(load_plant(str(ROOT / "examples" / f"{name}.yaml"))), kind)
+
+
+def _params():
+    return [pytest.param(p.stem, id=p.stem, marks=[pytest.mark.slow] if p.stem in HEAVY else [])
+            for p in EXAMPLES]
+
+
+@pytest.mark.parametrize("name", _params())
+def test_compiled_loop_agrees_with_scipy_dop853(name):
+    s = _setup(name, "c")
+    src = K.loop_source(s)
+    te = np.linspace(0.0, min(HORIZON, s.t_final), 101)
+    Y0 = np.concatenate([s.x0, s.xi0])[None]
+    out, st = K.run_members(src, Y0, s.theta[None], te, TIGHT, dense=True)
+    assert st[0, K.S["status"]] == K.DONE
+    loop = ClosedLoop(s, s.theta[None])
+    if s.design.discontinuous:
+        ref = rk4_fixed(loop, 0.0, te[-1], Y0, te, max_step=K.FIXED_STEP)
+        tol = 1e-9
+    else:
+        ref = solve_single(loop, 0.0, te[-1], Y0[0], te, rtol=1e-10, atol=1e-12)
+        tol = AGREE
+    assert not ref.failed[0]
+    scale = max(1.0, float(np.max(np.abs(ref.y))))
+    assert np.max(np.abs(out - ref.y)) <= tol * scale
+
+
+@pytest.mark.parametrize("name", ["chain3", "lqr_double_integrator", "redesign_saturation",
+                                  "redesign_sign", "mrac_second_order"])
+def test_per_member_figures_equal_the_harness_metrics(name):
+    """The C reductions (pass flags, final error, V rise, settling) equal what
+    lyapgen.sim.checks.metrics computes from the same dense output; the C peak |u|
+    also covers the integrator's steps, so it is never below the grid's."""
+    s = _setup(name)
+    x0, theta = draw_batch(s, 24, seed=3, vary_parameters=0.3)
+    src = K.loop_source(s)
+    run = K.simulate_compiled(s, x0, theta, src=src)
+    m = metrics(run)
+    mc = K.metrics_from_stats(src, run.solution.extra["stats"], s.t_final)
+    for k in m.passed:
+        assert np.array_equal(m.passed[k], mc.passed[k]), k
+    ok = m.finite
+    assert np.allclose(mc.final_error[ok], m.final_error[ok], rtol=1e-9, atol=1e-12)
+    assert np.allclose(mc.v_rise[ok], m.v_rise[ok], rtol=1e-6, atol=1e-12)
+    assert np.array_equal(np.isfinite(mc.settling), np.isfinite(m.settling))
+    assert np.allclose(mc.settling[ok], m.settling[ok], equal_nan=True)
+    assert np.all(mc.peak_u[ok] >= m.peak_u[ok] * (1 - 1e-12))
+
+
+def test_compiled_batch_takes_the_steps_of_the_numpy_batch():
+    """Same rules as lyapgen.sim.integrate.dopri45 (SciPy's RK45): same step counts
+    up to rounding, same trajectories to the integration tolerance."""
+    from lyapgen.sim.run import simulate
+    s = _setup("adaptive2")
+    x0, theta = draw_batch(s, 4, seed=1)
+    a = K.simulate_compiled(s, x0, theta)
+    b = simulate(s, x0, theta, method="dopri45", samples=a.t.size)
+    assert np.all(np.abs(a.solution.steps - b.solution.steps) <= 2)
+    assert np.nanmax(np.abs(a.x - b.x)) <= 1e-9
+
+
+def _flip_first_output(text: str) -> str:
+    """Negate the first control output of the generated C (the scalar function)."""
+    out, k = re.subn(r"(?m)^    lg_u\[0\] = (.*);$", r"    lg_u[0] = -(\1);", text, count=1)
+    assert k == 1, "generated C layout changed"
+    return out
+
+
+def test_a_broken_controller_shows_failing_members():
+    s = _setup("lqr_double_integrator")
+    good = K.loop_source(s)
+    bad = K.loop_source(s, edit=_flip_first_output)
+    assert good.key != bad.key
+    x0, theta = draw_batch(s, 16, seed=0)
+    Y0 = np.concatenate([x0, np.broadcast_to(s.xi0, (16, s.m))], axis=1)
+    te = np.linspace(0, s.t_final, 201)
+    ok = K.metrics_from_stats(good, K.run_members(good, Y0, theta, te)[1], s.t_final).passed
+    ko = K.metrics_from_stats(bad, K.run_members(bad, Y0, theta, te)[1], s.t_final).passed
+    assert ok["V non-increasing"].all() and ok["final error"].all()
+    assert not ko["V non-increasing"].any()
+    assert not ko["final error"].any()
+
+
+def test_build_cache_is_keyed_by_content(tmp_path, monkeypatch):
+    monkeypatch.setenv("LYAPGEN_CACHE", str(tmp_path))
+    s = _setup("sontag_cubic")
+    src = K.loop_source(s)
+    lib = K.build(src)
+    assert lib.parent.parent == tmp_path and lib.exists()
+    stamp = lib.stat().st_mtime_ns
+    assert K.build(src) == lib and lib.stat().st_mtime_ns == stamp     # a hit: not rebuilt
+    other = K.loop_source(s, edit=lambda t: t + "\n/* edited */\n")
+    assert K.build(other) != lib
+    assert not [p for p in lib.parent.iterdir() if p.name.startswith(".build-")]
