@@ -53,7 +53,27 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-simulate", action="store_true", help="leave out the simulation")
     r.add_argument("--timings", action="store_true",
                    help="add each check's wall-clock time (the output then varies run to run)")
+    _sweep_parser(sub)
     return p
+
+
+def _sweep_parser(sub) -> None:
+    w = sub.add_parser("sweep", help="run the compiled closed loop over N draws of x0 and true "
+                                     "parameters on Dask; pass fractions, worst members, a figure")
+    w.add_argument("plant")
+    w.add_argument("--n", type=int, default=1000, help="members (default 1000)")
+    w.add_argument("--x0-box", metavar="LO:HI,...",
+                   help="one LO:HI (or a number) per state; default x0 ± max(0.5, 50%% |x0|); "
+                        "write --x0-box=-1:1,... when it starts with a minus sign")
+    w.add_argument("--param-box", metavar="P=LO:HI,...",
+                   help="unknown parameters by name; default their bounds, else the simulation "
+                        "value ± 50%%")
+    w.add_argument("--scheduler", default="local", metavar="local|dask-local:W|tcp://HOST:PORT",
+                   help="Dask: a local cluster with one worker per core (default), W workers, "
+                        "or an existing scheduler")
+    w.add_argument("--out", metavar="FILE.csv|.parquet", help="write one row per member")
+    w.add_argument("--plot", metavar="FILE.png", help="write the figure")
+    w.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
 
 
 def main(argv=None) -> int:
@@ -94,6 +114,14 @@ def _run(args) -> int:
         print(f"report {plant.name}: " + ", ".join(str(p) for p in written))
         if not rep.passed:
             raise ClaimError(f"{plant.name}: a check failed (see the report)")
+        return 0
+    if args.command == "sweep":
+        from .sim.sweep import sweep_command, validate
+        validate(args, plant)
+        ok = sweep_command(design(plant), n=args.n, x0_box=args.x0_box, param_box=args.param_box,
+                           scheduler=args.scheduler, out=args.out, plot=args.plot, seed=args.seed)
+        if not ok:
+            raise ClaimError(f"{plant.name}: members of the sweep failed a check (see above)")
         return 0
     if args.command == "design":
         from .codegen import generate
