@@ -6,7 +6,8 @@
 Layers: :mod:`.core` (true plant, references, loading the generated controller,
 the closed-loop right-hand side), :mod:`.integrate` (batch integrators),
 :mod:`.run` (one run → every signal), :mod:`.checks`, :mod:`.batch`,
-:mod:`.output` (plot, CSV).
+:mod:`.output` (plot, CSV), :mod:`.compiled` (the whole closed loop in C, used by
+``--batch``), :mod:`.sweep` (``lyapgen sweep`` on Dask).
 """
 from __future__ import annotations
 

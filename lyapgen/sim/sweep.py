@@ -221,25 +221,35 @@ def _dask():
     return distributed
 
 
-def run_on_dask(src: LoopSource, Y0, theta, t_eval, options: LoopOptions, scheduler: Scheduler,
-                progress: Optional[Progress] = None, chunk: Optional[int] = None) -> np.ndarray:
-    """Stats of every member, computed in chunks as Dask tasks, in member order."""
+def start_client(scheduler: Scheduler):
+    """(client, cluster or None, workers) for ``scheduler``."""
     import logging
 
     distributed = _dask()
-    N = Y0.shape[0]
-    cluster = None
     if scheduler.kind == "tcp":
         try:
             client = distributed.Client(scheduler.address, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise SweepError(f"--scheduler {scheduler.address}: cannot connect ({exc})") from None
-        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        return client, None, max(1, len(client.scheduler_info().get("workers", {})))
+    cluster = distributed.LocalCluster(n_workers=scheduler.workers, threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       silence_logs=logging.ERROR)
+    return distributed.Client(cluster), cluster, scheduler.workers
+
+
+def run_on_dask(src: LoopSource, Y0, theta, t_eval, options: LoopOptions, scheduler: Scheduler,
+                progress: Optional[Progress] = None, chunk: Optional[int] = None,
+                client=None) -> np.ndarray:
+    """Stats of every member, computed in chunks as Dask tasks, in member order
+    (on ``client`` if given, else on a client of ``scheduler`` started and closed here)."""
+    distributed = _dask()
+    N = Y0.shape[0]
+    own = client is None
+    if own:
+        client, cluster, workers = start_client(scheduler)
     else:
-        workers = scheduler.workers
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.ERROR)
-        client = distributed.Client(cluster)
+        cluster, workers = None, max(1, len(client.scheduler_info().get("workers", {})))
     try:
         if chunk is None:
             chunk = max(1, min(MAX_CHUNK, math.ceil(N / (8 * workers))))
@@ -259,9 +269,10 @@ def run_on_dask(src: LoopSource, Y0, theta, t_eval, options: LoopOptions, schedu
             progress.close()
         return np.concatenate(parts)
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 # --- the whole command ----------------------------------------------------------------------
@@ -327,7 +338,8 @@ def report(setup, src: LoopSource, res: SweepResult, worst: int = 5) -> tuple:
         meth += f", rtol {opts.rtol:g}, atol {opts.atol:g}"
     lines = [f"sweep {d.plant.name} ({d.method}): {N} members, {meth}, "
              f"t = 0..{setup.t_final:g}, {SAMPLES_BATCH} samples, seed {res.seed}",
-             "  x0 box: " + ", ".join(f"{s} in [{a:.4g}, {b:.4g}]" for s, a, b in zip(sn, xlo, xhi)),
+             "  x0 box: " + ", ".join(f"{s} in [{a:.4g}, {b:.4g}]"
+                                      for s, a, b in zip(sn, xlo, xhi)),
              "  parameter box: " + (", ".join(f"{p} in [{a:.4g}, {b:.4g}]"
                                               for p, a, b in zip(pn, plo, phi)) or "(none)"),
              f"  {res.scheduler.describe()}: {res.wall:.1f} s wall"]
