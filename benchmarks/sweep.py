@@ -90,7 +90,9 @@ def main(argv=None) -> int:
     comp, st = K.run_members(src, Y0, theta, t_eval, opts, dense=True)
     cw, cc = time.perf_counter() - w0, time.process_time() - c0
     csteps = st[:, K.S["steps"]] + st[:, K.S["rejected"]]
-    cfail = int(np.sum(st[:, K.S["status"]] != K.DONE))
+    status = st[:, K.S["status"]]
+    cfail = int(np.sum((status != K.DONE) & (status != K.BLOWN_UP)))
+    cblown = int(np.sum(status == K.BLOWN_UP))
     print(f"compiled done: {cw:.2f} s wall, {cc:.2f} s CPU; steps per member median "
           f"{int(np.median(csteps))}, max {int(csteps.max())}", flush=True)
 
@@ -129,7 +131,8 @@ def main(argv=None) -> int:
     ratio = csteps.sum() / csteps[loop_idx].sum()
     lw, lc = lwall * ratio, lcpu * ratio
     full = loop_idx.size == N
-    rows = [("compiled closed loop (C, 1 process)", cw, cc, dev["compiled"], f"{cfail}/{N}")]
+    rows = [("compiled closed loop (C, 1 process)", cw, cc, dev["compiled"],
+             f"{cfail}/{N}" + (f" +{cblown}b" if cblown else ""))]
     if batch is not None:
         rows.append(("NumPy batch dopri45", batch.wall, batch.cpu, dev["numpy"],
                      f"{int(batch.failed.sum())}/{N}"))
@@ -144,6 +147,10 @@ def main(argv=None) -> int:
              f"{batch.cpu / cc:.0f}x CPU"))
     print(f"max dev: largest |y - y_ref| over {ref_idx.size} members, reference DOP853 rtol "
           f"1e-11 ({ref_wall:.0f} s); {_load()}")
+    if cblown:
+        print(f"+{cblown}b: members the compiled loop stopped early because |x|, |xi| or |u| "
+              "exceeded 1e6 (they fail 'finite and bounded' on every path); the others "
+              "integrate them to the end")
     ok = lc / cc >= 200 and cfail == 0
 
     if args.sweep_n:
@@ -181,7 +188,8 @@ def part2(setup, src, args) -> bool:
     m = K.metrics_from_stats(src, results[2][2], setup.t_final)
     claim = np.all([m.passed[k] for k in SW.CLAIM_CHECKS], axis=0)
     print()
-    print(f"{'LocalCluster':<14} {'wall s':>9} {'members/s':>11} {'start-up s':>11} {'speed-up':>9}")
+    print(f"{'LocalCluster':<14} {'wall s':>9} {'members/s':>11} {'start-up s':>11} "
+          f"{'speed-up':>9}")
     for w, (start, wall, _) in results.items():
         print(f"{w} worker(s){'':<4} {wall:>9.1f} {n / wall:>11.0f} {start:>11.1f} "
               f"{results[1][1] / wall:>8.2f}x")
