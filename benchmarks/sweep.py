@@ -22,6 +22,7 @@ may be shared: the load average is printed beside the figures.
 
     python benchmarks/sweep.py                     # ~10 min here
     python benchmarks/sweep.py --n 200 --sweep-n 10000 --loop-sample 5 --ref-sample 3
+    python benchmarks/sweep.py --n 0 --sweep-n 20000     # part 2 only
 
 Goals: compiled >= 200x the solve_ivp loop per core (CPU time), >= 1.7x from 1 to 2
 workers, accuracy equal to the other paths against the reference.
@@ -58,7 +59,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     root = Path(__file__).resolve().parents[1]
     ap.add_argument("--plant", default=str(root / "examples" / "chain3.yaml"))
-    ap.add_argument("--n", type=int, default=1000, help="members of part 1 (default 1000)")
+    ap.add_argument("--n", type=int, default=1000, help="members of part 1 (default 1000; 0: skip)")
     ap.add_argument("--loop-sample", type=int, default=20)
     ap.add_argument("--ref-sample", type=int, default=5)
     ap.add_argument("--rtol", type=float, default=1e-7)
@@ -66,6 +67,8 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=401)
     ap.add_argument("--sweep-n", type=int, default=100_000, help="members of part 2 (0: skip)")
     ap.add_argument("--skip-numpy", action="store_true", help="skip the NumPy batch")
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2],
+                    help="LocalCluster sizes of part 2, in this order (default 1 2)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
@@ -73,6 +76,13 @@ def main(argv=None) -> int:
     setup = make_setup(d, "numpy")
     src = K.loop_source(setup)
     K.load(src)
+    ok = part1(d, setup, src, args) if args.n else True
+    if args.sweep_n:
+        ok = part2(setup, src, args) and ok
+    return 0 if ok else 1
+
+
+def part1(d, setup, src, args) -> bool:
     N = args.n
     x0, theta = draw_batch(setup, N, seed=args.seed)
     Y0 = np.concatenate([x0, np.broadcast_to(setup.xi0, (N, setup.m))], axis=1)
@@ -151,11 +161,7 @@ def main(argv=None) -> int:
         print(f"+{cblown}b: members the compiled loop stopped early because |x|, |xi| or |u| "
               "exceeded 1e6 (they fail 'finite and bounded' on every path); the others "
               "integrate them to the end")
-    ok = lc / cc >= 200 and cfail == 0
-
-    if args.sweep_n:
-        ok = part2(setup, src, args) and ok
-    return 0 if ok else 1
+    return lc / cc >= 200 and cfail == 0
 
 
 def part2(setup, src, args) -> bool:
@@ -167,7 +173,7 @@ def part2(setup, src, args) -> bool:
     opts = K.LoopOptions(rtol=args.rtol, atol=args.atol)
     print(f"\nsweep: {n} members of the `lyapgen sweep` default box, {_load()}", flush=True)
     results = {}
-    for w in (1, 2):
+    for w in args.workers:
         t0 = time.perf_counter()
         client, cluster, _ = SW.start_client(SW.Scheduler("local", w))
         try:
@@ -184,18 +190,19 @@ def part2(setup, src, args) -> bool:
         results[w] = (start, wall, stats)
         print(f"{w} worker(s): {wall:.1f} s ({start:.1f} s cluster start-up); {_load()}",
               flush=True)
-    same = np.array_equal(results[1][2], results[2][2], equal_nan=True)
-    m = K.metrics_from_stats(src, results[2][2], setup.t_final)
+    first, last = results[args.workers[0]], results[args.workers[-1]]
+    same = all(np.array_equal(first[2], r[2], equal_nan=True) for r in results.values())
+    m = K.metrics_from_stats(src, last[2], setup.t_final)
     claim = np.all([m.passed[k] for k in SW.CLAIM_CHECKS], axis=0)
     print()
     print(f"{'LocalCluster':<14} {'wall s':>9} {'members/s':>11} {'start-up s':>11} "
           f"{'speed-up':>9}")
     for w, (start, wall, _) in results.items():
         print(f"{w} worker(s){'':<4} {wall:>9.1f} {n / wall:>11.0f} {start:>11.1f} "
-              f"{results[1][1] / wall:>8.2f}x")
-    print(f"same results with 1 and 2 workers: {same}; claim checks met by "
-          f"{int(claim.sum())}/{n}")
-    return same and results[1][1] / results[2][1] >= 1.7
+              f"{first[1] / wall:>8.2f}x")
+    print(f"same results with {', '.join(map(str, results))} workers: {same}; claim checks met "
+          f"by {int(claim.sum())}/{n}")
+    return same and first[1] / last[1] >= 1.7
 
 
 if __name__ == "__main__":
