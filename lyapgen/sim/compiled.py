@@ -47,8 +47,7 @@ from typing import Optional
 import numpy as np
 import sympy as sp
 
-from .checks import (BOUND, FINAL_BAND, SETTLE_BY, V_RISE_TOL, V_RISE_TOL_FIXED,
-                     Metrics)
+from .checks import BOUND, FINAL_BAND, SETTLE_BY, V_RISE_TOL, V_RISE_TOL_FIXED, Metrics
 from .core import Setup, _inline
 from .integrate import BatchSolution, Progress
 from .run import BATCH_ATOL, BATCH_RTOL, FIXED_STEP, SAMPLES_BATCH, Run, collect
@@ -136,9 +135,13 @@ def error_expression(setup: Setup, ysig) -> sp.Expr:
     d = setup.design
     plant = d.plant
     x = list(d.states)
+    names = [s.name for s in d.states]
+    outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
+    if len(outputs) > 1 and d.reference:
+        idx = [names.index(o.name) for o in outputs]
+        return sp.sqrt(sp.Add(*[(x[i] - ysig[k]) ** 2 for k, i in enumerate(idx)]))
     if plant.output is not None and d.reference:
-        i = [s.name for s in d.states].index(plant.output.name)
-        return sp.Abs(x[i] - ysig[0])
+        return sp.Abs(x[names.index(plant.output.name)] - ysig[0])
     if plant.kind == "mechanical" and d.reference and ysig:
         return sp.sqrt(sp.Add(*[(x[k] - ysig[k]) ** 2 for k in range(len(ysig))]))
     e = d.quantities.get("e") if hasattr(d.quantities, "get") else None

@@ -42,8 +42,16 @@ import numpy as np
 
 from ..errors import LyapgenError
 from .batch import SPREAD_ABS, SPREAD_REL
-from .compiled import (S, LoopOptions, LoopSource, loop_source, metrics_from_stats,
-                       method_name, run_members, status_message)
+from .compiled import (
+    LoopOptions,
+    LoopSource,
+    S,
+    loop_source,
+    method_name,
+    metrics_from_stats,
+    run_members,
+    status_message,
+)
 from .core import make_setup
 from .integrate import Progress
 from .run import SAMPLES_BATCH

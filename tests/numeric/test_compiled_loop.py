@@ -17,8 +17,8 @@ import pytest
 
 from lyapgen.design import design
 from lyapgen.plant import load_plant
-from lyapgen.sim import make_setup, metrics
 from lyapgen.sim import compiled as K
+from lyapgen.sim import make_setup, metrics
 from lyapgen.sim.batch import draw_batch
 from lyapgen.sim.core import ClosedLoop
 from lyapgen.sim.integrate import rk4_fixed, solve_single
