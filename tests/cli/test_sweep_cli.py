@@ -63,8 +63,10 @@ def test_draws_are_reproducible_and_in_the_box():
 
 
 def _flip_first_output(text: str) -> str:
-    out, k = re.subn(r"(?m)^    lg_u\[0\] = (.*);$", r"    lg_u[0] = -(\1);", text, count=1)
-    assert k == 1
+    """Negate the first control output of the generated C: the row function the scalar
+    and batch entry points share writes it through ``lg_o0``."""
+    out, k = re.subn(r"(?m)^    \*lg_o0 = (.*);$", r"    *lg_o0 = -(\1);", text, count=1)
+    assert k == 1, "generated C layout changed"
     return out
 
 

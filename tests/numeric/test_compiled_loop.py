@@ -96,8 +96,9 @@ def test_compiled_batch_takes_the_steps_of_the_numpy_batch():
 
 
 def _flip_first_output(text: str) -> str:
-    """Negate the first control output of the generated C (the scalar function)."""
-    out, k = re.subn(r"(?m)^    lg_u\[0\] = (.*);$", r"    lg_u[0] = -(\1);", text, count=1)
+    """Negate the first control output of the generated C: the row function the scalar
+    and batch entry points share writes it through ``lg_o0``."""
+    out, k = re.subn(r"(?m)^    \*lg_o0 = (.*);$", r"    *lg_o0 = -(\1);", text, count=1)
     assert k == 1, "generated C layout changed"
     return out
 
