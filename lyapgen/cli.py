@@ -1,4 +1,4 @@
-"""The ``lyapgen`` command (SPEC §5): thin — parse arguments, call the API, map errors.
+"""The ``lyapgen`` command (docs/cli.md): thin — parse arguments, call the API, map errors.
 
 Exit status: 0 success, 1 a verification or simulation claim failed, 2 bad input,
 3 an internal error (a bug in lyapgen).

@@ -1,4 +1,4 @@
-"""Gain records from the typed ``design.gains`` option (SPEC §3 names).
+"""Gain records from the typed ``design.gains`` option (docs/interface.md §3 names).
 
 The loader has read every gain and checked its signs
 (:func:`lyapgen.plant.design_options.read_gains`); here each design asks for the

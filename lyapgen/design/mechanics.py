@@ -1,6 +1,6 @@
 """Lagrangian mechanics of a plant file: D(q), C(q, q'), G(q) and the regressor.
 
-For ``coordinates`` q with velocities q' (SPEC §1) the equations of motion are
+For ``coordinates`` q with velocities q' (docs/plant-file.md §1) the equations of motion are
 
     D(q) q'' + C(q, q') q' + G(q) = u,
 

@@ -1,6 +1,6 @@
 """A safe expression parser: plant-file text -> SymPy expression.
 
-The text is parsed with :mod:`ast` and only the constructs that SPEC §1 lists are
+The text is parsed with :mod:`ast` and only the constructs that docs/plant-file.md §1 lists are
 accepted: declared names, numbers, ``+ - * / **``, parentheses, calls of a fixed
 set of functions, and ``pi``. Nothing of the text is ever evaluated as Python,
 and no SymPy parser sees it. Decimal literals become exact rationals
@@ -76,7 +76,7 @@ def parse_expression(text, names: Mapping[str, sp.Symbol], *, file=None, path=""
     Raises
     ------
     PlantError
-        For any construct outside SPEC §1, an undeclared name, or absurd sizes.
+        For any construct outside docs/plant-file.md §1, an undeclared name, or absurd sizes.
     """
     try:
         return _parse(text, names)

@@ -1,4 +1,4 @@
-"""Read and validate a plant file (SPEC §1)."""
+"""Read and validate a plant file (docs/plant-file.md §1)."""
 from __future__ import annotations
 
 import difflib
@@ -42,7 +42,7 @@ SHADOWED_MODULES = set(getattr(sys, "stdlib_module_names", ())) | {"numpy", "np"
                                                                    "scipy", "sympy"}
 YAML_WORDS = {True: "yes/no/on/off/true/false", False: "yes/no/on/off/true/false",
               None: "null/~ or nothing"}
-# methods that track several outputs (`output: [x1, x3]`, SPEC §7)
+# methods that track several outputs (`output: [x1, x3]`, docs/plant-file.md §7)
 MULTI_OUTPUT = ("backstepping", "adaptive_backstepping", "tuning_functions")
 T_ONLY = "t may appear only in simulation.reference and simulation.disturbance"
 HINT = "declare it under states, inputs or parameters"

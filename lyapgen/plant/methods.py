@@ -1,6 +1,6 @@
-"""The table of design methods (SPEC §2): the one place that names, per method, the plant
-kind, the options class (whose fields are the keys allowed under ``design:``), the gain
-names, the checks across keys, and the design function.
+"""The table of design methods (docs/plant-file.md §2): the one place that names, per
+method, the plant kind, the options class (whose fields are the keys allowed under
+``design:``), the gain names, the checks across keys, and the design function.
 
 The design function is named as ``"module:function"`` inside :mod:`lyapgen.design`, which
 resolves it (the plant layer never imports the design layer).

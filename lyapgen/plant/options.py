@@ -1,4 +1,4 @@
-"""Typed design options: what a design method reads from ``design:`` (SPEC §2).
+"""Typed design options: what a design method reads from ``design:`` (docs/plant-file.md §2).
 
 The loader (:mod:`lyapgen.plant.design_options`) builds one frozen options object
 per plant, of the class the method table names (:mod:`lyapgen.plant.methods`);
@@ -165,7 +165,7 @@ MODIFICATIONS = ("none", "sigma", "e1", "projection")
 
 @dataclass(frozen=True)
 class Adaptation(Option):
-    """``design.adaptation``: the robust modification of the update laws (SPEC §2).
+    """``design.adaptation``: the robust modification of the update laws (docs/plant-file.md §2).
 
     ``modification`` is ``none`` (default), ``sigma`` (with ``sigma`` > 0), ``e1``
     (with ``nu`` > 0) or ``projection`` (every unknown parameter has ``bounds``).

@@ -234,8 +234,9 @@ def make_setup(design: Design, controller: str | Controller = "numpy") -> Setup:
     spec = design.plant.simulation
     if spec is None:
         raise PlantError(Problem(design.plant.file, "simulation", None,
-                                 "the plant file has no simulation block (SPEC §1: parameters, x0, "
-                                 "t_final, reference, ...); add one to simulate"))
+                                 "the plant file has no simulation block (parameters, x0, "
+                                 "t_final, reference, ...: see docs/plant-file.md); add one "
+                                 "to simulate"))
     ctl = controller if isinstance(controller, Controller) else generate_controller(design, controller)
     mod = ctl.module
     names = [s.name for s in design.states]

@@ -8,7 +8,7 @@ differentiation. Three domains:
 * :class:`ModP` — exact arithmetic in the field of integers modulo the prime
   2⁶¹ − 1 (rational expressions only);
 * :class:`HighPrecision` — mpmath floats at a chosen number of digits (any
-  expression of SPEC §1);
+  expression of docs/plant-file.md §1);
 * :class:`Degree` — total-degree bounds (numerator, denominator) of rational
   functions, for the Schwartz–Zippel error bound.
 """

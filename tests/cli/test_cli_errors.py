@@ -1,4 +1,4 @@
-"""The command line's exit statuses (SPEC §5) and its promise to leave DIR alone on failure.
+"""The command line's exit statuses (docs/cli.md) and its promise to leave DIR alone on failure.
 
 Every run is a real ``python -m lyapgen`` subprocess, started outside the repository. Each
 bad plant is named ``chain3`` like the example, so a run that wrote anything would overwrite

@@ -1,4 +1,5 @@
-"""The plant loader (SPEC §1): every refusal names the file, the YAML path and the line.
+"""The plant loader (docs/plant-file.md §1): every refusal names the file, the YAML path and
+the line.
 
 Each bad plant is the valid BASE with one edit; the edited line carries a ``#!`` marker and
 the test checks that the message points at exactly that line.

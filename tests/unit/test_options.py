@@ -1,4 +1,5 @@
-"""Typed design options (lyapgen.plant.options): located values, defaults, new SPEC §2 keys.
+"""Typed design options (lyapgen.plant.options): located values, defaults, the new keys of
+docs/plant-file.md §2 (adaptation, damping, weights).
 
 Each bad plant is a valid base with one edit; the edited line carries a ``#!`` marker and
 the refusal must point at exactly that line and key.
