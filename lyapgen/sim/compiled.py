@@ -144,10 +144,8 @@ def error_expression(setup: Setup, ysig) -> sp.Expr:
         return sp.Abs(x[names.index(plant.output.name)] - ysig[0])
     if plant.kind == "mechanical" and d.reference and ysig:
         return sp.sqrt(sp.Add(*[(x[k] - ysig[k]) ** 2 for k in range(len(ysig))]))
-    e = d.quantities.get("e") if hasattr(d.quantities, "get") else None
-    if e:
-        exprs = list(e) if isinstance(e, (tuple, list)) else [e]
-        exprs = [v.xreplace(d.gain_defaults) for v in _inline(d, exprs)]
+    if d.error:
+        exprs = [v.xreplace(d.gain_defaults) for v in _inline(d, list(d.error))]
         return sp.sqrt(sp.Add(*[v ** 2 for v in exprs]))
     return sp.sqrt(sp.Add(*[v ** 2 for v in x]))
 
