@@ -27,6 +27,8 @@ convergence: V ≥ 0 and V' = -sᵀKs ≤ 0 bound s and θ̂; s ∈ L2 with s' b
 All functions broadcast over leading batch dimensions: x has shape (..., 2),
 xi (..., 1), r (..., 3), theta (..., 1).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
+reference(t) gives r from the plant file's reference, t of shape (...).
 
 Total ops: 54 (control 22, xi_dot 16, lyapunov 16)
 """
@@ -301,3 +303,90 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, lg_s0, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_u = _array(u, 1, "u", INPUTS)
+    lg_theta = _array(theta, 1, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 2, 2, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (2,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (0, 1), (1, 0), (2, 0))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    q1, q1_dot = lg_x.tolist()
+    tau, = lg_u.tolist()
+    mp, = lg_theta.tolist()
+    cse0_ = math.sin(q1)
+    return [q1_dot, (tau - 2943.0*cse0_/1000.0 - 2943.0*cse0_*mp/500.0)/(0.12 + 9.0*mp/25.0)]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 10 operations on 2 work rows."""
+    q1, q1_dot, tau, mp = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1 = lg_o
+    lg_sin(q1, lg_w0)
+    lg_multiply(lg_w0, 2.943, lg_w1)
+    lg_subtract(tau, lg_w1, lg_w1)
+    lg_multiply(lg_w0, mp, lg_w0)
+    lg_multiply(lg_w0, 5.886, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_w1)
+    lg_multiply(mp, 0.36, lg_w0)
+    lg_add(lg_w0, 0.12, lg_w0)
+    lg_divide(lg_w1, lg_w0, lg_o1)
+    np.copyto(lg_o0, q1_dot)
+
+
+def reference(t):
+    """The reference r(t) and the derivatives REFERENCE names, shape (..., len(REFERENCE)), from the plant file's simulation.reference."""
+    lg_t = np.asarray(t, dtype=float)[..., None]
+    lg_g = _DEFAULT_GAINS
+    if lg_t.ndim == 1:
+        return np.array(_reference_point(lg_t, lg_g), dtype=float)
+    lg_out, lg_shape = _evaluate(_reference_kernel, _reference_scalars(lg_g), (lg_t,),
+                                 _REFERENCE_COLUMNS, 0, 3,
+                                 _reference_point, lg_g)
+    return lg_out.reshape(lg_shape + (3,))
+
+
+_REFERENCE_COLUMNS = ((0, 0),)
+
+
+def _reference_scalars(lg_g):
+    """The quantities of reference that depend on the gains only (once per call)."""
+    return ()
+
+
+def _reference_point(lg_t, lg_g):
+    """One state, in Python floats."""
+    t, = lg_t.tolist()
+    cse0_ = math.sin(t)
+    return [cse0_, math.cos(t), -cse0_]
+
+
+def _reference_kernel(lg_in, lg_w, lg_o, lg_s, lg_cos=np.cos, lg_negative=np.negative, lg_sin=np.sin):
+    """One chunk: 3 operations on 0 work rows."""
+    t, = lg_in
+    lg_o0, lg_o1, lg_o2 = lg_o
+    lg_sin(t, lg_o0)
+    lg_cos(t, lg_o1)
+    lg_negative(lg_o0, lg_o2)

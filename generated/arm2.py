@@ -28,6 +28,8 @@ convergence: V ≥ 0 and V' = -sᵀKs ≤ 0 bound s and θ̂; s ∈ L2 with s' b
 All functions broadcast over leading batch dimensions: x has shape (..., 4),
 xi (..., 2), r (..., 6), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
+reference(t) gives r from the plant file's reference, t of shape (...).
 
 Total ops: 178 (control 68, xi_dot 68, lyapunov 42)
 """
@@ -453,3 +455,160 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_m
     lg_multiply(lg_w5, lg_w2, lg_w5)
     lg_multiply(lg_w5, 0.5, lg_w5)
     lg_add(lg_w0, lg_w5, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_u = _array(u, 2, "u", INPUTS)
+    lg_theta = _array(theta, 2, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 9, 4, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (4,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1), (2, 0), (2, 1))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    tau1, tau2 = lg_u.tolist()
+    m1, m2 = lg_theta.tolist()
+    cse0_ = 16.0*m2/25.0
+    cse1_ = math.cos(q2)
+    cse2_ = cse1_*m2
+    cse3_ = -cse0_ - 4.0*cse2_/5.0
+    cse4_ = math.sin(q2)
+    cse5_ = 4.0*cse4_*m2/5.0
+    cse6_ = math.cos(q1)
+    cse7_ = 981.0*cse2_*cse6_/125.0 - 981.0*cse4_*m2*math.sin(q1)/125.0
+    cse8_ = tau2 - cse7_ - cse5_*q1_dot*q1_dot
+    cse9_ = 981.0*cse6_/100.0
+    cse10_ = tau1 - cse7_ - cse9_*m1 - cse9_*m2 - q2_dot*(-cse5_*q1_dot - cse5_*q2_dot) + 4.0*cse4_*q1_dot*q2_dot*m2/5.0
+    cse11_ = 25.0/(16.0*m2*(m1 + m2 - m2*cse1_*cse1_))
+    return [q1_dot, q2_dot, cse11_*(cse0_*cse10_ + cse3_*cse8_), cse11_*(cse10_*cse3_ + cse8_*(m1 + 8.0*cse2_/5.0 + 41.0*m2/25.0))]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 58 operations on 9 work rows."""
+    q1, q2, q1_dot, q2_dot, tau1, tau2, m1, m2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    lg_add(m1, m2, lg_w0)
+    lg_cos(q2, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w2)
+    lg_multiply(m2, lg_w2, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_w0)
+    lg_multiply(m2, lg_w0, lg_w0)
+    lg_divide(1.5625, lg_w0, lg_w0)
+    lg_multiply(m2, 0.64, lg_w2)
+    lg_sin(q2, lg_w3)
+    lg_multiply(lg_w3, q1_dot, lg_w4)
+    lg_multiply(lg_w4, q2_dot, lg_w4)
+    lg_multiply(lg_w4, m2, lg_w4)
+    lg_multiply(lg_w4, 0.8, lg_w4)
+    lg_add(tau1, lg_w4, lg_w4)
+    lg_multiply(lg_w1, m2, lg_w1)
+    lg_cos(q1, lg_w5)
+    lg_multiply(lg_w1, lg_w5, lg_w6)
+    lg_multiply(lg_w6, 7.848, lg_w6)
+    lg_multiply(lg_w3, m2, lg_w7)
+    lg_sin(q1, lg_w8)
+    lg_multiply(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w7, 7.848, lg_w7)
+    lg_subtract(lg_w6, lg_w7, lg_w6)
+    lg_subtract(lg_w4, lg_w6, lg_w4)
+    lg_multiply(lg_w5, 9.81, lg_w5)
+    lg_multiply(lg_w5, m1, lg_w7)
+    lg_subtract(lg_w4, lg_w7, lg_w4)
+    lg_multiply(lg_w5, m2, lg_w5)
+    lg_subtract(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w3, m2, lg_w3)
+    lg_multiply(lg_w3, 0.8, lg_w3)
+    lg_multiply(lg_w3, q1_dot, lg_w5)
+    lg_multiply(lg_w3, q2_dot, lg_w7)
+    lg_add(lg_w5, lg_w7, lg_w5)
+    lg_negative(lg_w5, lg_w5)
+    lg_multiply(q2_dot, lg_w5, lg_w5)
+    lg_subtract(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_w5)
+    lg_multiply(lg_w1, 0.8, lg_w7)
+    lg_add(lg_w2, lg_w7, lg_w2)
+    lg_negative(lg_w2, lg_w2)
+    lg_subtract(tau2, lg_w6, lg_w6)
+    lg_multiply(q1_dot, q1_dot, lg_w7)
+    lg_multiply(lg_w3, lg_w7, lg_w3)
+    lg_subtract(lg_w6, lg_w3, lg_w6)
+    lg_multiply(lg_w2, lg_w6, lg_w3)
+    lg_add(lg_w5, lg_w3, lg_w5)
+    lg_multiply(lg_w0, lg_w5, lg_o2)
+    lg_multiply(lg_w4, lg_w2, lg_w4)
+    lg_multiply(lg_w1, 1.6, lg_w1)
+    lg_add(m1, lg_w1, lg_w1)
+    lg_multiply(m2, 1.64, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w6, lg_w1, lg_w6)
+    lg_add(lg_w4, lg_w6, lg_w4)
+    lg_multiply(lg_w0, lg_w4, lg_o3)
+    np.copyto(lg_o0, q1_dot)
+    np.copyto(lg_o1, q2_dot)
+
+
+def reference(t):
+    """The reference r(t) and the derivatives REFERENCE names, shape (..., len(REFERENCE)), from the plant file's simulation.reference."""
+    lg_t = np.asarray(t, dtype=float)[..., None]
+    lg_g = _DEFAULT_GAINS
+    if lg_t.ndim == 1:
+        return np.array(_reference_point(lg_t, lg_g), dtype=float)
+    lg_out, lg_shape = _evaluate(_reference_kernel, _reference_scalars(lg_g), (lg_t,),
+                                 _REFERENCE_COLUMNS, 3, 6,
+                                 _reference_point, lg_g)
+    return lg_out.reshape(lg_shape + (6,))
+
+
+_REFERENCE_COLUMNS = ((0, 0),)
+
+
+def _reference_scalars(lg_g):
+    """The quantities of reference that depend on the gains only (once per call)."""
+    return ()
+
+
+def _reference_point(lg_t, lg_g):
+    """One state, in Python floats."""
+    t, = lg_t.tolist()
+    cse0_ = 4.0*math.sin(t)/5.0
+    cse1_ = 7.0*t/10.0
+    cse2_ = math.cos(cse1_)
+    return [cse0_, cse2_/2.0, 4.0*math.cos(t)/5.0, -7.0*math.sin(cse1_)/20.0, -cse0_, -49.0*cse2_/200.0]
+
+
+def _reference_kernel(lg_in, lg_w, lg_o, lg_s, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin):
+    """One chunk: 11 operations on 3 work rows."""
+    t, = lg_in
+    lg_w0, lg_w1, lg_w2 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5 = lg_o
+    lg_sin(t, lg_w0)
+    lg_multiply(lg_w0, 0.8, lg_o0)
+    lg_multiply(t, 0.7, lg_w0)
+    lg_cos(lg_w0, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_o1)
+    lg_cos(t, lg_w2)
+    lg_multiply(lg_w2, 0.8, lg_o2)
+    lg_sin(lg_w0, lg_w0)
+    lg_multiply(lg_w0, -0.35, lg_o3)
+    lg_negative(lg_o0, lg_o4)
+    lg_multiply(lg_w1, -0.245, lg_o5)

@@ -28,6 +28,8 @@ every joint).
 All functions broadcast over leading batch dimensions: x has shape (..., 4),
 xi (..., 0), r (..., 2), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
+reference(t) gives r from the plant file's reference, t of shape (...).
 
 Total ops: 59 (control 28, xi_dot 0, lyapunov 31)
 """
@@ -293,3 +295,145 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_m
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_multiply(lg_w2, lg_s1, lg_w2)
     lg_add(lg_w1, lg_w2, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_u = _array(u, 2, "u", INPUTS)
+    lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 12, 4, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (4,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    tau1, tau2 = lg_u.tolist()
+    cse0_ = math.cos(q1)
+    cse1_ = math.cos(q2)
+    cse2_ = -0.64 - 4.0*cse1_/5.0
+    cse4_ = math.sin(q2)
+    cse6_ = cse0_*cse1_
+    cse3_ = math.sin(q1)
+    cse5_ = 4.0*cse4_/5.0
+    cse7_ = 157.0*cse6_/20.0
+    cse8_ = tau2 - cse7_ - cse5_*q1_dot*q1_dot + 157.0*cse3_*cse4_/20.0
+    cse9_ = cse5_*q1_dot
+    cse10_ = q2_dot*(-cse9_ - cse5_*q2_dot)
+    cse11_ = cse3_*cse4_
+    cse12_ = 625.0/(16.0*(49.0 - 25.0*cse1_*cse1_))
+    return [q1_dot, q2_dot, cse12_*(-1728.0*cse0_/125.0 - 628.0*cse6_/125.0 - 16.0*cse10_/25.0 + 16.0*tau1/25.0 + 628.0*cse11_/125.0 + cse2_*cse8_ + 64.0*cse4_*q1_dot*q2_dot/125.0), cse12_*(cse2_*(tau1 - cse10_ - cse7_ - 108.0*cse0_/5.0 + 157.0*cse11_/20.0 + cse9_*q2_dot) + cse8_*(2.6 + 8.0*cse1_/5.0))]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 58 operations on 12 work rows."""
+    q1, q2, q1_dot, q2_dot, tau1, tau2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    lg_cos(q2, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w1)
+    lg_multiply(lg_w1, 25.0, lg_w1)
+    lg_subtract(49.0, lg_w1, lg_w1)
+    lg_divide(39.0625, lg_w1, lg_w1)
+    lg_multiply(tau1, 0.64, lg_w2)
+    lg_sin(q1, lg_w3)
+    lg_sin(q2, lg_w4)
+    lg_multiply(lg_w3, lg_w4, lg_w5)
+    lg_multiply(lg_w5, 5.024, lg_w6)
+    lg_add(lg_w2, lg_w6, lg_w2)
+    lg_multiply(lg_w0, 0.8, lg_w6)
+    lg_subtract(-0.64, lg_w6, lg_w6)
+    lg_multiply(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w3, 7.85, lg_w3)
+    lg_add(tau2, lg_w3, lg_w3)
+    lg_cos(q1, lg_w7)
+    lg_multiply(lg_w7, lg_w0, lg_w8)
+    lg_multiply(lg_w8, 7.85, lg_w9)
+    lg_subtract(lg_w3, lg_w9, lg_w3)
+    lg_multiply(lg_w4, 0.8, lg_w10)
+    lg_multiply(q1_dot, q1_dot, lg_w11)
+    lg_multiply(lg_w10, lg_w11, lg_w11)
+    lg_subtract(lg_w3, lg_w11, lg_w3)
+    lg_multiply(lg_w6, lg_w3, lg_w11)
+    lg_add(lg_w2, lg_w11, lg_w2)
+    lg_multiply(lg_w4, q1_dot, lg_w4)
+    lg_multiply(lg_w4, q2_dot, lg_w4)
+    lg_multiply(lg_w4, 0.512, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w2)
+    lg_multiply(lg_w7, 13.824, lg_w4)
+    lg_subtract(lg_w2, lg_w4, lg_w2)
+    lg_multiply(lg_w8, 5.024, lg_w8)
+    lg_subtract(lg_w2, lg_w8, lg_w2)
+    lg_multiply(lg_w10, q1_dot, lg_w8)
+    lg_multiply(lg_w10, q2_dot, lg_w10)
+    lg_add(lg_w8, lg_w10, lg_w10)
+    lg_negative(lg_w10, lg_w10)
+    lg_multiply(q2_dot, lg_w10, lg_w10)
+    lg_multiply(lg_w10, 0.64, lg_w4)
+    lg_subtract(lg_w2, lg_w4, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_o2)
+    lg_multiply(lg_w5, 7.85, lg_w5)
+    lg_add(tau1, lg_w5, lg_w5)
+    lg_multiply(lg_w8, q2_dot, lg_w8)
+    lg_add(lg_w5, lg_w8, lg_w5)
+    lg_subtract(lg_w5, lg_w10, lg_w5)
+    lg_subtract(lg_w5, lg_w9, lg_w5)
+    lg_multiply(lg_w7, 21.6, lg_w7)
+    lg_subtract(lg_w5, lg_w7, lg_w5)
+    lg_multiply(lg_w6, lg_w5, lg_w6)
+    lg_multiply(lg_w0, 1.6, lg_w0)
+    lg_add(lg_w0, 2.6, lg_w0)
+    lg_multiply(lg_w3, lg_w0, lg_w3)
+    lg_add(lg_w6, lg_w3, lg_w6)
+    lg_multiply(lg_w1, lg_w6, lg_o3)
+    np.copyto(lg_o0, q1_dot)
+    np.copyto(lg_o1, q2_dot)
+
+
+def reference(t):
+    """The reference r(t) and the derivatives REFERENCE names, shape (..., len(REFERENCE)), from the plant file's simulation.reference."""
+    lg_t = np.asarray(t, dtype=float)[..., None]
+    lg_g = _DEFAULT_GAINS
+    if lg_t.ndim == 1:
+        return np.array(_reference_point(lg_t, lg_g), dtype=float)
+    lg_out, lg_shape = _evaluate(_reference_kernel, _reference_scalars(lg_g), (lg_t,),
+                                 _REFERENCE_COLUMNS, 0, 2,
+                                 _reference_point, lg_g)
+    return lg_out.reshape(lg_shape + (2,))
+
+
+_REFERENCE_COLUMNS = ()
+
+
+def _reference_scalars(lg_g):
+    """The quantities of reference that depend on the gains only (once per call)."""
+    return ()
+
+
+def _reference_point(lg_t, lg_g):
+    """One state, in Python floats."""
+    return [1.0, -0.5]
+
+
+def _reference_kernel(lg_in, lg_w, lg_o, lg_s):
+    """One chunk: 2 operations on 0 work rows."""
+    lg_o0, lg_o1 = lg_o
+    np.copyto(lg_o0, 1.0)
+    np.copyto(lg_o1, -0.5)

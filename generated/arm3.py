@@ -31,6 +31,8 @@ merged into base parameters (dependent regressor columns): m1
 All functions broadcast over leading batch dimensions: x has shape (..., 6),
 xi (..., 5), r (..., 9), theta (..., 6).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 3);
+reference(t) gives r from the plant file's reference, t of shape (...).
 
 Total ops: 603 (control 246, xi_dot 246, lyapunov 111)
 """
@@ -952,3 +954,556 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_m
     lg_multiply(lg_w9, lg_w6, lg_w9)
     lg_multiply(lg_w9, 0.5, lg_w9)
     lg_add(lg_w1, lg_w9, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 6, "x", STATES)
+    lg_u = _array(u, 3, "u", INPUTS)
+    lg_theta = _array(theta, 6, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 50, 6, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (6,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 0), (1, 1), (1, 2), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    _, q2, q3, q1_dot, q2_dot, q3_dot = lg_x.tolist()
+    tau1, tau2, tau3 = lg_u.tolist()
+    m1, m2, m3, I1, I2, I3 = lg_theta.tolist()
+    cse0_ = m3*m3*m3/25.0
+    cse1_ = math.cos(q2)
+    cse2_ = cse1_*cse1_
+    cse3_ = cse0_*cse2_
+    cse4_ = math.cos(q3)
+    cse5_ = cse4_*cse4_
+    cse6_ = m3*m3
+    cse7_ = cse6_/16.0
+    cse8_ = cse7_*I2
+    cse9_ = cse6_/20.0
+    cse10_ = cse6_/25.0
+    cse11_ = cse10_*I1
+    cse12_ = cse6_/100.0
+    cse13_ = cse12_*m1
+    cse14_ = m2*m2
+    cse15_ = m3/100.0
+    cse16_ = cse14_*cse15_
+    cse17_ = 4.0*cse14_/25.0
+    cse18_ = cse17_*I3
+    cse19_ = 16.0*cse6_/25.0
+    cse20_ = cse19_*I3
+    cse21_ = I2*I3
+    cse22_ = cse2_*m2
+    cse23_ = cse10_*cse5_
+    cse24_ = math.sin(q2)
+    cse25_ = math.sin(q3)
+    cse26_ = cse24_*cse24_*cse25_*cse25_
+    cse27_ = m1/4.0
+    cse28_ = I1*I2
+    cse29_ = m3/16.0
+    cse30_ = I2*m2
+    cse31_ = I3*m2
+    cse32_ = m1/25.0
+    cse33_ = I2*m3
+    cse34_ = cse15_*m2
+    cse35_ = m1*m3
+    cse36_ = 4.0*m3/5.0
+    cse37_ = I1*I3
+    cse38_ = 4.0*m2/25.0
+    cse39_ = I3*m3
+    cse40_ = 16.0*m3/25.0
+    cse41_ = cse2_*cse5_
+    cse42_ = cse4_*cse6_
+    cse43_ = cse24_*cse25_
+    cse44_ = cse42_*cse43_
+    cse45_ = cse1_*cse44_
+    cse46_ = cse45_/8.0
+    cse47_ = 1.0/(cse0_ + cse11_ + cse13_ + cse16_ + cse18_ + cse20_ + cse8_ - cse3_ + cse21_*cse27_ + cse21_*I1 + cse21_*m2 + cse21_*m3 + cse28_*cse29_ + cse29_*cse30_ + cse31_*cse32_ + cse31_*cse36_ + cse34_*I1 + cse37_*cse38_ + cse37_*cse40_ + cse3_*cse5_ + cse46_*I2 + cse9_*m2 - cse0_*cse26_ - cse0_*cse5_ - cse10_*cse22_ - cse11_*cse5_ - cse13_*cse5_ - cse16_*cse2_ - cse18_*cse2_ - cse20_*cse2_ - cse23_*m2 - cse26_*cse8_ - cse41_*cse8_ - cse45_*m2/50.0 + cse33_*m1/64.0 + cse35_*m2/400.0 + 4.0*cse39_*m1/25.0 - cse12_*cse26_*m2 - cse2_*cse31_*cse40_ + 3.0*cse22_*cse5_*cse6_/100.0)
+    cse48_ = q1_dot*m3
+    cse49_ = cse25_/5.0
+    cse50_ = cse49_*m3
+    cse51_ = cse50_*q2_dot
+    cse52_ = cse51_ + cse48_*cse49_
+    cse53_ = cse48_/4.0
+    cse54_ = cse1_*cse25_
+    cse55_ = cse24_*cse4_
+    cse56_ = cse53_*cse54_ + cse53_*cse55_
+    cse57_ = tau3 - cse52_*q2_dot - q1_dot*(cse52_ + cse56_)
+    cse58_ = cse33_/4.0
+    cse59_ = m2*m3
+    cse60_ = cse1_*cse59_
+    cse61_ = cse1_*cse9_
+    cse62_ = cse1_*cse31_
+    cse63_ = cse1_*cse39_
+    cse64_ = cse61_ + cse60_/40.0 + 2.0*cse62_/5.0 + 4.0*cse63_/5.0 - cse5_*cse61_ + cse43_*cse4_*cse9_
+    cse65_ = cse64_ + cse43_*cse58_ + cse43_*cse59_/25.0 + cse4_*cse60_/25.0 + 4.0*cse43_*cse6_/25.0 - cse1_*cse4_*cse58_
+    cse67_ = cse24_*q2_dot
+    cse69_ = m3/4.0
+    cse70_ = cse54_*cse69_
+    cse71_ = cse70_*q2_dot + cse70_*q3_dot + cse4_*cse67_*cse69_ + cse55_*cse69_*q3_dot
+    cse66_ = cse50_*q3_dot
+    cse68_ = 2.0*m2/5.0
+    cse72_ = cse66_ + cse71_ + cse36_*cse67_ + cse67_*cse68_
+    cse73_ = cse24_*q1_dot
+    cse74_ = cse56_ + cse36_*cse73_ + cse68_*cse73_
+    cse75_ = cse52_ + cse66_
+    cse76_ = tau1 + cse72_*q1_dot - q2_dot*(-cse72_ - cse74_) - q3_dot*(-cse56_ - cse71_ - cse75_)
+    cse77_ = cse21_ - cse23_ + cse33_/16.0
+    cse78_ = cse10_ + cse34_ + cse77_ + 4.0*cse31_/25.0 + 16.0*cse39_/25.0
+    cse79_ = tau2 + cse51_*q3_dot + cse75_*q3_dot - q1_dot*(cse74_ - cse66_)
+    cse80_ = -cse64_ - cse78_
+    cse87_ = cse37_ + cse46_ + cse27_*I3 - cse26_*cse7_ - cse41_*cse7_
+    cse88_ = cse87_ + cse35_/64.0 + cse29_*I1
+    cse81_ = I1*m3
+    cse82_ = cse4_/5.0
+    cse83_ = cse59_*cse82_
+    cse84_ = cse35_*cse4_
+    cse85_ = cse1_*cse6_
+    cse86_ = cse24_*cse49_
+    cse89_ = cse31_ + cse39_
+    cse90_ = -cse65_ - cse7_ - cse83_ - cse88_ - cse89_ - cse42_/5.0 - cse84_/20.0 - cse29_*m2 - cse81_*cse82_ - cse85_*cse86_ - cse43_*cse60_/10.0 + cse2_*cse4_*cse6_/5.0 + cse2_*cse4_*m2*m3/10.0
+    cse91_ = cse85_/10.0
+    cse92_ = 2.0*cse42_/5.0
+    cse93_ = 2.0*cse4_/5.0
+    return [q1_dot, q2_dot, q3_dot, cse47_*(cse57_*cse65_ + cse76_*cse78_ + cse79_*cse80_), cse47_*(cse57_*cse90_ + cse76_*cse80_ + cse79_*(cse77_ + cse88_ + cse91_ + cse44_/10.0 + cse60_/20.0 + 4.0*cse62_/5.0 + 8.0*cse63_/5.0 + 29.0*cse31_/25.0 + 29.0*cse59_/400.0 + 41.0*cse39_/25.0 + 41.0*cse6_/400.0 - cse5_*cse91_)), cse47_*(cse57_*(cse17_ + cse28_ + cse30_ + cse33_ + cse87_ + cse89_ + cse92_ + cse84_/10.0 + 69.0*cse59_/80.0 + 281.0*cse6_/400.0 + 281.0*cse81_/400.0 + 281.0*cse35_/1600.0 + cse27_*I2 + cse32_*m2 + cse38_*I1 + cse59_*cse93_ + cse60_*cse86_ + cse81_*cse93_ - cse17_*cse2_ - cse19_*cse2_ - cse2_*cse83_ - cse2_*cse92_ - 16.0*cse2_*cse59_/25.0 + 2.0*cse43_*cse85_/5.0) + cse65_*cse76_ + cse79_*cse90_)]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 363 operations on 50 work rows."""
+    q2, q3, q1_dot, q2_dot, q3_dot, tau1, tau2, tau3, m1, m2, m3, I1, I2, I3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27, lg_w28, lg_w29, lg_w30, lg_w31, lg_w32, lg_w33, lg_w34, lg_w35, lg_w36, lg_w37, lg_w38, lg_w39, lg_w40, lg_w41, lg_w42, lg_w43, lg_w44, lg_w45, lg_w46, lg_w47, lg_w48, lg_w49 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5 = lg_o
+    lg_multiply(m3, m3, lg_w0)
+    lg_multiply(lg_w0, m3, lg_w0)
+    lg_multiply(lg_w0, 0.04, lg_w0)
+    lg_multiply(m3, m3, lg_w1)
+    lg_multiply(lg_w1, 0.04, lg_w2)
+    lg_multiply(lg_w2, I1, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w4)
+    lg_multiply(lg_w1, 0.01, lg_w5)
+    lg_multiply(lg_w5, m1, lg_w6)
+    lg_add(lg_w4, lg_w6, lg_w4)
+    lg_multiply(m2, m2, lg_w7)
+    lg_multiply(m3, 0.01, lg_w8)
+    lg_multiply(lg_w7, lg_w8, lg_w9)
+    lg_add(lg_w4, lg_w9, lg_w4)
+    lg_multiply(lg_w7, 0.16, lg_w7)
+    lg_multiply(lg_w7, I3, lg_w10)
+    lg_add(lg_w4, lg_w10, lg_w4)
+    lg_multiply(lg_w1, 0.64, lg_w11)
+    lg_multiply(lg_w11, I3, lg_w12)
+    lg_add(lg_w4, lg_w12, lg_w4)
+    lg_multiply(lg_w1, 0.0625, lg_w13)
+    lg_multiply(lg_w13, I2, lg_w14)
+    lg_add(lg_w4, lg_w14, lg_w4)
+    lg_multiply(I2, I3, lg_w15)
+    lg_multiply(m1, 0.25, lg_w16)
+    lg_multiply(lg_w15, lg_w16, lg_w17)
+    lg_add(lg_w4, lg_w17, lg_w4)
+    lg_multiply(lg_w15, I1, lg_w17)
+    lg_add(lg_w4, lg_w17, lg_w4)
+    lg_multiply(lg_w15, m2, lg_w17)
+    lg_add(lg_w4, lg_w17, lg_w4)
+    lg_multiply(lg_w15, m3, lg_w17)
+    lg_add(lg_w4, lg_w17, lg_w4)
+    lg_multiply(I1, I2, lg_w17)
+    lg_multiply(m3, 0.0625, lg_w18)
+    lg_multiply(lg_w17, lg_w18, lg_w19)
+    lg_add(lg_w4, lg_w19, lg_w4)
+    lg_multiply(I2, m2, lg_w19)
+    lg_multiply(lg_w18, lg_w19, lg_w20)
+    lg_add(lg_w4, lg_w20, lg_w4)
+    lg_multiply(I3, m2, lg_w20)
+    lg_multiply(m1, 0.04, lg_w21)
+    lg_multiply(lg_w20, lg_w21, lg_w22)
+    lg_add(lg_w4, lg_w22, lg_w4)
+    lg_multiply(m3, 0.8, lg_w22)
+    lg_multiply(lg_w20, lg_w22, lg_w23)
+    lg_add(lg_w4, lg_w23, lg_w4)
+    lg_multiply(lg_w8, m2, lg_w8)
+    lg_multiply(lg_w8, I1, lg_w23)
+    lg_add(lg_w4, lg_w23, lg_w4)
+    lg_multiply(I1, I3, lg_w23)
+    lg_multiply(m2, 0.16, lg_w24)
+    lg_multiply(lg_w23, lg_w24, lg_w25)
+    lg_add(lg_w4, lg_w25, lg_w4)
+    lg_multiply(m3, 0.64, lg_w25)
+    lg_multiply(lg_w23, lg_w25, lg_w26)
+    lg_add(lg_w4, lg_w26, lg_w4)
+    lg_cos(q2, lg_w26)
+    lg_multiply(lg_w26, lg_w26, lg_w27)
+    lg_multiply(lg_w0, lg_w27, lg_w28)
+    lg_cos(q3, lg_w29)
+    lg_multiply(lg_w29, lg_w29, lg_w30)
+    lg_multiply(lg_w28, lg_w30, lg_w31)
+    lg_add(lg_w4, lg_w31, lg_w4)
+    lg_multiply(lg_w29, lg_w1, lg_w31)
+    lg_sin(q2, lg_w32)
+    lg_sin(q3, lg_w33)
+    lg_multiply(lg_w32, lg_w33, lg_w34)
+    lg_multiply(lg_w31, lg_w34, lg_w35)
+    lg_multiply(lg_w26, lg_w35, lg_w36)
+    lg_multiply(lg_w36, 0.125, lg_w37)
+    lg_multiply(lg_w37, I2, lg_w38)
+    lg_add(lg_w4, lg_w38, lg_w4)
+    lg_multiply(lg_w1, 0.05, lg_w38)
+    lg_multiply(lg_w38, m2, lg_w39)
+    lg_add(lg_w4, lg_w39, lg_w4)
+    lg_multiply(I2, m3, lg_w39)
+    lg_multiply(lg_w39, m1, lg_w40)
+    lg_multiply(lg_w40, 0.015625, lg_w40)
+    lg_add(lg_w4, lg_w40, lg_w4)
+    lg_multiply(m1, m3, lg_w40)
+    lg_multiply(lg_w40, m2, lg_w41)
+    lg_multiply(lg_w41, 0.0025, lg_w41)
+    lg_add(lg_w4, lg_w41, lg_w4)
+    lg_multiply(I3, m3, lg_w41)
+    lg_multiply(lg_w41, m1, lg_w42)
+    lg_multiply(lg_w42, 0.16, lg_w42)
+    lg_add(lg_w4, lg_w42, lg_w4)
+    lg_multiply(lg_w27, m2, lg_w42)
+    lg_multiply(lg_w42, lg_w30, lg_w43)
+    lg_multiply(lg_w43, lg_w1, lg_w43)
+    lg_multiply(lg_w43, 0.03, lg_w43)
+    lg_add(lg_w4, lg_w43, lg_w4)
+    lg_subtract(lg_w4, lg_w28, lg_w4)
+    lg_multiply(lg_w32, lg_w32, lg_w28)
+    lg_multiply(lg_w33, lg_w33, lg_w43)
+    lg_multiply(lg_w28, lg_w43, lg_w28)
+    lg_multiply(lg_w0, lg_w28, lg_w43)
+    lg_subtract(lg_w4, lg_w43, lg_w4)
+    lg_multiply(lg_w0, lg_w30, lg_w0)
+    lg_subtract(lg_w4, lg_w0, lg_w4)
+    lg_multiply(lg_w2, lg_w42, lg_w42)
+    lg_subtract(lg_w4, lg_w42, lg_w4)
+    lg_multiply(lg_w3, lg_w30, lg_w3)
+    lg_subtract(lg_w4, lg_w3, lg_w4)
+    lg_multiply(lg_w6, lg_w30, lg_w6)
+    lg_subtract(lg_w4, lg_w6, lg_w4)
+    lg_multiply(lg_w9, lg_w27, lg_w9)
+    lg_subtract(lg_w4, lg_w9, lg_w4)
+    lg_multiply(lg_w10, lg_w27, lg_w10)
+    lg_subtract(lg_w4, lg_w10, lg_w4)
+    lg_multiply(lg_w12, lg_w27, lg_w12)
+    lg_subtract(lg_w4, lg_w12, lg_w4)
+    lg_multiply(lg_w2, lg_w30, lg_w12)
+    lg_multiply(lg_w12, m2, lg_w10)
+    lg_subtract(lg_w4, lg_w10, lg_w4)
+    lg_multiply(lg_w28, lg_w14, lg_w10)
+    lg_subtract(lg_w4, lg_w10, lg_w4)
+    lg_multiply(lg_w27, lg_w30, lg_w10)
+    lg_multiply(lg_w10, lg_w14, lg_w14)
+    lg_subtract(lg_w4, lg_w14, lg_w4)
+    lg_multiply(lg_w36, m2, lg_w36)
+    lg_multiply(lg_w36, 0.02, lg_w36)
+    lg_subtract(lg_w4, lg_w36, lg_w4)
+    lg_multiply(lg_w5, lg_w28, lg_w5)
+    lg_multiply(lg_w5, m2, lg_w5)
+    lg_subtract(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w27, lg_w20, lg_w5)
+    lg_multiply(lg_w5, lg_w25, lg_w5)
+    lg_subtract(lg_w4, lg_w5, lg_w4)
+    lg_divide(1.0, lg_w4, lg_w4)
+    lg_multiply(lg_w33, 0.2, lg_w5)
+    lg_multiply(lg_w5, m3, lg_w25)
+    lg_multiply(lg_w25, q2_dot, lg_w36)
+    lg_multiply(q1_dot, m3, lg_w14)
+    lg_multiply(lg_w14, lg_w5, lg_w9)
+    lg_add(lg_w36, lg_w9, lg_w9)
+    lg_multiply(lg_w9, q2_dot, lg_w6)
+    lg_subtract(tau3, lg_w6, lg_w6)
+    lg_multiply(lg_w14, 0.25, lg_w14)
+    lg_multiply(lg_w26, lg_w33, lg_w33)
+    lg_multiply(lg_w14, lg_w33, lg_w3)
+    lg_multiply(lg_w32, lg_w29, lg_w42)
+    lg_multiply(lg_w14, lg_w42, lg_w14)
+    lg_add(lg_w3, lg_w14, lg_w3)
+    lg_add(lg_w9, lg_w3, lg_w14)
+    lg_multiply(q1_dot, lg_w14, lg_w14)
+    lg_subtract(lg_w6, lg_w14, lg_w6)
+    lg_multiply(lg_w26, lg_w38, lg_w14)
+    lg_multiply(m2, m3, lg_w0)
+    lg_multiply(lg_w26, lg_w0, lg_w43)
+    lg_multiply(lg_w43, 0.025, lg_w44)
+    lg_add(lg_w14, lg_w44, lg_w44)
+    lg_multiply(lg_w26, lg_w20, lg_w45)
+    lg_multiply(lg_w45, 0.4, lg_w46)
+    lg_add(lg_w44, lg_w46, lg_w44)
+    lg_multiply(lg_w26, lg_w41, lg_w46)
+    lg_multiply(lg_w46, 0.8, lg_w47)
+    lg_add(lg_w44, lg_w47, lg_w44)
+    lg_multiply(lg_w34, lg_w29, lg_w47)
+    lg_multiply(lg_w47, lg_w38, lg_w47)
+    lg_add(lg_w44, lg_w47, lg_w44)
+    lg_multiply(lg_w30, lg_w14, lg_w14)
+    lg_subtract(lg_w44, lg_w14, lg_w44)
+    lg_multiply(lg_w39, 0.25, lg_w14)
+    lg_multiply(lg_w34, lg_w14, lg_w47)
+    lg_add(lg_w44, lg_w47, lg_w47)
+    lg_multiply(lg_w34, lg_w0, lg_w38)
+    lg_multiply(lg_w38, 0.04, lg_w38)
+    lg_add(lg_w47, lg_w38, lg_w47)
+    lg_multiply(lg_w29, lg_w43, lg_w38)
+    lg_multiply(lg_w38, 0.04, lg_w38)
+    lg_add(lg_w47, lg_w38, lg_w47)
+    lg_multiply(lg_w34, lg_w1, lg_w38)
+    lg_multiply(lg_w38, 0.16, lg_w38)
+    lg_add(lg_w47, lg_w38, lg_w47)
+    lg_multiply(lg_w26, lg_w29, lg_w38)
+    lg_multiply(lg_w38, lg_w14, lg_w38)
+    lg_subtract(lg_w47, lg_w38, lg_w47)
+    lg_multiply(lg_w6, lg_w47, lg_w38)
+    lg_multiply(lg_w25, q3_dot, lg_w25)
+    lg_multiply(m3, 0.25, lg_w14)
+    lg_multiply(lg_w33, lg_w14, lg_w33)
+    lg_multiply(lg_w33, q2_dot, lg_w48)
+    lg_multiply(lg_w33, q3_dot, lg_w33)
+    lg_add(lg_w48, lg_w33, lg_w48)
+    lg_multiply(lg_w32, q2_dot, lg_w33)
+    lg_multiply(lg_w29, lg_w33, lg_w49)
+    lg_multiply(lg_w49, lg_w14, lg_w49)
+    lg_add(lg_w48, lg_w49, lg_w48)
+    lg_multiply(lg_w42, lg_w14, lg_w42)
+    lg_multiply(lg_w42, q3_dot, lg_w42)
+    lg_add(lg_w48, lg_w42, lg_w48)
+    lg_add(lg_w25, lg_w48, lg_w42)
+    lg_multiply(lg_w22, lg_w33, lg_w14)
+    lg_add(lg_w42, lg_w14, lg_w42)
+    lg_multiply(m2, 0.4, lg_w14)
+    lg_multiply(lg_w33, lg_w14, lg_w33)
+    lg_add(lg_w42, lg_w33, lg_w42)
+    lg_multiply(lg_w42, q1_dot, lg_w33)
+    lg_add(tau1, lg_w33, lg_w33)
+    lg_multiply(lg_w32, q1_dot, lg_w49)
+    lg_multiply(lg_w22, lg_w49, lg_w22)
+    lg_add(lg_w3, lg_w22, lg_w22)
+    lg_multiply(lg_w14, lg_w49, lg_w14)
+    lg_add(lg_w22, lg_w14, lg_w22)
+    lg_add(lg_w42, lg_w22, lg_w42)
+    lg_negative(lg_w42, lg_w42)
+    lg_multiply(q2_dot, lg_w42, lg_w42)
+    lg_subtract(lg_w33, lg_w42, lg_w33)
+    lg_add(lg_w3, lg_w48, lg_w3)
+    lg_add(lg_w9, lg_w25, lg_w9)
+    lg_add(lg_w3, lg_w9, lg_w3)
+    lg_negative(lg_w3, lg_w3)
+    lg_multiply(q3_dot, lg_w3, lg_w3)
+    lg_subtract(lg_w33, lg_w3, lg_w33)
+    lg_add(lg_w2, lg_w8, lg_w2)
+    lg_multiply(lg_w39, 0.0625, lg_w8)
+    lg_add(lg_w15, lg_w8, lg_w15)
+    lg_subtract(lg_w15, lg_w12, lg_w15)
+    lg_add(lg_w2, lg_w15, lg_w2)
+    lg_multiply(lg_w20, 0.16, lg_w12)
+    lg_add(lg_w2, lg_w12, lg_w2)
+    lg_multiply(lg_w41, 0.64, lg_w12)
+    lg_add(lg_w2, lg_w12, lg_w2)
+    lg_multiply(lg_w33, lg_w2, lg_w12)
+    lg_add(lg_w38, lg_w12, lg_w38)
+    lg_multiply(lg_w36, q3_dot, lg_w36)
+    lg_add(tau2, lg_w36, lg_w36)
+    lg_multiply(lg_w9, q3_dot, lg_w9)
+    lg_add(lg_w36, lg_w9, lg_w36)
+    lg_subtract(lg_w22, lg_w25, lg_w22)
+    lg_multiply(q1_dot, lg_w22, lg_w22)
+    lg_subtract(lg_w36, lg_w22, lg_w36)
+    lg_add(lg_w44, lg_w2, lg_w44)
+    lg_negative(lg_w44, lg_w44)
+    lg_multiply(lg_w36, lg_w44, lg_w2)
+    lg_add(lg_w38, lg_w2, lg_w38)
+    lg_multiply(lg_w4, lg_w38, lg_o3)
+    lg_multiply(lg_w27, lg_w29, lg_w38)
+    lg_multiply(lg_w38, lg_w1, lg_w38)
+    lg_multiply(lg_w38, 0.2, lg_w38)
+    lg_multiply(lg_w27, lg_w29, lg_w2)
+    lg_multiply(lg_w2, m2, lg_w2)
+    lg_multiply(lg_w2, m3, lg_w2)
+    lg_multiply(lg_w2, 0.1, lg_w2)
+    lg_add(lg_w38, lg_w2, lg_w38)
+    lg_subtract(lg_w38, lg_w47, lg_w38)
+    lg_subtract(lg_w38, lg_w13, lg_w38)
+    lg_multiply(lg_w29, 0.2, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w22)
+    lg_subtract(lg_w38, lg_w22, lg_w38)
+    lg_add(lg_w23, lg_w37, lg_w23)
+    lg_multiply(lg_w16, I3, lg_w37)
+    lg_add(lg_w23, lg_w37, lg_w23)
+    lg_multiply(lg_w28, lg_w13, lg_w28)
+    lg_subtract(lg_w23, lg_w28, lg_w23)
+    lg_multiply(lg_w10, lg_w13, lg_w10)
+    lg_subtract(lg_w23, lg_w10, lg_w23)
+    lg_multiply(lg_w40, 0.015625, lg_w10)
+    lg_add(lg_w23, lg_w10, lg_w10)
+    lg_multiply(lg_w18, I1, lg_w13)
+    lg_add(lg_w10, lg_w13, lg_w10)
+    lg_subtract(lg_w38, lg_w10, lg_w38)
+    lg_add(lg_w20, lg_w41, lg_w13)
+    lg_subtract(lg_w38, lg_w13, lg_w38)
+    lg_multiply(lg_w31, 0.2, lg_w28)
+    lg_subtract(lg_w38, lg_w28, lg_w38)
+    lg_multiply(lg_w40, lg_w29, lg_w28)
+    lg_multiply(lg_w28, 0.05, lg_w37)
+    lg_subtract(lg_w38, lg_w37, lg_w38)
+    lg_multiply(lg_w18, m2, lg_w18)
+    lg_subtract(lg_w38, lg_w18, lg_w38)
+    lg_multiply(I1, m3, lg_w18)
+    lg_multiply(lg_w18, lg_w2, lg_w2)
+    lg_subtract(lg_w38, lg_w2, lg_w38)
+    lg_multiply(lg_w26, lg_w1, lg_w26)
+    lg_multiply(lg_w32, lg_w5, lg_w32)
+    lg_multiply(lg_w26, lg_w32, lg_w5)
+    lg_subtract(lg_w38, lg_w5, lg_w38)
+    lg_multiply(lg_w34, lg_w43, lg_w5)
+    lg_multiply(lg_w5, 0.1, lg_w5)
+    lg_subtract(lg_w38, lg_w5, lg_w38)
+    lg_multiply(lg_w6, lg_w38, lg_w5)
+    lg_multiply(lg_w33, lg_w44, lg_w44)
+    lg_add(lg_w5, lg_w44, lg_w5)
+    lg_add(lg_w15, lg_w10, lg_w15)
+    lg_multiply(lg_w26, 0.1, lg_w10)
+    lg_add(lg_w15, lg_w10, lg_w15)
+    lg_multiply(lg_w35, 0.1, lg_w35)
+    lg_add(lg_w15, lg_w35, lg_w15)
+    lg_multiply(lg_w43, 0.05, lg_w35)
+    lg_add(lg_w15, lg_w35, lg_w15)
+    lg_multiply(lg_w45, 0.8, lg_w45)
+    lg_add(lg_w15, lg_w45, lg_w15)
+    lg_multiply(lg_w46, 1.6, lg_w46)
+    lg_add(lg_w15, lg_w46, lg_w15)
+    lg_multiply(lg_w20, 1.16, lg_w20)
+    lg_add(lg_w15, lg_w20, lg_w15)
+    lg_multiply(lg_w0, 0.0725, lg_w20)
+    lg_add(lg_w15, lg_w20, lg_w15)
+    lg_multiply(lg_w41, 1.64, lg_w41)
+    lg_add(lg_w15, lg_w41, lg_w15)
+    lg_multiply(lg_w1, 0.1025, lg_w41)
+    lg_add(lg_w15, lg_w41, lg_w15)
+    lg_multiply(lg_w30, lg_w10, lg_w30)
+    lg_subtract(lg_w15, lg_w30, lg_w15)
+    lg_multiply(lg_w36, lg_w15, lg_w15)
+    lg_add(lg_w5, lg_w15, lg_w5)
+    lg_multiply(lg_w4, lg_w5, lg_o4)
+    lg_add(lg_w7, lg_w17, lg_w17)
+    lg_add(lg_w17, lg_w19, lg_w17)
+    lg_add(lg_w17, lg_w39, lg_w17)
+    lg_add(lg_w17, lg_w23, lg_w17)
+    lg_add(lg_w17, lg_w13, lg_w17)
+    lg_multiply(lg_w31, 0.4, lg_w31)
+    lg_add(lg_w17, lg_w31, lg_w17)
+    lg_multiply(lg_w28, 0.1, lg_w28)
+    lg_add(lg_w17, lg_w28, lg_w17)
+    lg_multiply(lg_w0, 0.8625, lg_w28)
+    lg_add(lg_w17, lg_w28, lg_w17)
+    lg_multiply(lg_w1, 0.7025, lg_w1)
+    lg_add(lg_w17, lg_w1, lg_w17)
+    lg_multiply(lg_w18, 0.7025, lg_w1)
+    lg_add(lg_w17, lg_w1, lg_w17)
+    lg_multiply(lg_w40, 0.175625, lg_w40)
+    lg_add(lg_w17, lg_w40, lg_w17)
+    lg_multiply(lg_w16, I2, lg_w16)
+    lg_add(lg_w17, lg_w16, lg_w17)
+    lg_multiply(lg_w21, m2, lg_w21)
+    lg_add(lg_w17, lg_w21, lg_w17)
+    lg_multiply(lg_w24, I1, lg_w24)
+    lg_add(lg_w17, lg_w24, lg_w17)
+    lg_multiply(lg_w29, 0.4, lg_w29)
+    lg_multiply(lg_w0, lg_w29, lg_w24)
+    lg_add(lg_w17, lg_w24, lg_w17)
+    lg_multiply(lg_w43, lg_w32, lg_w43)
+    lg_add(lg_w17, lg_w43, lg_w17)
+    lg_multiply(lg_w18, lg_w29, lg_w18)
+    lg_add(lg_w17, lg_w18, lg_w17)
+    lg_multiply(lg_w34, lg_w26, lg_w34)
+    lg_multiply(lg_w34, 0.4, lg_w34)
+    lg_add(lg_w17, lg_w34, lg_w17)
+    lg_multiply(lg_w7, lg_w27, lg_w7)
+    lg_subtract(lg_w17, lg_w7, lg_w17)
+    lg_multiply(lg_w11, lg_w27, lg_w11)
+    lg_subtract(lg_w17, lg_w11, lg_w17)
+    lg_multiply(lg_w27, lg_w22, lg_w22)
+    lg_subtract(lg_w17, lg_w22, lg_w17)
+    lg_multiply(lg_w27, lg_w31, lg_w31)
+    lg_subtract(lg_w17, lg_w31, lg_w17)
+    lg_multiply(lg_w27, lg_w0, lg_w27)
+    lg_multiply(lg_w27, 0.64, lg_w27)
+    lg_subtract(lg_w17, lg_w27, lg_w17)
+    lg_multiply(lg_w6, lg_w17, lg_w6)
+    lg_multiply(lg_w47, lg_w33, lg_w47)
+    lg_add(lg_w6, lg_w47, lg_w6)
+    lg_multiply(lg_w36, lg_w38, lg_w36)
+    lg_add(lg_w6, lg_w36, lg_w6)
+    lg_multiply(lg_w4, lg_w6, lg_o5)
+    np.copyto(lg_o0, q1_dot)
+    np.copyto(lg_o1, q2_dot)
+    np.copyto(lg_o2, q3_dot)
+
+
+def reference(t):
+    """The reference r(t) and the derivatives REFERENCE names, shape (..., len(REFERENCE)), from the plant file's simulation.reference."""
+    lg_t = np.asarray(t, dtype=float)[..., None]
+    lg_g = _DEFAULT_GAINS
+    if lg_t.ndim == 1:
+        return np.array(_reference_point(lg_t, lg_g), dtype=float)
+    lg_out, lg_shape = _evaluate(_reference_kernel, _reference_scalars(lg_g), (lg_t,),
+                                 _REFERENCE_COLUMNS, 4, 9,
+                                 _reference_point, lg_g)
+    return lg_out.reshape(lg_shape + (9,))
+
+
+_REFERENCE_COLUMNS = ((0, 0),)
+
+
+def _reference_scalars(lg_g):
+    """The quantities of reference that depend on the gains only (once per call)."""
+    return ()
+
+
+def _reference_point(lg_t, lg_g):
+    """One state, in Python floats."""
+    t, = lg_t.tolist()
+    cse0_ = 4.0*t/5.0
+    cse1_ = math.sin(cse0_)
+    cse2_ = 0.5 + 3.0*t/5.0
+    cse3_ = 2.0*math.cos(t)/5.0
+    return [cse1_/2.0, 3.0*math.sin(cse2_)/5.0, cse3_, 2.0*math.cos(cse0_)/5.0, 9.0*math.cos(cse2_)/25.0, -2.0*math.sin(t)/5.0, -8.0*cse1_/25.0, -27.0*math.sin(0.5 + 3.0*t/5.0)/125.0, -cse3_]
+
+
+def _reference_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin):
+    """One chunk: 19 operations on 4 work rows."""
+    t, = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5, lg_o6, lg_o7, lg_o8 = lg_o
+    lg_multiply(t, 0.8, lg_w0)
+    lg_sin(lg_w0, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_o0)
+    lg_multiply(t, 0.6, lg_w2)
+    lg_add(lg_w2, 0.5, lg_w2)
+    lg_sin(lg_w2, lg_w3)
+    lg_multiply(lg_w3, 0.6, lg_o1)
+    lg_cos(t, lg_w3)
+    lg_multiply(lg_w3, 0.4, lg_o2)
+    lg_cos(lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.4, lg_o3)
+    lg_cos(lg_w2, lg_w0)
+    lg_multiply(lg_w0, 0.36, lg_o4)
+    lg_sin(t, lg_w0)
+    lg_multiply(lg_w0, -0.4, lg_o5)
+    lg_multiply(lg_w1, -0.32, lg_o6)
+    lg_sin(lg_w2, lg_w2)
+    lg_multiply(lg_w2, -0.216, lg_o7)
+    lg_negative(lg_o2, lg_o8)

@@ -29,6 +29,8 @@ the simulation values)
 All functions broadcast over leading batch dimensions: x has shape (..., 1),
 xi (..., 3), r (..., 2), theta (..., 3).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
+reference(t) gives r from the plant file's reference, t of shape (...).
 
 Total ops: 285 (control 126, xi_dot 121, lyapunov 38)
 """
@@ -620,3 +622,86 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_arctan=np.arctan
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, cse4_, lg_w1)
     lg_add(lg_w3, lg_w1, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 1, "x", STATES)
+    lg_u = _array(u, 1, "u", INPUTS)
+    lg_theta = _array(theta, 3, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 3, 1, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (1,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (1, 0), (2, 0), (2, 1), (2, 2))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    u, = lg_u.tolist()
+    theta1, theta2, theta3 = lg_theta.tolist()
+    cse0_ = x*x
+    return [(u + cse0_*theta3)*math.exp(cse0_)/(theta1 + cse0_*theta2)]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_exp=np.exp, lg_multiply=np.multiply):
+    """One chunk: 8 operations on 3 work rows."""
+    x, u, theta1, theta2, theta3 = lg_in
+    lg_w0, lg_w1, lg_w2 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x, x, lg_w0)
+    lg_multiply(lg_w0, theta3, lg_w1)
+    lg_add(u, lg_w1, lg_w1)
+    lg_exp(lg_w0, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w0, theta2, lg_w0)
+    lg_add(theta1, lg_w0, lg_w0)
+    lg_divide(lg_w1, lg_w0, lg_o0)
+
+
+def reference(t):
+    """The reference r(t) and the derivatives REFERENCE names, shape (..., len(REFERENCE)), from the plant file's simulation.reference."""
+    lg_t = np.asarray(t, dtype=float)[..., None]
+    lg_g = _DEFAULT_GAINS
+    if lg_t.ndim == 1:
+        return np.array(_reference_point(lg_t, lg_g), dtype=float)
+    lg_out, lg_shape = _evaluate(_reference_kernel, _reference_scalars(lg_g), (lg_t,),
+                                 _REFERENCE_COLUMNS, 0, 2,
+                                 _reference_point, lg_g)
+    return lg_out.reshape(lg_shape + (2,))
+
+
+_REFERENCE_COLUMNS = ((0, 0),)
+
+
+def _reference_scalars(lg_g):
+    """The quantities of reference that depend on the gains only (once per call)."""
+    return ()
+
+
+def _reference_point(lg_t, lg_g):
+    """One state, in Python floats."""
+    t, = lg_t.tolist()
+    return [math.sin(t), math.cos(t)]
+
+
+def _reference_kernel(lg_in, lg_w, lg_o, lg_s, lg_cos=np.cos, lg_sin=np.sin):
+    """One chunk: 2 operations on 0 work rows."""
+    t, = lg_in
+    lg_o0, lg_o1 = lg_o
+    lg_sin(t, lg_o0)
+    lg_cos(t, lg_o1)

@@ -25,6 +25,7 @@ V' = L_fV)
 All functions broadcast over leading batch dimensions: x has shape (..., 2),
 xi (..., 0), r (..., 0), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 2).
 
 Total ops: 29 (control 24, xi_dot 0, lyapunov 5)
 """
@@ -243,3 +244,49 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(x2, x2, lg_w1)
     lg_multiply(lg_w1, 0.5, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_u = _array(u, 2, "u", INPUTS)
+    lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 2, 2, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (2,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    u1, u2 = lg_u.tolist()
+    return [u1 + x1*x2, u2*(1.0 + x1*x1) + math.sin(x1)]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin):
+    """One chunk: 7 operations on 2 work rows."""
+    x1, x2, u1, u2 = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1 = lg_o
+    lg_multiply(x1, x2, lg_w0)
+    lg_add(u1, lg_w0, lg_o0)
+    lg_multiply(x1, x1, lg_w0)
+    lg_add(lg_w0, 1.0, lg_w0)
+    lg_multiply(u2, lg_w0, lg_w0)
+    lg_sin(x1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o1)

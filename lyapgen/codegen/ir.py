@@ -51,6 +51,9 @@ class ControllerIR:
     lyapunov_text: str
     claim_text: str
     notes: tuple = field(default_factory=tuple)
+    # NumPy-only companions of the law: plant_rhs(x, u, theta) and, where the plant file
+    # gives a reference, reference(t) (not counted in total_ops, not emitted in C)
+    model: tuple = field(default_factory=tuple)
 
     @property
     def total_ops(self) -> int:
@@ -193,6 +196,10 @@ def build_ir(design: Design) -> ControllerIR:
     lyap = build_function(design, "lyapunov", [design.lyapunov],
                           dict(arrays, theta=design.parameters))
     gains = tuple((g.name, float(g.default)) for g in design.gains)
+    model = [_plant_function(design)]
+    ref = _reference_function(design)
+    if ref is not None:
+        model.append(ref)
     return ControllerIR(
         name=plant.name, method=design.method, description=(plant.description or "").strip(),
         plant_file=Path(plant.file).name, plant_sha256=plant.sha256, version=__version__,
@@ -203,7 +210,41 @@ def build_ir(design: Design) -> ControllerIR:
         parameters=tuple(s.name for s in design.parameters), gains=gains,
         functions=(control, xi_dot, lyap),
         lyapunov_text=_short(design.lyapunov), claim_text=design.claim.text,
-        notes=tuple(design.summary))
+        notes=tuple(design.summary), model=tuple(model))
+
+
+def _plant_function(design: Design) -> FunctionIR:
+    """x' = f(x, u, θ): the design's plant model, unknown signals (δ of a robust
+    redesign) set to 0, known parameters as numbers, θ the true unknown parameters."""
+    rhs = [sp.sympify(e) for e in design.plant_rhs]
+    if any(design.graph.is_intermediate(s) for e in rhs for s in e.free_symbols):
+        rhs = design.graph.inline(rhs)
+    zero = {s: sp.Integer(0) for s in design.uncertain}
+    rhs = [e.xreplace(zero) if zero else e for e in rhs]
+    arrays = {"x": design.states, "u": design.inputs, "theta": design.parameters}
+    return build_function(design, "plant_rhs", rhs, arrays)
+
+
+def reference_signals(design: Design) -> tuple:
+    """The simulation block's reference signals (expressions in t), () if it has none."""
+    spec = design.plant.simulation
+    ref = spec.reference if spec is not None else None
+    if ref is None:
+        return ()
+    return tuple(sp.sympify(r) for r in ref) if isinstance(ref, (tuple, list)) else (sp.sympify(ref),)
+
+
+def _reference_function(design: Design):
+    """r(t): every entry of REFERENCE, the derivative ``reference_map`` names of the
+    simulation block's reference; None without a reference or a tracking design."""
+    signals = reference_signals(design)
+    if not signals or not design.reference or len(design.reference_map) != len(design.reference):
+        return None
+    t = design.plant.t
+    if max(s for s, _ in design.reference_map) >= len(signals):
+        return None
+    entries = [sp.diff(signals[s], t, k) if k else signals[s] for s, k in design.reference_map]
+    return build_function(design, "reference", entries, {"t": (t,)})
 
 
 def _short(e, n=300):

@@ -46,6 +46,11 @@ def header(ir: ControllerIR, template: str, comment: str) -> str:
 
 
 _DOCS = {
+    "plant_rhs": ("The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds "
+                  "the true PARAMETERS. Unknown signals (a robust redesign's delta) and the "
+                  "simulation block's disturbance are not part of it."),
+    "reference": ("The reference r(t) and the derivatives REFERENCE names, shape "
+                  "(..., len(REFERENCE)), from the plant file's simulation.reference."),
     "control": "The control law u, shape (..., len(INPUTS)).",
     "xi_dot": "The controller-state derivative xi', shape (..., len(CONTROLLER_STATES)).",
     "lyapunov": "The Lyapunov function V, shape (...,); theta holds the true PARAMETERS.",
@@ -59,13 +64,18 @@ def _unpack(names, source) -> str:
     return f"{', '.join(names)}{',' if len(names) == 1 else ''} = {source}"
 
 
+# the argument arrays of each generated NumPy function, in order
+_NUMPY_ARRAYS = {"control": ["x", "xi", "r"], "xi_dot": ["x", "xi", "r"],
+                 "lyapunov": ["x", "xi", "r", "theta"], "plant_rhs": ["x", "u", "theta"],
+                 "reference": ["t"]}
+_NUMPY_SIGNATURES = {"lyapunov": "lyapunov(x, xi, r, theta, gains=None)",
+                     "plant_rhs": "plant_rhs(x, u, theta)", "reference": "reference(t)"}
+
+
 def _numpy_function(ir: ControllerIR, f: FunctionIR) -> dict:
-    arrays = ["x", "xi", "r"] + (["theta"] if f.name == "lyapunov" else [])
+    arrays = _NUMPY_ARRAYS[f.name]
     k = NumPyKernelPrinter(f, ()).lower()
-    if f.name == "lyapunov":
-        sig = "lyapunov(x, xi, r, theta, gains=None)"
-    else:
-        sig = f"{f.name}(x, xi, r, gains=None)"
+    sig = _NUMPY_SIGNATURES.get(f.name, f"{f.name}(x, xi, r, gains=None)")
     gains = [f"{name} = lg_g[{i}]" for i, name in f.gains]
     columns = ", ".join(f"({arrays.index(arr)}, {i})" for arr, i, _ in k.inputs)
     columns = f"({columns}{',' if len(k.inputs) == 1 else ''})"
@@ -80,7 +90,7 @@ def _numpy_function(ir: ControllerIR, f: FunctionIR) -> dict:
     point = []
     for arr in arrays:
         names = [None] * len({"x": ir.states, "xi": ir.controller_states, "r": ir.reference,
-                              "theta": ir.parameters}[arr])
+                              "theta": ir.parameters, "u": ir.inputs, "t": ("t",)}[arr])
         for i, name in f.reads.get(arr, []):
             names[i] = name
         if any(names):
@@ -110,8 +120,10 @@ def render_numpy(ir: ControllerIR) -> str:
     tpl = "numpy/controller.py.jinja"
     gains = "{" + ", ".join(f"{n!r}: {number_literal(v)}" for n, v in ir.gains) + "}"
     funcs = [_numpy_function(ir, f) for f in ir.functions]
+    model = [_numpy_function(ir, f) for f in ir.model]
     return env.get_template(tpl).render(
-        ir=ir, header=header(ir, tpl, "#"), functions=funcs, gains_repr=gains, chunk=NUMPY_CHUNK,
+        ir=ir, header=header(ir, tpl, "#"), functions=funcs, model=model, gains_repr=gains,
+        chunk=NUMPY_CHUNK,
         tuple_repr=_tuple_repr, float_tuple=_float_tuple)
 
 
