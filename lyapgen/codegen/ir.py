@@ -231,7 +231,9 @@ def reference_signals(design: Design) -> tuple:
     ref = spec.reference if spec is not None else None
     if ref is None:
         return ()
-    return tuple(sp.sympify(r) for r in ref) if isinstance(ref, (tuple, list)) else (sp.sympify(ref),)
+    if isinstance(ref, (tuple, list)):
+        return tuple(sp.sympify(r) for r in ref)
+    return (sp.sympify(ref),)
 
 
 def _reference_function(design: Design):
