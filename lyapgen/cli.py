@@ -7,19 +7,26 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 
 from . import __version__
 from .errors import ClaimError, LyapgenError
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lyapgen", description="Symbolic Lyapunov design: derive, "
-                                "prove and generate controllers from a plant file.")
+    p = argparse.ArgumentParser(
+        prog="lyapgen", description="Symbolic Lyapunov design: derive, prove and generate "
+        "controllers from a plant file.", epilog="Exit status: 0 success, 1 a verification or "
+        "simulation claim failed, 2 bad input, 3 an internal error. `lyapgen COMMAND --help` "
+        "describes each command.")
     p.add_argument("--version", action="version", version=f"lyapgen {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           help="what to do (each has its own --help)")
 
-    d = sub.add_parser("design", help="derive the controller and write generated code")
-    d.add_argument("plant", help="plant file (YAML)")
+    d = sub.add_parser("design", help="derive the controller and write generated code",
+                       description="Derive the controller, prove its claim and write "
+                       "<name>.py (NumPy), <name>.c and <name>.h; prints a summary.")
+    d.add_argument("plant", help=PLANT_HELP)
     d.add_argument("-o", "--output", default="generated", metavar="DIR",
                    help="output directory (default: generated/)")
     d.add_argument("--target", choices=("numpy", "c", "all"), default="all",
@@ -31,13 +38,19 @@ def _parser() -> argparse.ArgumentParser:
                         "(float throughout, for single-precision FPUs)")
 
     v = sub.add_parser("verify", help="prove V' along the closed loop (and simulate if the plant "
-                                      "has a simulation block)")
-    v.add_argument("plant")
+                                      "has a simulation block)",
+                       description="Prove the claim about V' (exact symbolic identity and a "
+                       "randomised identity test); then run the simulation checks if the plant "
+                       "file has a simulation block. Exit 1 if a check fails.")
+    v.add_argument("plant", help=PLANT_HELP)
     v.add_argument("--points", type=int, default=4, help="random points of the identity test")
     v.add_argument("--no-simulate", action="store_true", help="skip the simulation checks")
 
-    s = sub.add_parser("simulate", help="run the generated controller against the true plant")
-    s.add_argument("plant")
+    s = sub.add_parser("simulate", help="run the generated controller against the true plant",
+                       description="Generate the controller afresh, close the loop with the "
+                       "plant of the simulation block and print the claim and performance "
+                       "checks. Exit 1 if a check fails.")
+    s.add_argument("plant", help=PLANT_HELP + " with a simulation block")
     s.add_argument("--plot", metavar="PNG", help="write a figure")
     s.add_argument("--csv", metavar="CSV", help="write the trajectory, one column per signal")
     s.add_argument("--batch", type=int, default=0, metavar="N",
@@ -47,20 +60,43 @@ def _parser() -> argparse.ArgumentParser:
                    help="which generated controller to run (default: numpy)")
 
     r = sub.add_parser("report", help="write the derivation (.html, .md or .tex); see docs/cli.md")
-    r.add_argument("plant")
+    r.add_argument("plant", help=PLANT_HELP)
     r.add_argument("-o", "--output", metavar="FILE",
                    help="report file: .html (default <name>-report.html), .md or .tex")
     r.add_argument("--no-simulate", action="store_true", help="leave out the simulation")
     r.add_argument("--timings", action="store_true",
                    help="add each check's wall-clock time (the output then varies run to run)")
+
+    sub.add_parser("methods", help="list the design methods, their plant classes and keys",
+                   description="List every design method: the plants it takes, the keys "
+                   "allowed under design: and the gains under design.gains.")
     _sweep_parser(sub)
     return p
+
+
+PLANT_HELP = "plant file (YAML)"
+
+
+def methods_text() -> str:
+    """``lyapgen methods``: one block per method, read from the method table."""
+    from .plant.methods import METHODS
+    lines = []
+    for m in METHODS.values():
+        keys = [k for k in m.keys if k not in ("method", "gains")]
+        kind = "mechanical plant" if m.kind == "mechanical" else "states/dynamics"
+        lines.append(f"{m.name}  ({kind})")
+        if m.plant_class:
+            lines.extend(textwrap.wrap(m.plant_class, 96, initial_indent="    plants: ",
+                                       subsequent_indent="            "))
+        lines.append(f"    keys:   {', '.join(keys) or '(none)'}")
+        lines.append(f"    gains:  {', '.join(m.gains) or '(none)'}")
+    return "\n".join(lines)
 
 
 def _sweep_parser(sub) -> None:
     w = sub.add_parser("sweep", help="run the compiled closed loop over N draws of x0 and true "
                                      "parameters on Dask; pass fractions, worst members, a figure")
-    w.add_argument("plant")
+    w.add_argument("plant", help=PLANT_HELP + " with a simulation block")
     w.add_argument("--n", type=int, default=1000, help="members (default 1000)")
     w.add_argument("--x0-box", metavar="LO:HI,...",
                    help="one LO:HI (or a number) per state; default x0 ± max(0.5, 50%% |x0|); "
@@ -99,6 +135,9 @@ def main(argv=None) -> int:
 
 
 def _run(args) -> int:
+    if args.command == "methods":
+        print(methods_text())
+        return 0
     from .plant import load_plant
     if args.command == "report" and args.output is not None:
         from .report import check_output

@@ -23,11 +23,36 @@ class Method:
     gains: tuple              # gain names allowed under design.gains
     design: str               # "module:function" in lyapgen.design
     checks: tuple = ()        # (ctx, options) -> None, run after every key is read
+    plant_class: str = ""     # the plants it designs for, in one line (``lyapgen methods``)
 
     @property
     def keys(self) -> tuple:
         """The keys allowed directly under ``design:``."""
         return self.options.keys()
+
+
+# The plant class of each method, as ``lyapgen methods`` prints it.
+PLANT_CLASSES = {
+    "backstepping": "strict feedback x_i' = f_i(x1..xi) + g_i(x1..xi) x_{i+1}, x_n' = f_n(x) "
+                    "+ g_n(x) u, known parameters (also m triangular chains)",
+    "adaptive_backstepping": "parametric strict feedback f_i = phi_i(x1..xi)^T theta + f_i0, "
+                             "unknown theta, one estimate of theta per step",
+    "tuning_functions": "parametric strict feedback, a single estimate of theta (tuning "
+                        "functions tau_i)",
+    "mrac": "LTI controllable canonical form with unknown coefficients and input gain of "
+            "known sign, or x_n' = phi(x)^T theta + u; a reference model",
+    "lyapunov_redesign": "matched x' = f(x) + g(x)[u + delta(x)]: delta = omega(x)^T theta "
+                         "(adaptive) or |delta| <= Delta(x) (sign | saturation)",
+    "sontag": "control-affine x' = f(x) + g(x) u with f(0) = 0 and a control Lyapunov "
+              "function (default x^T P x from LQR)",
+    "lqr": "linear x' = A x + B u; V = x^T P x from the Riccati equation",
+    "robot_pd": "mechanical (coordinates, energies or inertia matrix): PD plus gravity "
+                "compensation, regulation to a setpoint",
+    "robot_adaptive": "mechanical with unknown physical parameters: Slotine-Li adaptive "
+                      "tracking, regressor derived",
+    "integral_adaptive": "m(x) x' = f(x) + u (or the chain form) with m, f linear in theta, "
+                         "m > 0: integral Lyapunov function",
+}
 
 
 def _checks():
@@ -62,7 +87,8 @@ def _table():
         ("integral_adaptive", "state", o.IntegralOptions, ("k", "gamma", "Lambda"),
          "integral:integral_adaptive"),
     )
-    return {name: Method(name, kind, cls, gains, func, checks.get(name, ()))
+    return {name: Method(name, kind, cls, gains, func, checks.get(name, ()),
+                         PLANT_CLASSES.get(name, ""))
             for name, kind, cls, gains, func in rows}
 
 
