@@ -26,6 +26,8 @@ G_2 = [[sin(x4) + 3, 1], [-1, cos(x3) + 2]]
 All functions broadcast over leading batch dimensions: x has shape (..., 4),
 xi (..., 0), r (..., 6), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
+reference(t) gives r from the plant file's reference, t of shape (...).
 
 Total ops: 193 (control 151, xi_dot 0, lyapunov 42)
 """
@@ -495,3 +497,114 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_d
     lg_multiply(lg_w5, lg_w5, lg_w5)
     lg_multiply(lg_w5, 0.5, lg_w5)
     lg_add(lg_w1, lg_w5, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_u = _array(u, 2, "u", INPUTS)
+    lg_theta = _array(theta, 0, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 2, 4, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (4,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3, x4 = lg_x.tolist()
+    u1, u2 = lg_u.tolist()
+    cse0_ = math.sin(x1)
+    return [x1*x1 + x3*(2.0 + math.cos(x1)) + x4*math.sin(x2)/2.0, cse0_ + x4*(2.0 + math.cos(x2)) + cse0_*x3/2.0, u2 + u1*(3.0 + math.sin(x4)) + x1*x4, x3*x3 - u1 + u2*(2.0 + math.cos(x3))]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 29 operations on 2 work rows."""
+    x1, x2, x3, x4, u1, u2 = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    lg_multiply(x1, x1, lg_w0)
+    lg_cos(x1, lg_w1)
+    lg_add(lg_w1, 2.0, lg_w1)
+    lg_multiply(x3, lg_w1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_sin(x2, lg_w1)
+    lg_multiply(x4, lg_w1, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)
+    lg_sin(x1, lg_w1)
+    lg_cos(x2, lg_w0)
+    lg_add(lg_w0, 2.0, lg_w0)
+    lg_multiply(x4, lg_w0, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w0)
+    lg_multiply(lg_w1, x3, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o1)
+    lg_sin(x4, lg_w1)
+    lg_add(lg_w1, 3.0, lg_w1)
+    lg_multiply(u1, lg_w1, lg_w1)
+    lg_add(u2, lg_w1, lg_w1)
+    lg_multiply(x1, x4, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_o2)
+    lg_multiply(x3, x3, lg_w0)
+    lg_cos(x3, lg_w1)
+    lg_add(lg_w1, 2.0, lg_w1)
+    lg_multiply(u2, lg_w1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_subtract(lg_w0, u1, lg_o3)
+
+
+def reference(t):
+    """The reference r(t) and the derivatives REFERENCE names, shape (..., len(REFERENCE)), from the plant file's simulation.reference."""
+    lg_t = np.asarray(t, dtype=float)[..., None]
+    lg_g = _DEFAULT_GAINS
+    if lg_t.ndim == 1:
+        return np.array(_reference_point(lg_t, lg_g), dtype=float)
+    lg_out, lg_shape = _evaluate(_reference_kernel, _reference_scalars(lg_g), (lg_t,),
+                                 _REFERENCE_COLUMNS, 1, 6,
+                                 _reference_point, lg_g)
+    return lg_out.reshape(lg_shape + (6,))
+
+
+_REFERENCE_COLUMNS = ((0, 0),)
+
+
+def _reference_scalars(lg_g):
+    """The quantities of reference that depend on the gains only (once per call)."""
+    return ()
+
+
+def _reference_point(lg_t, lg_g):
+    """One state, in Python floats."""
+    t, = lg_t.tolist()
+    cse0_ = math.sin(t)/2.0
+    return [cse0_, math.cos(t)/2.0, -cse0_, 0.2, 0.0, 0.0]
+
+
+def _reference_kernel(lg_in, lg_w, lg_o, lg_s, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin):
+    """One chunk: 8 operations on 1 work rows."""
+    t, = lg_in
+    lg_w0, = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5 = lg_o
+    lg_sin(t, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_o0)
+    lg_cos(t, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_o1)
+    lg_negative(lg_o0, lg_o2)
+    np.copyto(lg_o3, 0.2)
+    np.copyto(lg_o4, 0.0)
+    np.copyto(lg_o5, 0.0)
