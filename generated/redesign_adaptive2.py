@@ -32,6 +32,7 @@ floats denote are all > 0); ‖M − (Q + PBR⁻¹BᵀP)‖_max = 5.30e-14
 All functions broadcast over leading batch dimensions: x has shape (..., 4),
 xi (..., 2), r (..., 0), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 2).
 
 Total ops: 80 (control 21, xi_dot 20, lyapunov 39)
 """
@@ -325,3 +326,56 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(py, vx, lg_w1)
     lg_multiply(lg_w1, 0.48507125007266, lg_w1)
     lg_subtract(lg_w0, lg_w1, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_u = _array(u, 2, "u", INPUTS)
+    lg_theta = _array(theta, 2, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 3, 4, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (4,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (0, 2), (0, 3), (1, 0), (1, 1), (2, 0), (2, 1))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    px, _, vx, vy = lg_x.tolist()
+    fx, fy = lg_u.tolist()
+    theta1, theta2 = lg_theta.tolist()
+    cse0_ = theta2*math.sin(vy)
+    return [vx, vy, fx + cse0_/2.0 + fy/2.0 + theta1*px*px, cse0_ + fy]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin):
+    """One chunk: 12 operations on 3 work rows."""
+    px, vx, vy, fx, fy, theta1, theta2 = lg_in
+    lg_w0, lg_w1, lg_w2 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    lg_sin(vy, lg_w0)
+    lg_multiply(theta2, lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w1)
+    lg_add(fx, lg_w1, lg_w1)
+    lg_multiply(fy, 0.5, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(px, px, lg_w2)
+    lg_multiply(theta1, lg_w2, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_o2)
+    lg_add(lg_w0, fy, lg_o3)
+    np.copyto(lg_o0, vx)
+    np.copyto(lg_o1, vy)
