@@ -108,6 +108,13 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
         reference model that is not Hurwitz, Q not ≻ 0.
     """
     options.refuse("cancellation", "adaptation")
+    if options.reference_model.A is not None:
+        from .mrac_mimo import mrac_matrix
+        return mrac_matrix(plant, options)
+    if len(plant.inputs) > 1:
+        raise options.reference_model.error(
+            f"with {len(plant.inputs)} inputs give the reference model as matrices "
+            "{A: A_m, B: B_m} (x' = Ax + BΛu, Λ diagonal of known signs)")
     comp = companion(plant, method="mrac")
     x = plant.states
     n = len(x)

@@ -188,8 +188,26 @@ def read_reference_model(ctx: Context, node: Optional[YNode], origin: Origin):
     """``{poles: [...]}`` (each < 0) or ``{coefficients: [...]}``, optional ``gain`` ≠ 0."""
     if node is None:
         return None
-    node.require_map("a mapping {poles: [...]} or {coefficients: [...], gain: g_m}")
-    node.check_keys(("poles", "coefficients", "gain"))
+    node.require_map("a mapping {poles: [...]}, {coefficients: [...], gain: g_m} or {A: A_m, "
+                     "B: B_m}")
+    node.check_keys(("poles", "coefficients", "gain", "A", "B"))
+    an, bn = node.get("A"), node.get("B")
+    if an is not None or bn is not None:
+        if an is None or bn is None:
+            raise node.error("give both 'A' and 'B' (x_m' = A x_m + B r)")
+        if any(node.get(k) is not None for k in ("poles", "coefficients", "gain")):
+            raise node.error("give either {A, B} or poles / coefficients (with gain)")
+        mats = []
+        for mn, what in ((an, "A"), (bn, "B")):
+            rows = mn.require_seq(f"{what}: a list of rows")
+            if not rows or not all(r.is_seq for r in rows):
+                raise mn.error(f"{what} must be a list of rows (lists of numbers)")
+            width = len(rows[0].value)
+            if width == 0 or any(len(r.value) != width for r in rows):
+                raise mn.error(f"{what}: every row needs the same number of entries")
+            mats.append(tuple(tuple(number(c, f"an entry of {what}") for c in r.value)
+                              for r in rows))
+        return ReferenceModel(A=mats[0], B=mats[1], origin=origin)
     pn, cn, gn = node.get("poles"), node.get("coefficients"), node.get("gain")
     if (pn is None) == (cn is None):
         raise node.error("give exactly one of 'poles' and 'coefficients'")

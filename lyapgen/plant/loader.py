@@ -43,7 +43,7 @@ SHADOWED_MODULES = set(getattr(sys, "stdlib_module_names", ())) | {"numpy", "np"
 YAML_WORDS = {True: "yes/no/on/off/true/false", False: "yes/no/on/off/true/false",
               None: "null/~ or nothing"}
 # methods that track several outputs (`output: [x1, x3]`, docs/plant-file.md §7)
-MULTI_OUTPUT = ("backstepping", "adaptive_backstepping", "tuning_functions")
+MULTI_OUTPUT = ("backstepping", "adaptive_backstepping", "tuning_functions", "mrac")
 T_ONLY = "t may appear only in simulation.reference and simulation.disturbance"
 HINT = "declare it under states, inputs or parameters"
 
@@ -346,7 +346,8 @@ class _Reader:
         method = self.method.name
         if len(outputs) > 1 and method not in MULTI_OUTPUT:
             raise self.err(onode, f"method {method} tracks one output; several outputs "
-                                  f"(one per chain) are for {', '.join(MULTI_OUTPUT)}")
+                                  f"(one per chain, or per command of a multi-input reference "
+                                  f"model) are for {', '.join(MULTI_OUTPUT)}")
         return outputs
 
     def parameters(self, node) -> tuple:

@@ -128,11 +128,14 @@ class Expression(Option):
 
 @dataclass(frozen=True)
 class ReferenceModel(Option):
-    """``design.reference_model``: exactly one of ``poles`` / ``coefficients``; ``gain``."""
+    """``design.reference_model``: exactly one of ``poles`` / ``coefficients``; ``gain``;
+    or the matrices ``A`` (n×n, Hurwitz) and ``B`` (n×k) of x_m' = A x_m + B r."""
 
     poles: Optional[tuple] = None
     coefficients: Optional[tuple] = None     # (a_m1, ..., a_mn)
     gain: Optional[sp.Expr] = None           # g_m; None: a_m1 (unit steady-state gain)
+    A: Optional[tuple] = None                # multi-input form {A: A_m, B: B_m}: rows
+    B: Optional[tuple] = None
 
 
 @dataclass(frozen=True)

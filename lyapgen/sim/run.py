@@ -141,14 +141,16 @@ def error_signal(setup: Setup, x, xi, r, t):
     plant = d.plant
     sig = setup.refs.signal_values(t)                   # (T, k)
     outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
-    if len(outputs) > 1 and d.reference:
+    # MRAC's references are commands of the reference model: its error is e = x − x_m
+    tracks = d.reference and d.method != "mrac"
+    if len(outputs) > 1 and tracks:
         names = [s.name for s in d.states]
         idx = [names.index(o.name) for o in outputs]
         y = x[..., idx]                                 # (N, T, k)
         yr = sig[:, :len(idx)]                          # (T, k)
         label = f"tracking error |y − y_r| (y = {', '.join(o.name for o in outputs)})"
         return np.sqrt(((y - yr) ** 2).sum(-1)), label, y, yr
-    if plant.output is not None and d.reference:
+    if plant.output is not None and tracks:
         i = [s.name for s in d.states].index(plant.output.name)
         y = x[..., i]
         yr = sig[:, 0]
