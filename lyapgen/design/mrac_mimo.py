@@ -192,4 +192,4 @@ def mrac_matrix(plant: Plant, options: MracOptions) -> Design:
         plant_rhs=plant.dynamics,
         quantities={"K_star": tuple(K_star), "Kr_star": tuple(Kr_star), "e": tuple(e),
                     "P": tuple(P), "Q_hat": tuple(Qhat)},
-        summary=summary)
+        summary=summary, error=tuple(e))

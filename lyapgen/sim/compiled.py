@@ -137,10 +137,11 @@ def error_expression(setup: Setup, ysig) -> sp.Expr:
     x = list(d.states)
     names = [s.name for s in d.states]
     outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
-    if len(outputs) > 1 and d.reference:
+    tracks = d.reference and d.method != "mrac"    # MRAC: r commands the model; e = x − x_m
+    if len(outputs) > 1 and tracks:
         idx = [names.index(o.name) for o in outputs]
         return sp.sqrt(sp.Add(*[(x[i] - ysig[k]) ** 2 for k, i in enumerate(idx)]))
-    if plant.output is not None and d.reference:
+    if plant.output is not None and tracks:
         return sp.Abs(x[names.index(plant.output.name)] - ysig[0])
     if plant.kind == "mechanical" and d.reference and ysig:
         return sp.sqrt(sp.Add(*[(x[k] - ysig[k]) ** 2 for k in range(len(ysig))]))
