@@ -27,6 +27,8 @@ P (A_mᵀP + PA_m = -Q): exact Q̂ ≻ 0 (LDLᵀ), ‖Q̂ − Q‖_max = 2.00e-1
 All functions broadcast over leading batch dimensions: x has shape (..., 2),
 xi (..., 10), r (..., 2), theta (..., 4).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
+reference(t) gives r from the plant file's reference, t of shape (...).
 
 Total ops: 90 (control 14, xi_dot 24, lyapunov 52)
 """
@@ -337,3 +339,84 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide
     lg_add(lg_w1, lg_w2, lg_w1)
     lg_multiply(l2, lg_w1, lg_w1)
     lg_subtract(lg_w0, lg_w1, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_u = _array(u, 2, "u", INPUTS)
+    lg_theta = _array(theta, 4, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 2, 2, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (2,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (2, 3))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    u1, u2 = lg_u.tolist()
+    a1, a2, l1, l2 = lg_theta.tolist()
+    return [x2/2.0 + a1*x1 + u1*l1, x1 + u2*l2 - a2*x2]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 9 operations on 2 work rows."""
+    x1, x2, u1, u2, a1, a2, l1, l2 = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1 = lg_o
+    lg_multiply(x2, 0.5, lg_w0)
+    lg_multiply(a1, x1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(u1, l1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)
+    lg_multiply(u2, l2, lg_w1)
+    lg_add(x1, lg_w1, lg_w1)
+    lg_multiply(a2, x2, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_o1)
+
+
+def reference(t):
+    """The reference r(t) and the derivatives REFERENCE names, shape (..., len(REFERENCE)), from the plant file's simulation.reference."""
+    lg_t = np.asarray(t, dtype=float)[..., None]
+    lg_g = _DEFAULT_GAINS
+    if lg_t.ndim == 1:
+        return np.array(_reference_point(lg_t, lg_g), dtype=float)
+    lg_out, lg_shape = _evaluate(_reference_kernel, _reference_scalars(lg_g), (lg_t,),
+                                 _REFERENCE_COLUMNS, 0, 2,
+                                 _reference_point, lg_g)
+    return lg_out.reshape(lg_shape + (2,))
+
+
+_REFERENCE_COLUMNS = ()
+
+
+def _reference_scalars(lg_g):
+    """The quantities of reference that depend on the gains only (once per call)."""
+    return ()
+
+
+def _reference_point(lg_t, lg_g):
+    """One state, in Python floats."""
+    return [1.0, -0.5]
+
+
+def _reference_kernel(lg_in, lg_w, lg_o, lg_s):
+    """One chunk: 2 operations on 0 work rows."""
+    lg_o0, lg_o1 = lg_o
+    np.copyto(lg_o0, 1.0)
+    np.copyto(lg_o1, -0.5)
