@@ -17,8 +17,9 @@ from .result import Design
 
 def _run(name: str, plant: Plant, options) -> Design:
     adaptive = name != "backstepping"
-    options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
     if len(plant.inputs) > 1:
+        # robust adaptation, damping and weights are implemented for one chain
+        options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
         try:
             return getattr(triangular, name)(plant, options)
         except DesignError as exc:

@@ -34,6 +34,7 @@ import sympy as sp
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import IntegralOptions
+from . import adaptation as ad
 from .gains import matrix_gain, scalar_gain
 from .graph import Graph
 from .integrals import NU_VAR, QUADRATURE_NODES, S_VAR, Integrals
@@ -148,7 +149,7 @@ def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
         linear in θ, m or α not positive, a decomposition that does not reproduce the
         dynamics, Lambda for one state, an estimate name that clashes.
     """
-    options.refuse("cancellation", "adaptation")
+    options.refuse("cancellation")
     if len(plant.inputs) != 1:
         raise _err(plant, "inputs", "integral_adaptive takes one input: m(x) x' = f(x) + u, or "
                                     "the chain form of eq. 140-141")
@@ -255,11 +256,24 @@ def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
     TH = sp.Matrix(hats)
     W = sp.Matrix(omega)
     u_law = graph.define("u", -k * s / alpha_ - (TH.T * W)[0] - omega0)
-    xi_dot = tuple(Gamma * W * alpha_ * s)
+    rob = ad.robust(options.adaptation, s)
+    est = ad.Estimate(hats, tuple(theta), xi0, Gamma, W * alpha_ * s,
+                      law=Gamma * W * alpha_ * s)
+    if rob.mode == "projection":
+        bounds = ad.check_projection(plant, rob, Gamma)
+        est = ad.Estimate(hats, tuple(theta), xi0, Gamma, est.tau, est.mu, bounds)
+    law, layers = ad.update(graph, rob, est, "theta_hat")
+    xi_dot = tuple(law)
     err = sp.Matrix(theta) - TH
     V = V0 + sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
     claim = Claim(-k * s ** 2, _claim_text(n), proof_subs=g_subs,
                   assumptions=tuple(notes) + _assumptions(n, ints))
+    if rob.active:
+        # V_0 is not a quadratic form: σ/e1 claim V' ≤ −ks² − (ρ/2)|θ̃|² + d (no c0·V)
+        V_dot2, slack, text, _, _ = ad.modified_claim(rob, [est], [layers], claim.V_dot,
+                                                      claim.text)
+        claim = Claim(V_dot2, text, slack=slack, proof_subs=g_subs,
+                      assumptions=claim.assumptions)
 
     # proof: V_0's partial derivatives by the exact integrals' identities; J, K, α, m opaque
     subs = {}
@@ -302,7 +316,7 @@ def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
         method="integral_adaptive", plant=plant, states=xs, inputs=(u,),
         controller_states=hats, xi0=xi0, reference=reference, reference_rates=rates,
         reference_map=rmap, parameters=theta,
-        gains=(k_gain,) + ((l_gain,) if l_gain else ()) + tuple(g_gains),
+        gains=(k_gain,) + ((l_gain,) if l_gain else ()) + tuple(g_gains) + tuple(rob.gains),
         graph=graph, control=(u_law,), xi_dot=xi_dot, lyapunov=V, claim=claim,
         plant_rhs=tuple(plant.dynamics[i] for i in range(n - 1)) + ((f + u) / m,),
         quantities=quantities, proof_plan=plan, summary=tuple(summary), error=(e_sym[0],))

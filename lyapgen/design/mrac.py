@@ -27,9 +27,11 @@ import sympy as sp
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import MracOptions
+from . import adaptation as ad
 from .gains import matrix_gain
 from .graph import Graph
 from .lyap import (
+    eig_bounds,
     exact_matrix,
     float_matrix,
     ldl_pivots,
@@ -107,8 +109,9 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
         Not in canonical form (the term is named), unknown sign of g, a
         reference model that is not Hurwitz, Q not ≻ 0.
     """
-    options.refuse("cancellation", "adaptation")
+    options.refuse("cancellation")
     if options.reference_model.A is not None:
+        options.refuse("adaptation")          # robust laws: the single-input MRAC
         from .mrac_mimo import mrac_matrix
         return mrac_matrix(plant, options)
     if len(plant.inputs) > 1:
@@ -201,7 +204,15 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
         assumptions = ("Γ = Γᵀ > 0", "Q̂ ≻ 0 exact")
         text = "V' = -eᵀQ̂e, Q̂ = -(P A_m + A_mᵀP) ≻ 0 (exact, from the emitted P)"
     V_dot = -quadratic_form(e, Qhat)
-    claim = Claim(V_dot, text, assumptions=assumptions, proof_subs=gsubs)
+    if comp.lti:
+        estimate = ad.Estimate(est, tuple(theta_star), tuple(th0), Gamma, -sgn * phi * ePb,
+                               mu=2 * sgn * g, law=upd)
+    else:
+        estimate = ad.Estimate(est, tuple(theta), tuple(th0), Gamma, PH * ePb, mu=sp.Integer(2),
+                               law=upd)
+    upd, claim, bound, extra = _robust(plant, options.adaptation, estimate, G, e, Pe, Qhat, V, V_e, V_dot, text,
+                                       assumptions, gsubs)
+    ggains = list(ggains) + list(extra)
     xi = tuple(xm) + tuple(est)
     xi0 = tuple([sp.Integer(0)] * n) + tuple(th0)
     xi_dot = tuple(xm_dot) + tuple(upd)
@@ -210,4 +221,45 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
         xi0=xi0, reference=(r,), reference_rates=(r_rate,), reference_map=((0, 0),),
         parameters=tuple(theta), gains=tuple(ggains), graph=G, control=control,
         xi_dot=xi_dot, lyapunov=V, claim=claim, plant_rhs=plant.dynamics,
-        quantities=quantities, summary=tuple(summary), error=tuple(e))
+        quantities=quantities, summary=tuple(summary), error=tuple(e), ultimate_bound=bound)
+
+
+def _robust(plant, adaptation, est, G, e, Pe, Qhat, V, V_e, V_dot, text, assumptions, gsubs):
+    """The ``design.adaptation`` modification of θ̂' (THEORY §10, :mod:`.adaptation`):
+    (law, Claim, ultimate bound or None, extra gains). σ uses eᵀQ̂e ≥ a·eᵀPe (a rational,
+    Q̂ − aP ⪰ 0 exact) for V' ≤ −c0V + d; projection boxes θ̂ by the bounds of θ* (interval
+    arithmetic over the plant's bounds)."""
+    rob = ad.robust(adaptation, list(e))
+    if rob.mode == "projection":
+        ad.check_projection(plant, rob, est.Gamma)
+        boxes = ad.interval_bounds(plant, est.true)
+        if boxes is None:
+            raise _err(plant, "design.adaptation", "projection needs finite bounds of the "
+                                                   "estimated θ* = (" + ", ".join(
+                                                       str(t) for t in est.true) + ") over the box "
+                                                   "of the parameters' bounds")
+        est = ad.Estimate(est.hat, est.true, est.nominal, est.Gamma, est.tau, est.mu, boxes)
+        for t0, (lo, hi) in zip(est.nominal, boxes):
+            if not lo <= t0 <= hi:
+                raise _err(plant, "design.adaptation", f"the initial estimate {t0} lies outside "
+                                                       f"its box [{lo}, {hi}]")
+    law, layers = ad.update(G, rob, est, "theta_hat")
+    if not rob.active:
+        return law, Claim(V_dot, text, assumptions=assumptions, proof_subs=gsubs), None, ()
+    rates = None
+    if rob.mode == "sigma":
+        a = ad.form_ratio(Qhat, Pe)
+        if a is not None:
+            # exact P (the emitted floats' values): a Rational times a Float would round
+            # eᵀ(Q̂ − aP)e and eᵀPe as sums of squares (exact LDLᵀ): W_i − aV_i = the first
+            rates = [(a, ad.sum_of_squares(e, Qhat - a * Pe) + a * ad.sum_of_squares(e, Pe),
+                      ad.sum_of_squares(e, Pe), f"Q̂ − {a}·P ≻ 0 (exact LDLᵀ: a sum of squares)")]
+    V_dot2, slack, text2, c0, d = ad.modified_claim(rob, [est], [layers], V_dot, text,
+                                                    rates=rates, V=V)
+    extra_assumptions = ("θ ∈ Ω (the box of bounds)",) if rob.mode == "projection" else ()
+    claim = Claim(V_dot2, text2, slack=slack, assumptions=tuple(assumptions) + extra_assumptions,
+                  proof_subs=gsubs)
+    bound = d / c0 if c0 is not None else None
+    if rob.mode == "e1":
+        bound = ad.e1_level(rob, [est], eig_bounds(Qhat)[0], eig_bounds(Pe)[1])
+    return law, claim, bound, rob.gains

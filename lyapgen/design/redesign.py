@@ -25,10 +25,11 @@ import sympy as sp
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import RedesignOptions
+from . import adaptation as ad
 from .gains import matrix_gain
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
-from .lyap import eig_bounds, exact_matrix, is_positive_definite
+from .lyap import eig_bounds, exact_matrix, is_positive_definite, quadratic_form
 from .result import Assumption, Claim, Design, Slack
 from .structure_matched import Matched, first_violation, matched, sample_points
 
@@ -110,7 +111,59 @@ def _ultimate_bound(x, V0, W, eps):
     return hi_P * eps / lo_M, lo_M, hi_P
 
 
+def _robust(plant: Plant, adaptation, est, G, x, V0, W, V, gsubs, summary):
+    """θ̂' with the ``design.adaptation`` modification and its claim: (law, Claim, ultimate
+    bound or None, extra gains). σ gives V' ≤ −c0V + d when V0 = xᵀPx and the nominal
+    derivative is −xᵀMx (rational a with M − aP ⪰ 0, exact)."""
+    text = "V' = ∂V0/∂x (f + g u0)  (the nominal derivative; θ̃ terms cancel)"
+    assumptions = ("Γ = Γᵀ > 0", "δ = ω(x)ᵀθ matched: found from the dynamics")
+    rob = ad.robust(adaptation, list(x))
+    if rob.mode == "projection":
+        bounds = ad.check_projection(plant, rob, est.Gamma)
+        est = ad.Estimate(est.hat, est.true, est.nominal, est.Gamma, est.tau, est.mu, bounds)
+    law, layers = ad.update(G, rob, est, "theta_hat")
+    if not rob.active:
+        return tuple(law), Claim(W, text, assumptions=assumptions, proof_subs=gsubs), None, []
+    rates = None
+    forms = _quadratic_forms(x, V0, G.inline([W])[0])
+    if rob.mode == "sigma" and forms is not None:
+        P, M = forms  # V0 = xᵀPx, W = −xᵀMx
+        a = ad.form_ratio(M, P)
+        if a is not None:
+            rates = [(a, ad.sum_of_squares(x, M - a * P) + a * ad.sum_of_squares(x, P),
+                      ad.sum_of_squares(x, P), f"M − {a}·P ≻ 0 (exact LDLᵀ: a sum of squares), "
+                                              "−xᵀMx the nominal derivative")]
+    V_dot, slack, text2, c0, d = ad.modified_claim(rob, [est], [layers], W, text, rates=rates, V=V)
+    extra = ("θ ∈ Ω (the box of bounds)",) if rob.mode == "projection" else ()
+    claim = Claim(V_dot, text2, slack=slack, assumptions=assumptions + extra, proof_subs=gsubs)
+    bound = None
+    if c0 is not None:
+        summary.append(f"σ-modification: V' ≤ -c0 V + d, c0 = {c0}, d = {d}")
+        bound = d / c0
+    if rob.mode == "e1" and forms is not None:
+        bound = ad.e1_level(rob, [est], eig_bounds(forms[1])[0], eig_bounds(forms[0])[1])
+    if bound is not None:
+        summary.append(f"{rob.mode}-modification: V' ≤ 0 whenever V > {bound}")
+    return tuple(law), claim, bound, list(rob.gains)
+
+
+def _quadratic_forms(x, V0, W):
+    """(P, M) exact with V0 = xᵀPx, W = −xᵀMx, both ≻ 0; or None."""
+    V0e, We = exact_matrix(sp.Matrix([V0]))[0], exact_matrix(sp.Matrix([W]))[0]
+    P = sp.hessian(V0e, x) / 2
+    M = -sp.hessian(We, x) / 2
+    X = sp.Matrix(x)
+    if P.free_symbols or M.free_symbols:
+        return None
+    if sp.expand(V0e - (X.T * P * X)[0]) != 0 or sp.expand(We + (X.T * M * X)[0]) != 0:
+        return None
+    if not (is_positive_definite(P) and is_positive_definite(M)):
+        return None
+    return P, M
+
+
 def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
+
     """Adaptive or robust Lyapunov redesign of a nominal law (THEORY §5).
 
     Parameters
@@ -136,8 +189,9 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
     """
     if plant.output is not None:
         raise _err(plant, "output", "method lyapunov_redesign regulates x to 0; remove 'output'")
-    options.refuse("cancellation", "adaptation")
+    options.refuse("cancellation")
     if len(plant.inputs) > 1:
+        options.refuse("adaptation")        # the robust update laws: one input
         from .redesign_mimo import multi_input
         return multi_input(plant, options)
     unc = options.uncertainty
@@ -169,13 +223,14 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
         Om, TH = sp.Matrix(omega), sp.Matrix(th_hat)
         control = (u0 - (Om.T * TH)[0],)
         xi, xi0 = th_hat, tuple(pp.nominal for pp in plant.unknown_parameters)
-        xi_dot = tuple(Gamma * Om * LgV0)
         err = sp.Matrix(md.theta) - TH
         V = V0 + sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
         parameters = md.theta
-        claim = Claim(W, "V' = ∂V0/∂x (f + g u0)  (the nominal derivative; θ̃ terms cancel)",
-                      assumptions=("Γ = Γᵀ > 0", "δ = ω(x)ᵀθ matched: found from the dynamics"),
-                      proof_subs=gsubs)
+        est = ad.Estimate(th_hat, tuple(md.theta), xi0, Gamma, Om * LgV0,
+                          law=Gamma * Om * LgV0)
+        xi_dot, claim, ultimate, extra = _robust(plant, options.adaptation, est, G, x, V0, W, V, gsubs,
+                                                 summary)
+        gains.extend(extra)
         quantities["omega"] = tuple(omega)
         summary.append("δ = ω(x)ᵀθ with ω = (" + ", ".join(str(w) for w in md.omega) + ")")
     else:

@@ -212,6 +212,8 @@ class Design:
     discontinuous: bool = False    # the law has sign(): integrate with a fixed step
     ultimate_bound: Optional[sp.Expr] = None   # for ultimately bounded designs: ball radius in V
     error: tuple = ()              # the error signal the harness reports (see above)
+    # per-state disturbance symbols of ``uncertain``: (symbol, state index), x_k' = f_k + δ_k
+    disturbance_map: tuple = ()
 
     def __repr__(self) -> str:
         """A few lines for a REPL: method, sizes, ξ, r, the claim and the gains."""

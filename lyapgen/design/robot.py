@@ -27,6 +27,7 @@ import sympy as sp
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import RobotAdaptiveOptions, RobotPdOptions
+from . import adaptation as ad
 from .gains import matrix_gain
 from .graph import Graph
 from .mechanics import Mechanics, mechanics, regressor
@@ -205,7 +206,7 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     if not plant.unknowns:
         raise _err(plant, "parameters", "robot_adaptive estimates unknown parameters, but none is "
                                         "declared unknown (use robot_pd for a known plant)")
-    options.refuse("cancellation", "adaptation")
+    options.refuse("cancellation")
     mech = mechanics(plant)
     reg = regressor(plant, mech)
     n, q, qd = mech.n, mech.q, mech.qd
@@ -247,7 +248,18 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     Y0 = sp.Matrix([graph.define(f"Y0_{k + 1}", reg.Y0[k].xreplace(place)) for k in range(n)])
     TH = sp.Matrix(hats)
     u = [graph.define(f"u{k + 1}", (Y * TH + Y0 - K * s)[k]) for k in range(n)]
-    xi_dot = tuple(-(Gamma * Y.T * s))
+    rob = ad.robust(options.adaptation, list(E))
+    est = ad.Estimate(tuple(hats), tuple(reg.lumped), tuple(xi0), Gamma, -(Y.T * s),
+                      law=-(Gamma * Y.T * s))
+    if rob.mode == "projection":
+        ad.check_projection(plant, rob, Gamma)
+        boxes = ad.interval_bounds(plant, reg.lumped)
+        if boxes is None:
+            raise _err(plant, "design.adaptation", "projection needs finite bounds of the lumped "
+                                                   "parameters over the box of the bounds")
+        est = ad.Estimate(est.hat, est.true, est.nominal, Gamma, est.tau, est.mu, boxes)
+    law, layers = ad.update(graph, rob, est, "theta_hat")
+    xi_dot = tuple(law)
     Dsym = _define_D(graph, mech.D)
     theta_true = sp.Matrix(reg.lumped)
     err = theta_true - TH
@@ -260,6 +272,11 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
         "K = Kᵀ ≻ 0, Λ = Λᵀ ≻ 0, Γ = Γᵀ ≻ 0",
         "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
         "the unknown parameters are constant"), proof_subs=subs)
+    if rob.active:
+        V_dot2, slack, text, _, _ = ad.modified_claim(rob, [est], [layers], V_dot, claim.text)
+        claim = Claim(V_dot2, text, slack=slack, assumptions=claim.assumptions +
+                      (("θ ∈ Ω (the box of bounds)",) if rob.mode == "projection" else ()),
+                      proof_subs=subs)
     plan = _plan(plant, mech, list(s), "the Slotine–Li law and Y θ = D q_r'' + C q_r' + G")
     mapping = "; ".join(f"{h.name} estimates {th}" for h, th in zip(hats, reg.lumped))
     merged = [m for m in reg.monomials if m not in reg.base]
@@ -281,7 +298,8 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     return Design(
         method="robot_adaptive", plant=plant, states=tuple(q) + tuple(qd), inputs=plant.inputs,
         controller_states=tuple(hats), xi0=tuple(xi0), reference=reference, reference_rates=rates,
-        reference_map=rmap, parameters=plant.unknowns, gains=tuple(g_l + g_k + g_g), graph=graph,
+        reference_map=rmap, parameters=plant.unknowns,
+        gains=tuple(g_l + g_k + g_g + list(rob.gains)), graph=graph,
         control=tuple(u), xi_dot=xi_dot, lyapunov=V, claim=claim,
         plant_rhs=_plant_rhs(mech, plant.inputs), quantities=quantities, error=tuple(E),
         proof_plan=plan,

@@ -23,6 +23,7 @@ import sympy as sp
 
 from ..plant.model import Plant
 from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
+from . import adaptation as ad
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
@@ -49,10 +50,16 @@ class _Setup:
     f: tuple               # opaque symbols (or atoms) for f_i / f_i0
     g: tuple               # opaque symbols for g_i (β at the last step)
     phi: tuple             # phi[i][j] opaque symbols
+    kappa: tuple = ()      # nonlinear damping gains κ_i (empty: no damping)
+    delta: tuple = ()      # per-state disturbance symbols δ_k (with damping)
+    psi: list = None       # ψ_i: the disturbance's regressor in the z_i equation
+    weight: tuple = ()     # κ_2..κ_n of eq. 149 (V_i = κ_i V_{i−1} + z_i²/2); () = all 1
+    rho: tuple = ()        # ρ_i = Π_{j>i} κ_j: V = Σ ρ_i z_i²/2
 
 
 def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method: str) -> _Setup:
-    options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
+    if adaptive:
+        options.refuse("weights")           # eq. 149 weights: backstepping (known parameters)
     sf = strict_feedback(plant, method=method, adaptive=adaptive)
     x = plant.states
     n = len(x)
@@ -74,8 +81,22 @@ def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method
     phi = tuple(tuple(graph.define(f"phi{i + 1}" + (f"_{th.name}" if len(sf.theta) > 1 else ""), e)
                       for th, e in zip(sf.theta, row))
                 for i, row in enumerate(sf.phi))
+    kappa = _damping_gains(options.damping, n)
+    gains.extend(kappa)
+    opt = options.adaptation if adaptive else None
+    # the disturbance x' = f + δ enters the claim with damping (any n), and for n = 1 with a
+    # robust modification (its regressor in z_1' is 1: absorbed by half of c_1)
+    robust_1 = n == 1 and opt is not None and opt.modification != "none"
+    delta = tuple(sp.Symbol(f"delta_{v.name}", real=True) for v in x) \
+        if kappa or robust_1 else ()
+    weights = _weight_gains(options.weights)
+    gains.extend(weights)
+    wsym = (sp.Integer(1),) + tuple(w.symbol for w in weights) if weights else \
+        (sp.Integer(1),) * n
+    rho = tuple(sp.Mul(*wsym[i + 1:]) for i in range(n))
     return _Setup(plant, options, sf, graph, x, n, u, yr, reference, rates,
-                  tuple(gn.symbol for gn in gains), gains, f, g, phi)
+                  tuple(gn.symbol for gn in gains), gains, f, g, phi,
+                  tuple(k.symbol for k in kappa), delta, [], wsym, rho)
 
 
 def _claim_text(slack) -> str:
@@ -136,7 +157,8 @@ def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     G, x, n = s.graph, s.x, s.n
     for r in s.reference:
         G.add_base(r)
-    rates = {x[k]: s.f[k] + s.g[k] * (x[k + 1] if k < n - 1 else s.u) for k in range(n)}
+    law_rates = {x[k]: s.f[k] + s.g[k] * (x[k + 1] if k < n - 1 else s.u) for k in range(n)}
+    rates = {v: r + _delta(s, k) for k, (v, r) in enumerate(law_rates.items())}  # true plant
     z, alpha, slack = [], [], []
     for i in range(n):
         if i == 0:
@@ -146,21 +168,23 @@ def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
         z.append(zi)
         h, why = _selective_terms(s, i, zi, s.sf.f[i])
         if why:
-            slack.append((zi * h, why))
-        num = -s.c[i] * zi - (s.f[i] - h)
+            slack.append((s.rho[i] * zi * h, why))
+        num = -s.c[i] * zi - (s.f[i] - h) + _damp(s, i, zi, alpha[i - 1] if i else 0)
         if i == 0:
             num += s.yr[1]
         else:
             prev = alpha[i - 1]
-            num += -s.g[i - 1] * z[i - 1]
-            num += sp.Add(*[G.diff(prev, x[k]) * rates[x[k]] for k in range(i)])
+            num += -s.weight[i] * s.g[i - 1] * z[i - 1]      # eq. 149: κ_i g_{i−1} z_{i−1}
+            num += sp.Add(*[G.diff(prev, x[k]) * law_rates[x[k]] for k in range(i)])
             num += _reference_terms(s, prev)
         alpha.append(G.define(f"alpha{i + 1}", num / s.g[i]))
     u = alpha[-1]
-    V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z])
-    V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
-    claim = Claim(V_dot, _claim_text(slack),
+    V = sp.Rational(1, 2) * sp.Add(*[r * zi ** 2 for r, zi in zip(s.rho, z)])
+    V_dot = -sp.Add(*[r * ci * zi ** 2 for r, ci, zi in zip(s.rho, s.c, z)])
+    claim = Claim(V_dot, _claim_text(slack) if not s.weight or s.weight[1:] == (1,) * (n - 1)
+                  else "V' = -Σ ρ_i c_i z_i², ρ_i = Π_{j>i} κ_j (weighted, eq. 149)",
                   slack=tuple(slack), assumptions=("g_i(x̄_i) ≠ 0",))
+    claim, bound, summary = _robust_claim(s, ad.Robust("none"), [], [], z, V, claim)
     plan = ProofPlan(
         rates=dict(rates, **{}),
         subs={x[k + 1]: z[k + 1] + alpha[k] for k in range(n - 1)},
@@ -168,7 +192,7 @@ def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
         description="exact symbolic identity in the z-coordinates "
                     "(x_{i+1} = z_{i+1} + α_i; partial derivatives kept as symbols)")
     return _finish(s, "backstepping", (u,), (), (), V, claim, plan,
-                   dict(z=tuple(z), alpha=tuple(alpha)))
+                   dict(z=tuple(z), alpha=tuple(alpha)), summary=summary, ultimate_bound=bound)
 
 
 def _adaptive_common(plant: Plant, options: AdaptiveBacksteppingOptions, method: str):
@@ -180,7 +204,7 @@ def _adaptive_common(plant: Plant, options: AdaptiveBacksteppingOptions, method:
 
 
 def _finish(s: _Setup, method, control, xi, xi_dot, V, claim, plan, quantities,
-            xi0=(), summary=()):
+            xi0=(), summary=(), ultimate_bound=None):
     plant = s.plant
     theta = s.sf.theta
     return Design(
@@ -190,8 +214,10 @@ def _finish(s: _Setup, method, control, xi, xi_dot, V, claim, plan, quantities,
         reference_map=tuple((0, k) for k in range(len(s.reference))),
         parameters=theta, gains=tuple(s.gains),
         graph=s.graph, control=tuple(control), xi_dot=tuple(xi_dot), lyapunov=V,
-        claim=claim, plant_rhs=plant.dynamics, quantities=quantities, proof_plan=plan,
-        summary=tuple(summary))
+        claim=claim, plant_rhs=tuple(f + _delta(s, k) for k, f in enumerate(plant.dynamics)),
+        quantities=quantities, proof_plan=plan, summary=tuple(summary),
+        ultimate_bound=ultimate_bound, uncertain=s.delta,
+        disturbance_map=tuple((d, k) for k, d in enumerate(s.delta)))
 
 
 def _estimates(plant: Plant, suffix: str):
@@ -208,7 +234,7 @@ def _adaptive_claim_and_plan(s: _Setup, z, alpha, slack, gsubs):
                   slack=tuple(slack), assumptions=("Γ = Γᵀ > 0", "β(x) ≠ 0"), proof_subs=gsubs)
     rates = {x[k]: (x[k + 1] if k < n - 1 else s.g[-1] * s.u)
              + sum((s.phi[k][j] * s.sf.theta[j] for j in range(p)), sp.Integer(0)) + s.f[k]
-             for k in range(n)}
+             + _delta(s, k) for k in range(n)}
     plan = ProofPlan(rates=rates,
                      subs={x[k + 1]: z[k + 1] + yr[k + 1] + alpha[k] for k in range(n - 1)},
                      keep=_opaque(s, z), keep_derivatives_of=_opaque(s, alpha),
@@ -239,6 +265,9 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     for i in range(n):
         zi = G.define(f"z{i + 1}", x[i] - yr[i] - (alpha[i - 1] if i else 0))
         z.append(zi)
+        if i == 0:
+            rob = _robust(s, Gamma, "tuning_functions", zi)
+            leak = ad.leakage(rob, ad.Estimate(th_hat, s.sf.theta, nominal, Gamma, None))
         prev = alpha[i - 1] if i else sp.Integer(0)
         dprev_dx = [G.diff(prev, x[k]) for k in range(i)]
         wi = []
@@ -253,11 +282,12 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
         if why:
             slack.append((zi * h, why))
         a = -(z[i - 1] if i else 0) - s.c[i] * zi - (w[i].T * TH)[0] - (s.f[i] - h)
+        a += _damp(s, i, zi, prev)
         if i:
             a += sp.Add(*[dprev_dx[k] * (x[k + 1] + s.f[k]) for k in range(i)])
             a += _reference_terms(s, prev)
             dth = sp.Matrix([[G.diff(prev, t) for t in th_hat]])
-            a += (dth * Gamma * tau[i])[0]
+            a += (dth * Gamma * (tau[i] - leak))[0]     # θ̂' with τ_n replaced by τ_i
             for k in range(1, i):            # Σ_{k=2}^{i-1} z_k ∂α_{k-1}/∂θ̂ Γ w_i
                 a += z[k] * (dadth[k] * Gamma * w[i])[0]
             dadth.append(dth)
@@ -265,14 +295,17 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
             dadth.append(sp.zeros(1, p))
         alpha.append(G.define(f"alpha{i + 1}", a))
     u = G.define("u", (alpha[-1] + yr[n]) / s.g[-1])
-    xi_dot = tuple(Gamma * tau[-1])
+    est = ad.Estimate(th_hat, s.sf.theta, nominal, Gamma, tau[-1], bounds=rob.bounds)
+    xi_dot, layers = ad.update(G, rob, est, "theta_hat")
     err = theta - TH
     V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z]) + \
         sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
     claim, plan = _adaptive_claim_and_plan(s, z, alpha, slack, gsubs)
-    return _finish(s, "tuning_functions", (u,), th_hat, xi_dot, V, claim, plan,
+    claim, bound, summary = _robust_claim(s, rob, [est], [layers], z, V, claim)
+    return _finish(s, "tuning_functions", (u,), th_hat, tuple(xi_dot), V, claim, plan,
                    dict(z=tuple(z), alpha=tuple(alpha), w=tuple(tuple(c) for c in w),
-                        tau=tuple(tuple(c) for c in tau)), xi0=nominal)
+                        tau=tuple(tuple(c) for c in tau)), xi0=nominal, summary=summary,
+                   ultimate_bound=bound)
 
 
 def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
@@ -293,7 +326,7 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
             G.add_base(v)
     for v in s.reference:
         G.add_base(v)
-    z, alpha, w, upd, slack = [], [], [], [], []
+    z, alpha, w, upd, slack, ests, layers = [], [], [], [], [], [], []
     for i in range(n):
         zi = G.define(f"z{i + 1}", x[i] - yr[i] - (alpha[i - 1] if i else 0))
         z.append(zi)
@@ -304,11 +337,18 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
                                                         for k in range(i)]))
                         for j in range(p)])
         w.append(wi)
-        upd.append(Gamma * wi * zi)
+        if i == 0:
+            rob = _robust(s, Gamma, "adaptive_backstepping", zi)
+        ests.append(ad.Estimate(est[i][0], s.sf.theta, est[i][1], Gamma, wi * zi,
+                                bounds=rob.bounds, law=Gamma * wi * zi))
+        law, lay = ad.update(G, rob, ests[-1], f"theta_hat{i + 1}")
+        upd.append(sp.Matrix(law))
+        layers.append(lay)
         h, why = _selective_terms(s, i, zi, s.sf.f0[i])
         if why:
             slack.append((zi * h, why))
         a = -(z[i - 1] if i else 0) - s.c[i] * zi - (wi.T * TH[i])[0] - (s.f[i] - h)
+        a += _damp(s, i, zi, prev)
         if i:
             a += sp.Add(*[dprev_dx[k] * (x[k + 1] + s.f[k]) for k in range(i)])
             a += _reference_terms(s, prev)
@@ -325,5 +365,184 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
         err = theta - TH[i]
         V += sp.Rational(1, 2) * (err.T * Ginv * err)[0]
     claim, plan = _adaptive_claim_and_plan(s, z, alpha, slack, gsubs)
+    claim, bound, summary = _robust_claim(s, rob, ests, layers, z, V, claim)
     return _finish(s, "adaptive_backstepping", (u,), xi, xi_dot, V, claim, plan,
-                   dict(z=tuple(z), alpha=tuple(alpha), w=tuple(tuple(c) for c in w)), xi0=xi0)
+                   dict(z=tuple(z), alpha=tuple(alpha), w=tuple(tuple(c) for c in w)), xi0=xi0,
+                   summary=summary, ultimate_bound=bound)
+
+
+# -- robust adaptation (THEORY §10) -------------------------------------------------------------
+def _robust(s: _Setup, Gamma, method, z1):
+    """The ``design.adaptation`` modification, checked against the order: the recursion
+    differentiates θ̂' (through α_i) n − 2 times (adaptive backstepping; tuning functions:
+    the leakage through Γ(τ_i − ρ(θ̂ − θ0))), so a law that is only Lipschitz (e1's |z_1|,
+    the projection) is allowed only where it is not differentiated."""
+    opt = s.options.adaptation
+    rob = ad.robust(opt, z1)
+    bounds = None
+    if rob.mode == "projection":
+        bounds = ad.check_projection(s.plant, rob, Gamma)
+        limit = 1 if method == "tuning_functions" else 2
+        why = ("tuning functions need θ̂' = Γτ_n in α_2..α_n, which the projection changes"
+               if method == "tuning_functions" else
+               "α_3 would differentiate the projection, which is only Lipschitz")
+    elif rob.mode == "e1":
+        limit, why = 2, "α_3 would differentiate the leakage ν|z1|, which is not differentiable"
+    else:
+        limit, why = s.n, ""
+    if s.n > limit:
+        raise opt.error(f"modification {rob.mode} is available for {method} up to order "
+                              f"{limit} ({why}); use sigma (smooth) for n = {s.n}")
+    return ad.Robust(rob.mode, rob.rho, rob.gains, rob.origin, bounds) if bounds else rob
+
+
+def _robust_claim(s: _Setup, rob, ests, layers, z, V, claim):
+    """The claim of the modified law and the damping: (Claim, ultimate bound in V or None,
+    summary lines). The disturbance δ (if the design carries it) enters every case."""
+    if not rob.active and not s.kappa:
+        return claim, None, ()
+    s.gains.extend(rob.gains)
+    sel = tuple(claim.slack)
+
+    def make(V_dot, text, slack, extra_assumptions=()):
+        return Claim(V_dot, text, slack=sel + tuple(slack),
+                     assumptions=tuple(claim.assumptions) + tuple(extra_assumptions),
+                     proof_subs=claim.proof_subs)
+    if rob.mode == "e1" and s.delta and not s.kappa:
+        return _e1_claim_1(s, rob, ests, z, make)
+    d_dist, dslack, rates = _damping_claim(s, z)
+    W = sp.Add(*[c * q for c, _, q in rates])
+    damp = " (nonlinear damping)" if s.kappa else ""
+    if rob.mode == "projection":
+        extra = [x for e, lay in zip(ests, layers) for x in ad.projection_slack(e, lay)] + \
+            list(dslack)
+        boxes = "; ".join(f"{p.name}_hat ∈ [{lo}, {hi}]" for p, ((lo, hi), _) in
+                          zip(s.plant.unknown_parameters, ad.projection_boxes(ests[0])))
+        text = (f"V' ≤ {-W + d_dist}, θ̂ ∈ Ω_ε always ({boxes}: the bounds widened by the "
+                f"boundary layer), given θ in the box of the bounds{damp}")
+        new = make(-W + d_dist, text, extra, ("θ ∈ Ω (the box of bounds)", "Γ diagonal"))
+        # θ̂ ∈ Ω_ε and θ ∈ Ω bound V_θ ≤ M; W ≥ c0(V − V_θ) ≥ c0(V − M): V' ≤ 0 for V ≥ M + d/c0
+        c0 = sp.Min(*[w / v for w, v, _ in rates])
+        M = sum((ad.theta_error_bound(e) for e in ests), sp.Integer(0))
+        bound = M + d_dist / c0
+        return new, bound, (f"projection onto the bounds: {boxes} (boundary layer "
+                            f"{ad.PROJECTION_LAYER} of each width); V' ≤ 0 whenever V > "
+                            f"{bound} (θ̃ bounded by the boxes)",)
+    if not rob.active and ests:
+        new = make(-W + d_dist, f"V' ≤ {-W + d_dist}{damp}", dslack)
+        return new, None, ("nonlinear damping: " + new.text,)
+    if not rob.active:
+        lc = ad.decay_claim(rates, V, d_dist)
+    else:
+        lc = ad.leak_claim(rob, ests, V, rates, d_extra=d_dist)
+    new = make(lc.V_dot, lc.text + damp, lc.slack + dslack)
+    if lc.c0 is not None:
+        what = "σ-modification" if rob.active else "nonlinear damping"
+        return new, lc.d / lc.c0, (f"{what}: V' ≤ -c0 V + d with c0 = {lc.c0}, d = {lc.d}; "
+                                   f"ultimate bound V ≤ d/c0",)
+    if rob.mode == "e1" and not s.kappa:
+        bound = _e1_level(s, rob, ests)
+        return new, bound, ("e1-modification: V' ≤ 0 whenever V > " + str(bound),)
+    return new, None, (lc.text,)
+
+
+def _e1_claim_1(s: _Setup, rob, ests, z, make):
+    """n = 1, e1, disturbed: V' = −c z² + zδ − (ν|z|/2)(|θ̃|² − D²) − (ν|z|/2)|θ̂ − θ0|²
+    ≤ −|z|(c|z| + (ν/2)|θ̃|² − (ν/2)D² − |δ|) (zδ ≤ |z||δ|). V' > 0 needs
+    c|z| + (ν/2)|θ̃|² < K = (ν/2)D² + |δ|: |z| < K/c, |θ̃|² < 2K/ν, so V' ≤ 0 whenever
+    V > K²/(2c²) + K/(ν min γ_j)."""
+    (est,) = ests
+    c, z1, d1 = s.c[0], z[0], s.delta[0]
+    decay, dd, sl = ad.leak_terms(rob, est)
+    V_dot = -c * z1 ** 2 - decay + dd + sp.Abs(z1) * sp.Abs(d1)
+    slack = (sl, (z1 * d1 - sp.Abs(z1) * sp.Abs(d1), "z1·δ ≤ |z1||δ|"))
+    new = make(V_dot, f"V' ≤ {V_dot} (e1-modification, disturbed)", slack)
+    nu = rob.gains[0].symbol
+    D2 = sp.Add(*[(t - t0) ** 2 for t, t0 in zip(est.true, est.nominal)])
+    K = nu * D2 / 2 + sp.Abs(d1)
+    Gm = est.Gamma
+    if not ad.diagonal(Gm):
+        return new, None, (new.text,)
+    gmin = sp.Min(*[Gm[j, j] for j in range(Gm.rows)])
+    bound = K ** 2 / (2 * c ** 2) + K / (nu * gmin)
+    return new, bound, (f"e1-modification: V' ≤ 0 whenever V > {bound} "
+                        f"(with |{d1}| its supremum)",)
+
+
+def _e1_level(s: _Setup, rob, ests):
+    """V̄ with V' ≤ 0 whenever V > V̄, for ρ = ν|z_1|.
+
+    V' ≤ −Σc_i z_i² − (ν|z_1|/2)Σ_k(|θ̃_k|² − D²), D = |θ − θ0| (K estimates of θ).
+    V' > 0 needs Σ_k|θ̃_k|² < K D² and Σc_i z_i² < (ν|z_1|/2) K D², so |z_1| < r =
+    νKD²/(2c_1) and Σc_i z_i² < c_1 r²: V < c_1 r²/(2 min c_i) + K D²/(2 min γ_j).
+    """
+    nu = rob.gains[0].symbol
+    K = len(ests)
+    D2 = sp.Add(*[(t - t0) ** 2 for t, t0 in zip(ests[0].true, ests[0].nominal)])
+    r = nu * K * D2 / (2 * s.c[0])
+    Gm = ests[0].Gamma
+    gmin = sp.Min(*[Gm[j, j] for j in range(Gm.rows)]) if ad.diagonal(Gm) else None
+    if gmin is None:
+        return None
+    return s.c[0] * r ** 2 / (2 * sp.Min(*s.c)) + K * D2 / (2 * gmin)
+
+
+# -- nonlinear damping (THEORY §11) --------------------------------------------------------------
+def _damping_gains(damping, n: int) -> list:
+    """``design.damping: κ`` (a scalar or one per step) as gains kappa1..kappan, or []."""
+    if damping is None:
+        return []
+    from .gains import Gain
+    return [Gain(f"kappa{i + 1}", sp.Symbol(f"kappa{i + 1}", positive=True), sp.nsimplify(v))
+            for i, v in enumerate(damping.values)]
+
+
+def _delta(s: _Setup, k: int):
+    return s.delta[k] if s.delta else sp.Integer(0)
+
+
+def _damp(s: _Setup, i: int, zi, prev):
+    """−κ_i|ψ_i|² z_i, ψ_i = ∂z_i/∂x (the regressor of x' = f + δ in the z_i equation):
+    (−∂α_{i−1}/∂x_1, …, −∂α_{i−1}/∂x_{i−1}, 1, 0, …)."""
+    if not s.kappa:
+        return sp.Integer(0)
+    psi = [-s.graph.diff(prev, s.x[k]) for k in range(i)] + [sp.Integer(1)] + \
+        [sp.Integer(0)] * (s.n - i - 1)
+    s.psi.append(psi)
+    sq = s.graph.define(f"psi{i + 1}_sq", sp.Add(*[p ** 2 for p in psi]))
+    return -s.kappa[i] * sq * zi
+
+
+def _damping_claim(s: _Setup, z):
+    """(d, slack, rates) of the disturbance x' = f + δ: with damping, z_iψ_iᵀδ − κ_i|ψ_i|²z_i² =
+    −κ_i|ψ_i z_i − δ/(2κ_i)|² + |δ|²/(4κ_i), d = Σ_i |δ|²/(4κ_i); for n = 1 without damping
+    z_1δ_1 − (c_1/2)z_1² = −(c_1/2)(z_1 − δ_1/c_1)² + δ_1²/(2c_1), leaving c_1/2 for the decay.
+    ``rates``: the (w_i, v_i, q_i) left for the comparison with V (see ad.leak_claim)."""
+    half = sp.Rational(1, 2)
+    rho = s.rho or (sp.Integer(1),) * s.n
+    rates = [(r * ci, r * half, zi ** 2) for r, ci, zi in zip(rho, s.c, z)]
+    if not s.delta:
+        return sp.Integer(0), (), rates
+    if not s.kappa:
+        c, z1, d1 = s.c[0], z[0], s.delta[0]
+        slack = ((-(c / 2) * (z1 - d1 / c) ** 2,
+                  "−(c1/2)(z1 − δ_x1/c1)² ≤ 0 (half of c1 absorbs the disturbance)"),)
+        return d1 ** 2 / (2 * c), slack, [(c / 2, half, z1 ** 2)]
+    dd = sp.Add(*[v ** 2 for v in s.delta])
+    d = sp.Add(*[r * dd / (4 * k) for r, k in zip(rho, s.kappa)])
+    slack = []
+    for i, (r, k, psi, zi) in enumerate(zip(rho, s.kappa, s.psi, z)):
+        term = -r * k * sp.Add(*[(p * zi - dk / (2 * k)) ** 2 for p, dk in zip(psi, s.delta)])
+        slack.append((term, f"−κ{i + 1}|ψ{i + 1} z{i + 1} − δ/(2κ{i + 1})|² ≤ 0 (completing the "
+                            "square of the damping term)"))
+    return d, tuple(slack), rates
+
+
+# -- weighted Lyapunov functions (eq. 149) -------------------------------------------------------
+def _weight_gains(weights) -> list:
+    """``design.weights``: κ_2..κ_n of eq. 149 as gains weight2..weightn, or []."""
+    if weights is None:
+        return []
+    from .gains import Gain
+    return [Gain(f"weight{i + 2}", sp.Symbol(f"weight{i + 2}", positive=True), sp.nsimplify(v))
+            for i, v in enumerate(weights.values)]

@@ -86,6 +86,8 @@ def _table():
          "robot:robot_adaptive"),
         ("integral_adaptive", "state", o.IntegralOptions, ("k", "gamma", "Lambda"),
          "integral:integral_adaptive"),
+        ("structured_adaptive", "state", o.StructuredOptions, ("c", "gamma"),
+         "structured:structured_adaptive"),
     )
     return {name: Method(name, kind, cls, gains, func, checks.get(name, ()),
                          PLANT_CLASSES.get(name, ""))

@@ -311,6 +311,14 @@ class RobotAdaptiveOptions(DesignOptions):
 
 
 @dataclass(frozen=True)
+class StructuredOptions(DesignOptions):
+    """``structured_adaptive`` (eq. 150–158): gains ``c``, ``gamma``; ``weights``; ``adaptation``."""
+
+    weights: Optional[Weights] = None
+    adaptation: Adaptation = Adaptation()
+
+
+@dataclass(frozen=True)
 class IntegralOptions(DesignOptions):
     """``integral_adaptive``: ``inertia``, ``force``, ``weighting``; ``adaptation``."""
 

@@ -66,6 +66,47 @@ def _inline(design: Design, exprs):
     return exprs
 
 
+def disturbance_substitution(design: Design, delta) -> dict:
+    """The values of ``design.uncertain`` for the simulation block's scalar disturbance δ:
+    the matched signal itself, or 0 for per-state disturbance symbols (δ then enters the
+    plant as u + δ)."""
+    if design.disturbance_map:
+        return {s: sp.Integer(0) for s in design.uncertain}
+    return {s: delta for s in design.uncertain}
+
+
+def ultimate_bound_value(design: Design, t_final: float) -> Optional[float]:
+    """The design's ultimate bound in V at the default gains, the true parameters and the
+    supremum of the disturbance over [0, t_final] (per-state disturbance symbols: the matched
+    δ times the input gain, which must then depend on t only)."""
+    if design.ultimate_bound is None:
+        return None
+    spec = design.plant.simulation
+    b = sp.sympify(design.ultimate_bound).xreplace(design.gain_defaults)
+    if spec is not None:
+        b = b.xreplace(dict(spec.parameters))
+    if design.disturbance_map:
+        t = design.plant.t
+        delta = spec.disturbance if spec is not None and spec.disturbance is not None else 0
+        u = design.inputs[0]
+        rhs = _inline(design, design.plant_rhs)
+        sub = {}
+        for sym, k in design.disturbance_map:
+            entry = sp.expand(sp.diff(rhs[k], u) * delta).xreplace({sym: 0 for sym, _ in
+                                                                     design.disturbance_map})
+            entry = entry.xreplace(dict(spec.parameters)) if spec is not None else entry
+            if entry.free_symbols - {t}:
+                return None
+            grid = np.linspace(0.0, float(t_final), 20001)
+            f = sp.lambdify(t, entry, "numpy")
+            sub[sym] = float(np.max(np.abs(np.broadcast_to(f(grid), grid.shape))))
+        b = b.xreplace(sub)
+    try:
+        return float(b)
+    except TypeError:
+        return None
+
+
 class TruePlant:
     """x' = f(x, u, θ, t): ``design.plant_rhs`` with the unknown signals of
     ``design.uncertain`` replaced by the simulation block's disturbance δ(x, t)
@@ -77,7 +118,11 @@ class TruePlant:
         t = design.plant.t
         delta = spec.disturbance if spec is not None and spec.disturbance is not None else sp.Integer(0)
         rhs = _inline(design, design.plant_rhs)
-        rhs = [sp.sympify(e).xreplace({s: delta for s in design.uncertain}) for e in rhs]
+        rhs = [sp.sympify(e).xreplace(disturbance_substitution(design, delta)) for e in rhs]
+        if design.disturbance_map and delta != 0:
+            # a scalar disturbance is matched: it enters as u + δ
+            u = design.inputs[0]
+            rhs = [e.xreplace({u: u + delta}) for e in rhs]
         allowed = set(design.states) | set(design.inputs) | set(design.parameters) | {t}
         extra = sorted({s.name for e in rhs for s in e.free_symbols} - {s.name for s in allowed})
         if extra:
@@ -258,9 +303,7 @@ def make_setup(design: Design, controller: str | Controller = "numpy") -> Setup:
     theta = np.array([float(by_name[p]) for p in mod.PARAMETERS])
     if tuple(mod.PARAMETERS) != tuple(p.name for p in design.parameters):
         raise RuntimeError("generated module and design disagree on PARAMETERS")
-    bound = None
-    if design.ultimate_bound is not None:
-        bound = float(sp.sympify(design.ultimate_bound).xreplace(design.gain_defaults))
+    bound = ultimate_bound_value(design, float(spec.t_final))
     return Setup(design, ctl, TruePlant(design), References(design), x0, xi0, theta,
                  float(spec.t_final), tuple(names), tuple(mod.CONTROLLER_STATES), tuple(mod.INPUTS),
                  tuple(mod.REFERENCE), tuple(mod.PARAMETERS), bound)

@@ -34,7 +34,7 @@ class Singular(Exception):
 def is_rational_expression(exprs) -> bool:
     for e in exprs:
         for node in sp.preorder_traversal(sp.sympify(e)):
-            if isinstance(node, sp.Function) or node.is_Function:
+            if isinstance(node, (sp.Function, sp.Min, sp.Max)) or node.is_Function:
                 return False
             if node.is_Pow and not node.exp.is_Integer:
                 return False
@@ -270,7 +270,7 @@ def evaluate(expr, env: dict, dom, cache: dict):
             raise Singular()
     elif isinstance(expr, sp.Integral):
         val = _integral(expr, env, dom)
-    elif isinstance(expr, sp.Function):
+    elif isinstance(expr, (sp.Function, sp.Min, sp.Max)):
         args = [evaluate(a, env, dom, cache) for a in expr.args]
         val = dom.func(type(expr).__name__, args)
     else:

@@ -57,11 +57,23 @@ def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
     for _, (_, Delta) in bounds:
         if graph is not None and graph.is_intermediate(Delta):
             keep.add(Delta)
+    if graph is not None and any(graph.is_intermediate(v) for v in term.free_symbols):
+        # first with every intermediate an opaque real symbol: ≤ 0 for all their values
+        # proves it for the actual ones, and avoids inlining large laws
+        ok, how = _nonpositive(term)
+        if ok:
+            return SignResult(True, (), how + " (intermediates as free real symbols)")
     e = _inline(term, graph, keep)
     ok, how = _nonpositive(e)
     if ok:
         return SignResult(True, (), how)
     used = []
+    intervals = [(a, b) for a, b in bounds if isinstance(b[1], tuple)]
+    bounds = [(a, b) for a, b in bounds if not isinstance(b[1], tuple)]
+    if intervals:
+        res = _interval_worst_case(e, intervals)
+        if res is not None:
+            return res
     for a, (delta, Delta) in bounds:
         if not e.has(delta):
             continue
@@ -90,6 +102,54 @@ def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
     if ok:
         return SignResult(True, tuple(used), f"worst case over {names}: {how}")
     return SignResult(False, (), f"not ≤ 0 even in the worst case over {names}: {how}")
+
+
+def _interval_worst_case(e, intervals):
+    """lo ≤ θ ≤ hi (``Assumption.bound = (θ, (lo, hi))``) for a term affine in θ: the term is
+    ≤ 0 on the interval iff it is at both ends. Returns a SignResult, or None if it does
+    not apply (not affine, or an end not proven)."""
+    used, ends = [], [e]
+    for a, (theta, (lo, hi)) in intervals:
+        if not e.has(theta):
+            continue
+        if any(sp.diff(x, theta).has(theta) for x in ends):
+            return None
+        ends = [x.xreplace({theta: v}) for x in ends for v in (lo, hi)]
+        used.append(a)
+    if not used:
+        return None
+    hows = []
+    for x in ends:
+        ok, how = _nonpositive(x)
+        if not ok:
+            return SignResult(False, (), f"at an end of the interval: {how}")
+        hows.append(how)
+    names = ", ".join(a.text for a in used)
+    return SignResult(True, tuple(used), f"affine in the bounded parameters, ≤ 0 at both ends of "
+                                         f"{names} ({len(ends)} ends): {hows[0]}")
+
+
+def _ramp_cases(e):
+    """Substitutions splitting max(0, u) / min(0, u) with u = a(s − s0) affine in one real
+    symbol s into u ≤ 0 and u > 0 (s = s0 ∓ p/a with p ≥ 0 or p > 0), so that each case
+    evaluates the ramp and keeps the relation of s to s0 in every other factor."""
+    for f in sorted(e.atoms(sp.Max, sp.Min), key=sp.default_sort_key):
+        if len(f.args) != 2 or 0 not in f.args:
+            continue
+        u = f.args[0] if f.args[1] == 0 else f.args[1]
+        syms = [s for s in u.free_symbols if not (s.is_positive or s.is_negative)]
+        if len(syms) != 1:
+            continue
+        s = syms[0]
+        a = sp.diff(u, s)
+        if a.free_symbols or a == 0 or sp.diff(a, s) != 0:
+            continue
+        s0 = s - u / a
+        p = sp.Dummy("p", positive=True)
+        q = sp.Dummy("q", nonnegative=True)
+        sg = 1 if a > 0 else -1
+        return [{s: sp.expand(s0 + sg * p)}, {s: sp.expand(s0 - sg * q)}]
+    return None
 
 
 def _inline(term, graph, keep) -> sp.Expr:
@@ -129,8 +189,16 @@ def _is_renaming(d, graph) -> bool:
         all(f.is_number or graph.is_intermediate(f) for f in factors)
 
 
-def _nonpositive(e) -> tuple:
-    """(True, how) if e ≤ 0 in every sign case of its sign()/|·| arguments (steps 3-4)."""
+def _nonpositive(e, depth=0) -> tuple:
+    """(True, how) if e ≤ 0 in every sign case of its sign()/|·| arguments (steps 3-4), after
+    splitting each ramp max(0, u), min(0, u) with u affine in one symbol at u = 0."""
+    ramps = _ramp_cases(e) if depth < 6 else None
+    if ramps:
+        for sub in ramps:
+            ok, how = _nonpositive(e.xreplace(sub), depth + 1)
+            if not ok:
+                return False, how
+        return True, how + " (ramps max(0, u)/min(0, u) split at u = 0)" * (depth == 0)
     split = sorted({s for f in e.atoms(sp.sign, sp.Abs) for s in f.args[0].free_symbols},
                    key=sp.default_sort_key)
     if len(split) > _MAX_CASE_SYMBOLS:
@@ -215,10 +283,14 @@ def _signs(e, depth=0) -> frozenset:
         return out
     if isinstance(e, (sp.Abs,)):
         return frozenset((0, 1))
+    if isinstance(e, (sp.Min, sp.Max)):
+        return _minmax_signs(e, depth)
     if isinstance(e, sp.exp):
         return frozenset((1,))
     if e.is_Add:
         out = _sum_signs([_signs(t, depth) for t in e.args])
+        if out == _ALL:
+            out = _bound_minmax(e, depth)
         if out == _ALL and depth < 2:
             for form in (sp.factor(e), sp.expand(e)):
                 if form != e:
@@ -258,6 +330,47 @@ def _quadratic_form_signs(e) -> frozenset:
         if all(M.extract(list(idx), list(idx)).det() >= 0
                for r in range(1, n + 1) for idx in itertools.combinations(range(n), r)):
             return out
+    return _ALL
+
+
+def _minmax_signs(e, depth) -> frozenset:
+    """min(a, b, ...) ≤ each argument, ≥ 0 if all are; max the other way round."""
+    parts = [_signs(a, depth) for a in e.args]
+    lo, hi = (_NONPOS, frozenset((0, 1))) if isinstance(e, sp.Min) else \
+        (frozenset((0, 1)), _NONPOS)
+    if any(p <= lo for p in parts):
+        return lo
+    if all(p <= hi for p in parts):
+        return hi
+    return _ALL
+
+
+def _bound_minmax(e, depth) -> frozenset:
+    """A sum R + k·m with one min/max m and a factor k of known sign: k·min(S) ≤ k·s for
+    every s ∈ S when k > 0 (≥ when k < 0; max the other way round), so R + k·s ≤ 0 for
+    one s proves e ≤ 0 (≥ 0 likewise)."""
+    terms = sp.Add.make_args(e)
+    found = []
+    for i, t in enumerate(terms):
+        for f in sp.Mul.make_args(t):
+            if isinstance(f, (sp.Min, sp.Max)):
+                k = t / f
+                if not k.has(sp.Min, sp.Max):
+                    found.append((i, f, k))
+    if len(found) != 1:
+        return _ALL
+    i, m, k = found[0]
+    sk = _signs(k, depth + 1)
+    if sk not in (frozenset((1,)), frozenset((-1,))):
+        return _ALL
+    rest = sp.Add(*[t for j, t in enumerate(terms) if j != i])
+    # k·m ≤ k·s for all s (upper bound) when (min, k > 0) or (max, k < 0)
+    upper = isinstance(m, sp.Min) == (sk == frozenset((1,)))
+    want = _NONPOS if upper else frozenset((0, 1))
+    for a in m.args:
+        cand = sp.expand(rest + k * a)
+        if _signs(cand, depth + 1) <= want:
+            return want
     return _ALL
 
 

@@ -1,0 +1,378 @@
+"""Robust modifications of an adaptive update law θ̂' = Γτ (survey §6).
+
+Every adaptive method builds its unmodified law θ̂' = Γτ and its claim V' = −W with
+V = V_x + Σ_k (μ_k/2) θ̃_kᵀΓ_k⁻¹θ̃_k (θ̃ = θ − θ̂, μ_k > 0 a constant of the method).
+This module changes the law and the claim, the same way for every method.
+
+**σ-modification** θ̂' = Γ(τ − σ(θ̂ − θ0)) and **e1-modification** θ̂' = Γ(τ − ν|e|(θ̂ − θ0))
+(θ0 the nominal estimate, e the method's error). With a = θ − θ0 and b = θ̂ − θ0 the
+leakage ρ (σ or ν|e|) adds μρθ̃ᵀb to V', and completing the square gives the identity
+
+    μρ θ̃ᵀb = −(μρ/2)|θ̃|² + (μρ/2)|θ − θ0|² − (μρ/2)|θ̂ − θ0|².
+
+With σ constant and Γ diagonal: if W ≥ Σ_i a_i V_i (V_x = Σ V_i, a_i > 0) then
+V' ≤ −c0 V + d with c0 = min(a_i, σγ_j) and d = Σ_k (μ_kσ/2)|θ_k − θ0_k|²: every
+difference V' − (−c0V + d) is a sum of terms −(coefficient)·(square), each coefficient
+(a − min(..., a, ...)) ≥ 0. So V(t) ≤ max(V(0), d/c0): an ultimate bound, whatever θ̂'s
+drift would have been. With e1 the leakage vanishes with the error: V' ≤ 0 outside a
+level set the method states.
+
+**Projection** onto the box Ω = Π[lo_j, hi_j] of the unknowns' ``bounds`` (Γ diagonal, so
+that removing the outward component of one coordinate is a projection in the Γ⁻¹
+metric): with a boundary layer of width ε_j = (hi_j − lo_j)/10 outside the box,
+
+    θ̂_j' = γ_j(τ_j − s⁺_j max(τ_j, 0) − s⁻_j min(τ_j, 0)),
+    s⁺_j = max(0, (θ̂_j − hi_j)/ε_j),   s⁻_j = max(0, (lo_j − θ̂_j)/ε_j).
+
+The law is Lipschitz; at θ̂_j = hi_j + ε_j it is γ_j min(τ_j, 0) ≤ 0 (and ≥ 0 at lo_j − ε_j),
+so θ̂_j never leaves [lo_j − ε_j, hi_j + ε_j] (inside it s±_j ∈ [0, 1]). V' gains
+μΣ_j θ̃_j (s⁺_j max(τ_j, 0) + s⁻_j min(τ_j, 0)): s⁺_j > 0 only where θ̂_j > hi_j ≥ θ_j
+(θ̃_j < 0), s⁻_j > 0 only where θ̂_j < lo_j ≤ θ_j (θ̃_j > 0), so the term is ≤ 0 for θ ∈ Ω
+and V' ≤ −W still holds.
+
+References: P. Ioannou, J. Sun, *Robust Adaptive Control*, 1996, ch. 8; M. Krstić,
+I. Kanellakopoulos, P. Kokotović, *Nonlinear and Adaptive Control Design*, 1995, App. E.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import sympy as sp
+
+from .result import Assumption, Gain, Slack
+
+#: boundary layer of the smooth projection, as a fraction of each box's width
+PROJECTION_LAYER = sp.Rational(1, 10)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One estimate vector θ̂ of a method, with what its claim needs.
+
+    ``rate`` is the unmodified law θ̂' = Γτ as ``tau`` (a column); ``true`` the
+    values θ̂ converges to (expressions in the true parameters); ``mu`` the
+    constant of V ⊃ (μ/2)θ̃ᵀΓ⁻¹θ̃; ``bounds`` one (lo, hi) per component or None.
+    """
+
+    hat: tuple
+    true: tuple
+    nominal: tuple
+    Gamma: sp.Matrix
+    tau: sp.Matrix
+    mu: sp.Expr = sp.Integer(1)
+    bounds: Optional[tuple] = None
+    law: Optional[sp.Matrix] = None  # the unmodified Γτ as the method writes it (default Γ·τ)
+
+    @property
+    def error(self) -> sp.Matrix:
+        return sp.Matrix(self.true) - sp.Matrix(self.hat)
+
+    @property
+    def offset(self) -> sp.Matrix:
+        """θ̂ − θ0."""
+        return sp.Matrix(self.hat) - sp.Matrix(self.nominal)
+
+
+@dataclass(frozen=True)
+class Robust:
+    """The modification a design applies: the leakage ρ or the projection, and its gains."""
+
+    mode: str                       # "none" | "sigma" | "e1" | "projection"
+    rho: sp.Expr = sp.Integer(0)    # σ or ν|e| (0 for none and projection)
+    gains: tuple = ()               # the Gain records it adds (sigma or nu)
+    origin: object = field(default=None, compare=False, repr=False)
+    bounds: Optional[tuple] = None  # projection: (lo, hi) per unknown parameter
+
+    @property
+    def leaks(self) -> bool:
+        return self.mode in ("sigma", "e1")
+
+    @property
+    def active(self) -> bool:
+        return self.mode != "none"
+
+
+def robust(adaptation, error=None) -> Robust:
+    """The :class:`Robust` modification the ``adaptation`` option asks for.
+
+    ``adaptation`` has ``modification`` ("none", "sigma", "e1", "projection"),
+    ``sigma`` and ``nu`` (positive numbers, validated by the plant reader);
+    ``error`` is the method's error e (an expression, or a sequence for a vector
+    e; |e| is its Euclidean norm) — needed by e1.
+    """
+    mode = getattr(adaptation, "modification", "none") if adaptation is not None else "none"
+    if mode == "sigma":
+        g = Gain("sigma", sp.Symbol("sigma", positive=True), sp.nsimplify(adaptation.sigma))
+        return Robust(mode, g.symbol, (g,), adaptation)
+    if mode == "e1":
+        g = Gain("nu", sp.Symbol("nu", positive=True), sp.nsimplify(adaptation.nu))
+        if isinstance(error, (tuple, list)):
+            norm = sp.sqrt(sp.Add(*[e ** 2 for e in error])) if len(error) > 1 else sp.Abs(error[0])
+        else:
+            norm = sp.Abs(error)
+        return Robust(mode, g.symbol * norm, (g,), adaptation)
+    return Robust(mode, origin=adaptation)
+
+
+def leakage(rob: Robust, est: Estimate) -> sp.Matrix:
+    """ρ(θ̂ − θ0): what the σ/e1 law subtracts from τ (zeros otherwise)."""
+    if not rob.leaks:
+        return sp.zeros(len(est.hat), 1)
+    return rob.rho * est.offset
+
+
+def diagonal(Gamma: sp.Matrix) -> bool:
+    return all(Gamma[i, j] == 0 for i in range(Gamma.rows) for j in range(Gamma.cols) if i != j)
+
+
+def projection_boxes(est: Estimate):
+    """((lo − ε, hi + ε), ε) per component: the set θ̂ never leaves."""
+    out = []
+    for lo, hi in est.bounds:
+        eps = (hi - lo) * PROJECTION_LAYER
+        out.append(((lo - eps, hi + eps), eps))
+    return tuple(out)
+
+
+def update(G, rob: Robust, est: Estimate, name: str):
+    """The modified law θ̂' as a list of expressions (named intermediates of ``G``),
+    and the projection's (s⁺_j, s⁻_j) symbols (None without projection)."""
+    tau = est.tau
+    if rob.mode == "projection":
+        out, layers = [], []
+        for j, ((lo, hi), (_, eps)) in enumerate(zip(est.bounds, projection_boxes(est))):
+            th = est.hat[j]
+            up = G.define(f"{name}_up{j + 1}", sp.Max(0, (th - hi) / eps))
+            dn = G.define(f"{name}_dn{j + 1}", sp.Max(0, (lo - th) / eps))
+            t = tau[j]
+            out.append(est.Gamma[j, j] * (t - up * sp.Max(t, 0) - dn * sp.Min(t, 0)))
+            layers.append((up, dn))
+        return out, tuple(layers)
+    if not rob.leaks:
+        return list(est.law if est.law is not None else est.Gamma * tau), None
+    return list(est.Gamma * (tau - leakage(rob, est))), None
+
+
+def theta_error_bound(est: Estimate) -> sp.Expr:
+    """max (μ/2)θ̃ᵀΓ⁻¹θ̃ over θ ∈ Ω, θ̂ ∈ Ω_ε (Γ diagonal): |θ̃_j| ≤ hi_j − lo_j + ε_j."""
+    out = sp.Integer(0)
+    for j, ((lo, hi), (_, eps)) in enumerate(zip(est.bounds, projection_boxes(est))):
+        out += est.mu * (hi - lo + eps) ** 2 / (2 * est.Gamma[j, j])
+    return out
+
+
+def projection_slack(est: Estimate, layers) -> tuple:
+    """The terms μθ̃_j s⁺_j max(τ_j, 0) and μθ̃_j s⁻_j min(τ_j, 0) the projection adds to V'
+    (``layers``: the (s⁺_j, s⁻_j) that :func:`update` returned), each ≤ 0 given
+    lo_j ≤ θ_j ≤ hi_j: s⁺_j > 0 only where θ̂_j > hi_j ≥ θ_j, s⁻_j > 0 only where
+    θ̂_j < lo_j ≤ θ_j."""
+    out = []
+    err = est.error
+    for j, ((up, dn), (lo, hi)) in enumerate(zip(layers, est.bounds)):
+        t = est.tau[j]
+        theta = est.true[j]
+        box = Assumption(f"{theta} ∈ [{lo}, {hi}] (its bounds)",
+                         bound=(theta, (lo, hi)) if theta.is_Symbol else None)
+        out.append(Slack(est.mu * err[j] * up * sp.Max(t, 0),
+                         f"projection: s⁺ > 0 only where {est.hat[j]} > {hi} ≥ {theta}", (box,)))
+        out.append(Slack(est.mu * err[j] * dn * sp.Min(t, 0),
+                         f"projection: s⁻ > 0 only where {est.hat[j]} < {lo} ≤ {theta}", (box,)))
+    return tuple(out)
+
+
+def leak_terms(rob: Robust, est: Estimate):
+    """(decay, d, slack) of the leakage identity for one estimate:
+    μρθ̃ᵀ(θ̂ − θ0) = −decay + d + slack with decay = (μρ/2)|θ̃|², d = (μρ/2)|θ − θ0|²,
+    slack = −(μρ/2)|θ̂ − θ0|² (≤ 0)."""
+    k = est.mu * rob.rho / 2
+    err = est.error
+    a = sp.Matrix(est.true) - sp.Matrix(est.nominal)
+    b = est.offset
+    decay = k * sp.Add(*[e ** 2 for e in err])
+    d = k * sp.Add(*[e ** 2 for e in a])
+    slack = (-k * sp.Add(*[e ** 2 for e in b]),
+             f"−({est.mu * rob.rho}/2)|θ̂ − θ0|² ≤ 0 (completing the square in the leakage)")
+    return decay, d, slack
+
+
+@dataclass(frozen=True)
+class LeakClaim:
+    """The claim of a leakage-modified design: ``V_dot`` (the bound) and its slack terms."""
+
+    V_dot: sp.Expr
+    slack: tuple
+    c0: Optional[sp.Expr]
+    d: sp.Expr
+    text: str
+
+
+def leak_claim(rob: Robust, estimates, V, rates, *, d_extra=sp.Integer(0)):
+    """The claim of a σ/e1 design.
+
+    ``rates`` lists (w_i, v_i, q_i): the unmodified V' = −W with W = Σ w_i q_i and
+    V_x = Σ v_i q_i, each q_i ≥ 0 (a square) and w_i, v_i > 0 constants (e.g.
+    w_i = c_i, v_i = 1/2, q_i = z_i²), so a_i = w_i/v_i; or (a_i, W_i, V_i, reason): a
+    quadratic form W_i with W_i − a_i V_i ≥ 0 for the stated (checked) reason and V_i ≥ 0
+    (e.g. MRAC's eᵀQ̂e ≥ a·eᵀPe by exact LDLᵀ of Q̂ − aP). ``d_extra`` adds a constant
+    (disturbance) term that the caller's own slack accounts for.
+    For σ with diagonal Γ: V' ≤ −c0 V + d (c0 = min(a_i, σγ_j)); otherwise
+    V' ≤ −W − Σ(μρ/2)|θ̃|² + d.
+    """
+    decay, d, slack = sp.Integer(0), sp.sympify(d_extra), []
+    for est in estimates:
+        de, dd, sl = leak_terms(rob, est)
+        decay += de
+        d += dd
+        slack.append(sl)
+    W = sp.Add(*[r[0] * r[2] if len(r) == 3 else r[1] for r in rates])
+    if rob.mode == "sigma" and all(diagonal(e.Gamma) for e in estimates):
+        sig = rob.rho
+        c0 = sp.Min(*([r[0] / r[1] if len(r) == 3 else r[0] for r in rates] +
+                      [sig * e.Gamma[j, j] for e in estimates for j in range(len(e.hat))]))
+        slack.extend(_comparison_slack(rates, c0))
+        for e in estimates:
+            err = e.error
+            for j in range(len(e.hat)):
+                gj = e.Gamma[j, j]
+                slack.append((-(e.mu / 2) * (sig - c0 / gj) * err[j] ** 2,
+                              f"σ − c0/{gj} ≥ 0 since c0 = min(...) ≤ σ·{gj}"))
+        V_dot = -c0 * V + d
+        text = (f"V' ≤ −c0·V + d, c0 = {c0}, d = {d}: V ≤ max(V(0), d/c0) "
+                f"(ultimate bound; σ-modification)")
+        return LeakClaim(V_dot, tuple(slack), c0, d, text)
+    V_dot = -W - decay + d
+    what = "σ" if rob.mode == "sigma" else "e1"
+    text = (f"V' ≤ −W − ({what} leakage/2)|θ̃|² + d, d = {d} ({what}-modification: "
+            f"V' ≤ 0 outside a bounded set of (z, θ̃))")
+    return LeakClaim(V_dot, tuple(slack), None, d, text)
+
+
+def check_projection(plant, rob: Robust, Gamma: sp.Matrix, key="design.adaptation"):
+    """Projection needs every unknown's ``bounds`` and a diagonal Γ (the box projection is a
+    projection in the Γ⁻¹ metric only then). Returns the bounds, one per unknown."""
+    from ..plant.model import design_error
+    missing = [p.name for p in plant.unknown_parameters if p.bounds is None]
+    if missing:
+        raise design_error(plant, key, "projection needs bounds: [lo, hi] for every unknown "
+                                       "parameter; missing for " + ", ".join(missing))
+    if not diagonal(Gamma):
+        raise design_error(plant, "design.gains.gamma",
+                           "projection onto the box of the bounds needs a diagonal gamma (a box "
+                           "projection is not a projection in the metric of a full Γ⁻¹)")
+    return tuple(p.bounds for p in plant.unknown_parameters)
+
+
+def _comparison_slack(rates, c0) -> list:
+    """−(W_i − c0 V_i) ≤ 0 for each entry of ``rates`` (see :func:`leak_claim`)."""
+    out = []
+    for r in rates:
+        if len(r) == 3:
+            w, v, q = r
+            out.append((-(w - c0 * v) * q,
+                        f"{w} − c0·{v} ≥ 0 since c0 = min(...) ≤ {w / v}; {q} ≥ 0"))
+        else:
+            a, Wf, Vf, why = r
+            out.append((-(Wf - a * Vf), why))
+            out.append((-(a - c0) * Vf, f"c0 = min(...) ≤ {a} and {Vf} ≥ 0"))
+    return out
+
+
+def decay_claim(rates, V, d) -> LeakClaim:
+    """V' = −Σ w_i q_i + d ≤ −c0 V + d for V = Σ v_i q_i, c0 = min(w_i/v_i) (see
+    :func:`leak_claim` for ``rates``)."""
+    c0 = sp.Min(*[r[0] / r[1] if len(r) == 3 else r[0] for r in rates])
+    slack = tuple(_comparison_slack(rates, c0))
+    return LeakClaim(-c0 * V + d, slack, c0, d,
+                     f"V' ≤ −c0·V + d, c0 = {c0}, d = {d}: V ≤ max(V(0), d/c0) (ultimate bound)")
+
+
+def sum_of_squares(vec, M: sp.Matrix) -> sp.Expr:
+    """vᵀMv as Σ_k d_k (l_kᵀv)² from the exact LDLᵀ of a rational M ≻ 0 (d_k > 0): the same
+    polynomial, written so that a sign argument sees a sum of nonnegative terms."""
+    L, D = M.LDLdecomposition()
+    v = sp.Matrix(list(vec))
+    return sp.Add(*[D[k, k] * ((L[:, k].T * v)[0]) ** 2 for k in range(M.rows)])
+
+
+def form_ratio(Wm: sp.Matrix, Vm: sp.Matrix):
+    """A rational a > 0 with Wm − a·Vm ⪰ 0, proven by exact LDLᵀ (Wm, Vm ≻ 0 exact), a within
+    10⁻⁶ of the smallest generalised eigenvalue λ_min(Vm⁻¹Wm); None if not found."""
+    import numpy as np
+    from scipy.linalg import eigh
+
+    from .lyap import is_positive_semidefinite, to_numpy
+    lam = float(np.min(eigh(to_numpy(Wm), to_numpy(Vm), eigvals_only=True)))
+    if not lam > 0:
+        return None
+    for shrink in (sp.Rational(999999, 1000000), sp.Rational(99, 100), sp.Rational(1, 2)):
+        a = sp.nsimplify(lam, rational=True, tolerance=lam * 1e-9) * shrink
+        a = sp.Rational(a).limit_denominator(10 ** 12)
+        if a > 0 and is_positive_semidefinite(Wm - a * Vm):
+            return a
+    return None
+
+
+def modified_claim(rob: Robust, estimates, layers, V_dot, text, *, rates=None, V=None):
+    """(V_dot, slack, text, c0, d) of a design whose unmodified claim is V' = V_dot (= −W),
+    described by ``text``.
+
+    Projection keeps V_dot and adds its slack; σ with ``rates`` (a decomposition of W, see
+    :func:`leak_claim`) gives V' ≤ −c0V + d; otherwise V' ≤ V_dot − Σ(μρ/2)|θ̃|² + d."""
+    if rob.mode == "projection":
+        slack = tuple(x for e, lay in zip(estimates, layers) for x in projection_slack(e, lay))
+        return V_dot, slack, "V' ≤ −W, θ̂ in the box of the bounds widened by ε (projection; " \
+            f"unmodified: {text})", None, sp.Integer(0)
+    if rates is not None and rob.mode == "sigma":
+        lc = leak_claim(rob, estimates, V, rates)
+        return lc.V_dot, lc.slack, lc.text, lc.c0, lc.d
+    decay, d, slack = sp.Integer(0), sp.Integer(0), []
+    for est in estimates:
+        de, dd, sl = leak_terms(rob, est)
+        decay += de
+        d += dd
+        slack.append(sl)
+    what = "σ" if rob.mode == "sigma" else "e1"
+    return V_dot - decay + d, tuple(slack), \
+        f"V' ≤ −W − ({what} leakage/2)|θ̃|² + d, d = {d} (unmodified: {text})", None, d
+
+
+def interval_bounds(plant, exprs):
+    """(lo, hi) of each expression over the box of the unknowns' bounds (interval arithmetic,
+    an over-approximation), or None if an unknown has no bounds or an interval is unbounded."""
+    if any(p.bounds is None for p in plant.unknown_parameters):
+        return None
+    box = {p.symbol: sp.AccumBounds(*p.bounds) for p in plant.unknown_parameters}
+    out = []
+    for e in exprs:
+        v = sp.sympify(e).xreplace(box)
+        v = sp.simplify(v) if not isinstance(v, (sp.AccumBounds, sp.Number)) else v
+        if isinstance(v, sp.AccumBounds):
+            lo, hi = v.min, v.max
+        elif v.is_number:
+            lo = hi = v
+        else:
+            return None
+        if not (lo.is_finite and hi.is_finite):
+            return None
+        if lo == hi:
+            lo, hi = lo - sp.Rational(1, 2), hi + sp.Rational(1, 2)
+        out.append((sp.nsimplify(lo), sp.nsimplify(hi)))
+    return tuple(out)
+
+
+def e1_level(rob: Robust, estimates, lo_W, hi_V):
+    """V̄ with V' ≤ 0 whenever V > V̄ for the e1 law ρ = ν|e|, given W ≥ lo_W|e|² and
+    V_x ≤ hi_V|e|² (rational bounds, proven by the caller).
+
+    V' ≤ −lo_W|e|² − |e|Σ_k (μ_kν/2)(|θ̃_k|² − D_k²), D_k = |θ_k − θ0_k|. V' > 0 needs
+    Σμ_k|θ̃_k|² < Σμ_kD_k² and |e| < r = Σ_k(μ_kν/2)D_k²/lo_W, so
+    V < hi_V r² + Σ_k μ_kD_k²/(2 γ_min) (Γ_k diagonal). None for a full Γ."""
+    if not all(diagonal(e.Gamma) for e in estimates):
+        return None
+    nu = rob.gains[0].symbol
+    mD = sp.Add(*[e.mu * sp.Add(*[(t - t0) ** 2 for t, t0 in zip(e.true, e.nominal)])
+                  for e in estimates])
+    gmin = sp.Min(*[e.Gamma[j, j] for e in estimates for j in range(len(e.hat))])
+    r = nu * mD / (2 * lo_W)
+    return hi_V * r ** 2 + mD / (2 * gmin)

@@ -1,0 +1,168 @@
+"""Robust adaptation and nonlinear damping in closed loop (THEORY §10–11).
+
+The drift example x1' = θx1 + u + δ with δ = 0.5: the pure gradient law lets θ̂ grow
+without bound; σ and e1 keep V inside the proven ultimate bound; projection keeps θ̂ in
+its box at every integrator step, with the generated NumPy module and the compiled C.
+A chain with a disturbance on x1' stays inside the damping design's proven bound.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from lyapgen.codegen import generate, load_module
+from lyapgen.design import design
+from lyapgen.plant import plant_from_text
+from lyapgen.sim.core import ultimate_bound_value
+
+DRIFT = """name: drift_{tag}
+states: [x1]
+inputs: [u]
+parameters:
+  theta: {{unknown: true, nominal: 0.0, bounds: [-2, 3]}}
+dynamics:
+  x1: theta*x1 + u
+design:
+  method: tuning_functions
+  gains: {{c: 1, gamma: 2}}
+{adapt}
+simulation:
+  parameters: {{theta: 1.0}}
+  x0: [1.0]
+  t_final: 400
+  disturbance: 0.5
+"""
+
+ADAPT = {"none": "", "sigma": "  adaptation: {modification: sigma, sigma: 0.1}",
+         "e1": "  adaptation: {modification: e1, nu: 0.2}",
+         "projection": "  adaptation: {modification: projection}"}
+THETA, DELTA = 1.0, 0.5
+
+
+def _drift(tag):
+    return design(plant_from_text(DRIFT.format(tag=tag, adapt=ADAPT[tag]), f"drift_{tag}.yaml"))
+
+
+def _controller(d, tmp_path, kind):
+    generate(d, tmp_path)
+    if kind == "numpy":
+        return load_module(tmp_path / f"{d.plant.name}.py")
+    from lyapgen.codegen.cbuild import load_c
+    return load_c(tmp_path / f"{d.plant.name}.c")
+
+
+def _rk4(ctl, T, h=0.01, each=None):
+    """Fixed-step RK4 of x1' = θx1 + u + δ, θ̂' = xi_dot; ``each(t, x, xi)`` after every step."""
+    r = np.zeros(0)
+
+    def f(y):
+        x, xi = y[:1], y[1:]
+        u = np.asarray(ctl.control(x, xi, r)).reshape(-1)[0]
+        return np.concatenate([[THETA * x[0] + u + DELTA],
+                               np.asarray(ctl.xi_dot(x, xi, r)).reshape(-1)])
+    y = np.array([1.0, 0.0])
+    out = []
+    for k in range(int(round(T / h))):
+        k1 = f(y)
+        k2 = f(y + h / 2 * k1)
+        k3 = f(y + h / 2 * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t = (k + 1) * h
+        if each is not None:
+            each(t, y[:1], y[1:])
+        out.append((t, y.copy()))
+    return out
+
+
+def test_unmodified_estimate_drifts(tmp_path):
+    d = _drift("none")
+    mod = _controller(d, tmp_path, "numpy")
+    traj = _rk4(mod, 400, h=0.02)
+    th = {round(t): y[1] for t, y in traj if abs(t - round(t)) < 1e-9 and round(t) in (50, 400)}
+    assert th[400] > th[50] + 1.0, th          # still growing (the issue: 5.4 at 100, 11.5 at 1000)
+    assert th[400] > 8.0
+
+
+@pytest.mark.parametrize("tag", ["sigma", "e1"])
+def test_leakage_stays_within_the_proven_bound(tag, tmp_path):
+    d = _drift(tag)
+    bound = ultimate_bound_value(d, 400.0)
+    assert bound is not None and np.isfinite(bound)
+    mod = _controller(d, tmp_path, "numpy")
+    theta = np.array([THETA])
+    V0 = float(mod.lyapunov(np.array([1.0]), np.array([0.0]), np.zeros(0), theta))
+    worst = []
+
+    def each(t, x, xi):
+        worst.append(float(mod.lyapunov(x, xi, np.zeros(0), theta)))
+    traj = _rk4(mod, 400, h=0.02, each=each)
+    assert max(worst) <= max(V0, bound) * (1 + 1e-9)
+    # θ̂ bounded by the bound itself: (θ − θ̂)²/(2γ) ≤ V
+    th_final = traj[-1][1][1]
+    assert abs(THETA - th_final) <= np.sqrt(2 * 2 * max(V0, bound)) + 1e-9
+    assert abs(traj[-1][1][1] - traj[len(traj) // 2][1][1]) < 0.05      # no drift
+
+
+@pytest.mark.parametrize("kind", ["numpy", "c"])
+def test_projection_never_leaves_the_box(kind, tmp_path):
+    d = _drift("projection")
+    ctl = _controller(d, tmp_path, kind)
+    lo, hi = -2.5, 3.5                   # bounds [-2, 3] widened by the boundary layer 0.5
+    seen = []
+
+    def each(t, x, xi):
+        assert lo <= xi[0] <= hi, (t, xi[0])
+        seen.append(xi[0])
+    _rk4(ctl, 50, h=0.01, each=each)
+    assert max(seen) > 3.4               # the disturbance does push θ̂ to the edge of the box
+
+
+CHAIN = """name: damped{tag}
+states: [x1, x2, x3]
+inputs: [u]
+parameters:
+  a: 0.5
+dynamics:
+  x1: x2 + a*x1**2
+  x2: x3
+  x3: u
+design:
+  method: backstepping
+  gains: {{c: 1}}
+{damp}
+"""
+
+
+def _chain_run(damp, tmp_path, T=30.0):
+    d = design(plant_from_text(CHAIN.format(tag=int(bool(damp)), damp=damp), "damped.yaml"))
+    mod = _controller(d, tmp_path, "numpy")
+    from scipy.integrate import solve_ivp
+    rhs = [sp.sympify(e).xreplace({s: 0 for s in d.uncertain}) for e in d.plant_rhs]
+    f = sp.lambdify(list(d.states) + list(d.inputs), rhs, "numpy")
+    delta = 0.4                                            # δ on x1' (unmatched)
+
+    def dyn(t, y):
+        u = float(np.asarray(mod.control(y, np.zeros(0), np.zeros(0))).reshape(-1)[0])
+        dy = np.array(f(*y, u), dtype=float)
+        dy[0] += delta * np.sin(t)
+        return dy
+    ts = np.linspace(0, T, 3001)
+    sol = solve_ivp(dyn, (0, T), [0.5, 0.0, 0.0], t_eval=ts, rtol=1e-9, atol=1e-11)
+    V = np.array([float(mod.lyapunov(sol.y[:, k], np.zeros(0), np.zeros(0), np.zeros(0)))
+                  for k in range(ts.size)])
+    return d, sol, V, delta
+
+
+def test_damping_keeps_the_chain_in_the_proven_bound(tmp_path):
+    d, sol, V, delta = _chain_run("  damping: 1", tmp_path)
+    b = sp.sympify(d.ultimate_bound).xreplace(d.gain_defaults)
+    b = float(b.xreplace({s: (delta if s.name == "delta_x1" else 0) for s in d.uncertain}))
+    assert np.all(V <= max(V[0], b) * (1 + 1e-6))
+    late = sol.t > 15
+    assert np.max(V[late]) <= b
+    err_damped = np.max(np.abs(sol.y[0][late]))
+    _, sol0, _, _ = _chain_run("", tmp_path / "plain")
+    err_plain = np.max(np.abs(sol0.y[0][sol0.t > 15]))
+    assert err_damped < err_plain, (err_damped, err_plain)

@@ -1,0 +1,198 @@
+"""Robust adaptation, nonlinear damping and the eq. 150–158 design: every claim proven exactly,
+a sign-flipped modification fails its proof, refusals name the reason (THEORY §10–12)."""
+from dataclasses import replace
+
+import pytest
+import sympy as sp
+
+from lyapgen.design import design
+from lyapgen.errors import DesignError
+from lyapgen.plant import plant_from_text
+from lyapgen.verify import symbolic_identity, verify
+from tests.helpers import chain_plant
+
+SIGMA = "  adaptation: {modification: sigma, sigma: 0.1}\n"
+E1 = "  adaptation: {modification: e1, nu: 0.2}\n"
+PROJ = "  adaptation: {modification: projection}\n"
+
+
+def _chain(n, method, extra, bounds=False):
+    if not bounds:
+        return chain_plant(n, method, True, extra=extra)
+    dyn = "\n".join(f"  x{i + 1}: {'x%d' % (i + 2) if i < n - 1 else 'u'} + theta*x{i + 1}**2"
+                    for i in range(n))
+    text = f"""name: chainb
+states: [{', '.join(f'x{i + 1}' for i in range(n))}]
+inputs: [u]
+parameters:
+  theta: {{unknown: true, nominal: 0.1, bounds: [-1, 2]}}
+dynamics:
+{dyn}
+output: x1
+design:
+  method: {method}
+{extra}"""
+    return plant_from_text(text, "chainb.yaml")
+
+
+def _proven(d):
+    report = verify(d, points=2)
+    assert report.ok, report.lines()
+    assert symbolic_identity(d).passed
+    return report
+
+
+@pytest.mark.parametrize("method", ["tuning_functions", "adaptive_backstepping"])
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_sigma_ultimate_bound_proven(method, n):
+    d = design(_chain(n, method, SIGMA))
+    report = _proven(d)
+    assert all(c.passed for c in report.checks), report.lines()      # nothing merely assumed
+    assert "c0 = Min(" in d.claim.text and d.ultimate_bound is not None
+    assert d.claim.relation == "<="
+    gains = [g.name for g in d.gains]
+    assert "sigma" in gains
+
+
+@pytest.mark.parametrize("method", ["backstepping", "tuning_functions", "adaptive_backstepping"])
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_damping_claim_proven(method, n):
+    d = design(_chain(n, method, "  damping: 0.5\n"))
+    _proven(d)
+    assert len(d.uncertain) == n
+    assert [f"kappa{i + 1}" for i in range(n)] == [g.name for g in d.gains if g.name[0] == "k"]
+    if method == "backstepping":
+        assert d.ultimate_bound is not None           # V' ≤ −c0 V + Σ|δ|²/(4κ_i)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_sigma_with_damping_proven(n):
+    d = design(_chain(n, "tuning_functions", SIGMA + "  damping: 1\n"))
+    _proven(d)
+    assert d.ultimate_bound.has(sp.Symbol("delta_x1", real=True))
+
+
+@pytest.mark.parametrize("method", ["tuning_functions", "adaptive_backstepping"])
+@pytest.mark.parametrize("n", [1, 2])
+def test_e1_proven(method, n):
+    d = design(_chain(n, method, E1))
+    _proven(d)
+    assert d.ultimate_bound is not None
+
+
+@pytest.mark.parametrize("method,n", [("tuning_functions", 1), ("adaptive_backstepping", 1),
+                                      ("adaptive_backstepping", 2)])
+def test_projection_proven_given_the_bounds(method, n):
+    d = design(_chain(n, method, PROJ, bounds=True))
+    report = _proven(d)
+    assumed = [c for c in report.checks if c.status.name == "ASSUMED"]
+    assert any("theta ∈ [-1, 2]" in c.detail for c in assumed)
+    slack = [c for c in report.checks if c.name.startswith("slack")]
+    assert slack and not any(c.failed for c in slack)
+
+
+@pytest.mark.parametrize("mod,limit", [(E1, 2), (PROJ, 1)])
+def test_nonsmooth_laws_refused_beyond_their_order(mod, limit):
+    with pytest.raises(DesignError, match="up to order"):
+        design(_chain(limit + 1, "tuning_functions", mod, bounds=True))
+
+
+def test_projection_needs_bounds():
+    with pytest.raises(DesignError, match="bounds"):
+        design(chain_plant(1, "tuning_functions", True, extra=PROJ))
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_sign_flipped_sigma_fails(n):
+    d = design(_chain(n, "tuning_functions", SIGMA))
+    sig = sp.Symbol("sigma", positive=True)
+    bad = replace(d, xi_dot=tuple(e.xreplace({sig: -sig}) for e in d.xi_dot))
+    assert not verify(bad, points=2).ok
+
+
+def test_sign_flipped_projection_fails():
+    d = design(_chain(1, "tuning_functions", PROJ, bounds=True))
+    flipped = tuple(e.replace(sp.Max, lambda *a: sp.Min(*a)) for e in d.xi_dot)
+    assert not verify(replace(d, xi_dot=flipped), points=2).ok
+
+
+def test_sign_flipped_damping_fails():
+    d = design(_chain(2, "backstepping", "  damping: 0.5\n"))
+    G = d.graph
+    k2 = sp.Symbol("kappa2", positive=True)
+    alpha2 = d.quantities["alpha"][1]
+    G.redefine(alpha2, G.definition(alpha2).xreplace({k2: -k2}))
+    assert not symbolic_identity(d).passed
+
+
+SURVEY = """name: survey150
+states: [x1, x2]
+inputs: [u]
+parameters:
+  theta: {{unknown: true, nominal: 0.5, sign: positive}}
+dynamics:
+  x1: theta*x2 - theta*x1
+  x2: {x2}
+design:
+  method: structured_adaptive
+  gains: {{c: {c}, gamma: 2}}
+  weights: [{kappa}]
+"""
+
+
+@pytest.mark.parametrize("c,kappa", [("0.5", "2"), ("0.25", "1")])
+def test_eq150_closed_form(c, kappa):
+    d = design(plant_from_text(SURVEY.format(x2="-x1*u", c=c, kappa=kappa), "s.yaml"))
+    _proven(d)
+    G = d.graph
+    (th_hat,), (x1, x2), (th,) = d.controller_states, d.states, d.parameters
+    c_, k_, g_ = (g.symbol for g in d.gains)
+    k = k_ + c_ - c_ ** 2
+    u, law = G.inline([d.control[0], d.xi_dot[0]])
+    assert sp.simplify(u - k * th_hat) == 0                               # u = (κ + c − c²)θ̂
+    assert sp.simplify(law - g_ * k * (x2 - c_ * x1) * x1) == 0           # θ̂' = γ k z2 x1
+    V_dot = G.inline([d.claim.V_dot])[0]
+    assert sp.expand(V_dot + k_ * (1 - c_) * th * x1 ** 2 + c_ * th * (x2 - c_ * x1) ** 2) == 0
+    # no division by the vanishing gain: finite at x1 = 0
+    assert not any(sp.denom(sp.together(e)).has(x1) for e in (u, law))
+
+
+def test_eq150_general_gain_with_drift():
+    d = design(plant_from_text(SURVEY.format(x2="x1*x2 - x1*(1 + x2**2)*u", c="0.5", kappa="1"),
+                               "s.yaml"))
+    _proven(d)
+
+
+def test_eq150_no_design_refused_naming_the_term():
+    with pytest.raises(DesignError, match=r"not a multiple of the input gain -x1\*\*2"):
+        design(plant_from_text(SURVEY.format(x2="-x1**2*u", c="0.5", kappa="1"), "s.yaml"))
+
+
+def test_eq150_needs_positive_sign():
+    text = SURVEY.format(x2="-x1*u", c="0.5", kappa="1").replace(", sign: positive", "")
+    with pytest.raises(DesignError, match="sign: positive"):
+        design(plant_from_text(text, "s.yaml"))
+
+
+def test_eq150_gain_outside_range_refused():
+    with pytest.raises(DesignError, match="0 < c < λ"):
+        design(plant_from_text(SURVEY.format(x2="-x1*u", c="1.5", kappa="1"), "s.yaml"))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_weighted_backstepping_proven(n):
+    w = ", ".join(str(k + 2) for k in range(n - 1))
+    extra = f"  weights: [{w}]\n  damping: 0.5\n" if n > 1 else "  damping: 0.5\n"
+    d = design(_chain(n, "backstepping", extra))
+    _proven(d)
+    assert [g.name for g in d.gains if g.name.startswith("weight")] == \
+        [f"weight{k + 2}" for k in range(n - 1)]
+
+
+def test_flipped_weight_fails():
+    d = design(_chain(3, "backstepping", "  weights: [2, 3]\n"))
+    G = d.graph
+    w3 = next(g.symbol for g in d.gains if g.name == "weight3")
+    alpha3 = d.quantities["alpha"][2]
+    G.redefine(alpha3, G.definition(alpha3).xreplace({w3: 1 / w3}))
+    assert not symbolic_identity(d).passed
