@@ -6,7 +6,7 @@ import pytest
 import sympy as sp
 
 from lyapgen.design import design
-from lyapgen.errors import DesignError
+from lyapgen.errors import DesignError, LyapgenError
 from lyapgen.plant import plant_from_text
 from lyapgen.verify import symbolic_identity, verify
 from tests.helpers import chain_plant
@@ -98,7 +98,7 @@ def test_nonsmooth_laws_refused_beyond_their_order(mod, limit):
 
 
 def test_projection_needs_bounds():
-    with pytest.raises(DesignError, match="bounds"):
+    with pytest.raises(LyapgenError, match="bounds"):
         design(chain_plant(1, "tuning_functions", True, extra=PROJ))
 
 

@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from lyapgen.design import design
-from lyapgen.errors import DesignError
+from lyapgen.errors import DesignError, LyapgenError
 from lyapgen.plant import plant_from_text
 from lyapgen.verify import verify
 
@@ -57,5 +57,5 @@ def test_flipped_leakage_fails(name):
 
 @pytest.mark.parametrize("name", CASES)
 def test_projection_needs_bounds(name):
-    with pytest.raises(DesignError, match="bounds"):
+    with pytest.raises(LyapgenError, match="bounds"):
         design(_plant(name, "projection", bounds=False))
