@@ -29,7 +29,7 @@ from . import adaptation as ad
 from .gains import matrix_gain
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
-from .lyap import eig_bounds, exact_matrix, is_positive_definite, quadratic_form
+from .lyap import eig_bounds, exact_matrix, is_positive_definite
 from .result import Assumption, Claim, Design, Slack
 from .structure_matched import Matched, first_violation, matched, sample_points
 

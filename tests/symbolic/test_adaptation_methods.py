@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from lyapgen.design import design
-from lyapgen.errors import DesignError, LyapgenError
+from lyapgen.errors import LyapgenError
 from lyapgen.plant import plant_from_text
 from lyapgen.verify import verify
 
