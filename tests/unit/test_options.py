@@ -228,14 +228,7 @@ def test_new_keys_only_where_the_method_takes_them(tmp_path):
 
 
 @pytest.mark.parametrize("text, path, fragment", [
-    (sf("  adaptation: {modification: sigma, sigma: 0.1}\n"), "design.adaptation",
-     "modification 'sigma' is not available for method tuning_functions in this version"),
-    (sf("  damping: 1\n"), "design.damping", "nonlinear damping is not available"),
     (sf("  weights: [2]\n"), "design.weights", "weights (eq. 149) is not available"),
-    (fill(MRAC, "  adaptation: {modification: e1, nu: 1}\n"), "design.adaptation",
-     "modification 'e1' is not available for method mrac"),
-    (fill(REDESIGN, "  adaptation: {modification: sigma, sigma: 1}\n"), "design.adaptation",
-     "modification 'sigma' is not available for method lyapunov_redesign"),
     (fill(MRAC, "  cancellation: selective\n"), "design.cancellation",
      "cancellation 'selective' is not available for method mrac"),
 ])
@@ -246,6 +239,17 @@ def test_non_default_values_refused_until_implemented(text, path, fragment):
     prob = info.value.problems[0]
     assert prob.path == path and fragment in prob.message and prob.line is not None
     assert prob.line == p.line(path)
+
+
+@pytest.mark.parametrize("text, gain", [
+    (sf("  adaptation: {modification: sigma, sigma: 0.1}\n"), "sigma"),
+    (sf("  damping: 1\n"), "kappa2"),
+    (fill(MRAC, "  adaptation: {modification: e1, nu: 1}\n"), "nu"),
+    (fill(REDESIGN, "  adaptation: {modification: sigma, sigma: 1}\n"), "sigma"),
+])
+def test_implemented_values_of_new_keys_are_designed(text, gain):
+    d = design(load(text))
+    assert gain in [g.name for g in d.gains]
 
 
 def test_default_values_of_new_keys_are_accepted():
