@@ -6,7 +6,8 @@
  */
 /* damping_chain3: backstepping controller. Claim (proven by lyapgen verify): V' ≤ −c0·V + d, c0 = Min(2*c1, 2*c2, 2*c3), d = (delta_x1**2 + delta_x2**2 + delta_x3**2)/(4*kappa3) + (delta_x1**2 + delta_x2**2 + delta_x3**2)/(4*kappa2) + (delta_x1**2 + delta_x2**2 + delta_x3**2)/(4*kappa1): V ≤ max(V(0), d/c0) (ultimate bound) (nonlinear damping)
  * Total ops: 77 (control 49, xi_dot 0, lyapunov 28)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,24 +15,21 @@
 #include "damping_chain3.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double damping_chain3_default_gains[6] = { 1.0, 1.0, 1.0, 0.2, 0.2, 0.2 };
+static const double damping_chain3_default_gains[6] = DAMPING_CHAIN3_DEFAULT_GAINS;
 
-void damping_chain3_control(const double *lg_x, const double *lg_xi, const double *lg_r,
-                            const double *lg_gains, double *lg_u)
+/* The control law for one row, inputs by value: damping_chain3_control and the batch's loop use it. */
+LG_ROW void damping_chain3_control_row(double x1, double x2, double x3, double c1, double c2,
+                                       double c3, double kappa1, double kappa2, double kappa3,
+                                       double *lg_o0)
 {
-    const double *lg_g = lg_gains ? lg_gains : damping_chain3_default_gains;
-    (void)lg_xi;
-    (void)lg_r;
-    const double x1 = lg_x[0];
-    const double x2 = lg_x[1];
-    const double x3 = lg_x[2];
-    const double c1 = lg_g[0];
-    const double c2 = lg_g[1];
-    const double c3 = lg_g[2];
-    const double kappa1 = lg_g[3];
-    const double kappa2 = lg_g[4];
-    const double kappa3 = lg_g[5];
     const double f1_ = x1*x1/2.0;
     const double alpha1_ = -f1_ - x1*c1 - x1*kappa1;
     const double z2_ = x2 - alpha1_;
@@ -48,7 +46,25 @@ void damping_chain3_control(const double *lg_x, const double *lg_xi, const doubl
     const double dalpha2_dx2_ = -cse2_ - cse3_;
     const double psi3_sq_ = 1.0 + dalpha2_dx1_*dalpha2_dx1_ + dalpha2_dx2_*dalpha2_dx2_;
     const double alpha3_ = -z2_ + cse0_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3;
-    lg_u[0] = alpha3_;
+    *lg_o0 = alpha3_;
+}
+
+void damping_chain3_control(const double *lg_x, const double *lg_xi, const double *lg_r,
+                            const double *lg_gains, double *lg_u)
+{
+    const double *lg_g = lg_gains ? lg_gains : damping_chain3_default_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double kappa1 = lg_g[3];
+    const double kappa2 = lg_g[4];
+    const double kappa3 = lg_g[5];
+    damping_chain3_control_row(x1, x2, x3, c1, c2, c3, kappa1, kappa2, kappa3, &lg_u[0]);
 }
 
 void damping_chain3_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -110,26 +126,8 @@ void damping_chain3_control_batch(size_t lg_count, const double *lg_x, const dou
             lg_in[2][lg_k] = lg_x[(lg_i + lg_k) * 3 + 2];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double x2 = lg_in[1][lg_k];
-            const double x3 = lg_in[2][lg_k];
-            const double f1_ = x1*x1/2.0;
-            const double alpha1_ = -f1_ - x1*c1 - x1*kappa1;
-            const double z2_ = x2 - alpha1_;
-            const double dalpha1_dx1_ = -x1 - c1 - kappa1;
-            const double psi2_sq_ = 1.0 + dalpha1_dx1_*dalpha1_dx1_;
-            const double cse0_ = f1_ + x2;
-            const double cse1_ = psi2_sq_*kappa2;
-            const double alpha2_ = -x1 + cse0_*dalpha1_dx1_ - cse1_*z2_ - z2_*c2;
-            const double z3_ = x3 - alpha2_;
-            const double dpsi2_sq_dx1_ = -2.0*dalpha1_dx1_;
-            const double cse2_ = -dalpha1_dx1_;
-            const double cse3_ = cse1_ + c2;
-            const double dalpha2_dx1_ = -1.0 - cse0_ + dalpha1_dx1_*x1 - cse2_*cse3_ - dpsi2_sq_dx1_*z2_*kappa2;
-            const double dalpha2_dx2_ = -cse2_ - cse3_;
-            const double psi3_sq_ = 1.0 + dalpha2_dx1_*dalpha2_dx1_ + dalpha2_dx2_*dalpha2_dx2_;
-            const double alpha3_ = -z2_ + cse0_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3;
-            lg_out[0][lg_k] = alpha3_;
+            damping_chain3_control_row(lg_in[0][lg_k], lg_in[1][lg_k], lg_in[2][lg_k], c1, c2, c3,
+                kappa1, kappa2, kappa3, &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -138,4 +136,12 @@ void damping_chain3_control_batch(size_t lg_count, const double *lg_x, const dou
     for (; lg_i < lg_count; ++lg_i) {
         damping_chain3_control(lg_x + lg_i * 3, lg_xi, lg_r, lg_gains, lg_u + lg_i * 1);
     }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void damping_chain3_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                         double lg_dt, double *lg_u)
+{
+    damping_chain3_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    (void)lg_dt;
 }

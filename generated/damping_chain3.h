@@ -26,6 +26,14 @@ extern "C" {
 #define DAMPING_CHAIN3_N_REFERENCE 0
 #define DAMPING_CHAIN3_N_PARAMETERS 0
 #define DAMPING_CHAIN3_N_GAINS 6
+/* The floating-point type of every argument: double (double precision). */
+#define DAMPING_CHAIN3_REAL double
+
+/* Initialisers, e.g. double gains[DAMPING_CHAIN3_N_GAINS] = DAMPING_CHAIN3_DEFAULT_GAINS;
+ * (c1, c2, c3, kappa1, kappa2, kappa3) */
+#define DAMPING_CHAIN3_DEFAULT_GAINS { 1.0, 1.0, 1.0, 0.2, 0.2, 0.2 }
+/* (static law, no controller state: the initialiser holds one unused element) */
+#define DAMPING_CHAIN3_XI0 { 0.0 }
 
 void damping_chain3_control(const double *x, const double *xi, const double *r,
                             const double *gains, double *u);
@@ -35,6 +43,13 @@ void damping_chain3_control_batch(size_t count, const double *x, const double *x
                                   const double *r, const double *gains, double *u);
 double damping_chain3_lyapunov(const double *x, const double *xi, const double *r,
                                const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. This law is static: xi is not read (may be NULL). */
+void damping_chain3_step(const double *x, double *xi, const double *r, const double *gains,
+                         double dt, double *u);
 
 #ifdef __cplusplus
 }

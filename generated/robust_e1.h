@@ -26,6 +26,14 @@ extern "C" {
 #define ROBUST_E1_N_REFERENCE 0
 #define ROBUST_E1_N_PARAMETERS 1
 #define ROBUST_E1_N_GAINS 3
+/* The floating-point type of every argument: double (double precision). */
+#define ROBUST_E1_REAL double
+
+/* Initialisers, e.g. double gains[ROBUST_E1_N_GAINS] = ROBUST_E1_DEFAULT_GAINS;
+ * (c1, gamma, nu) */
+#define ROBUST_E1_DEFAULT_GAINS { 1.0, 2.0, 0.2 }
+/* double xi[ROBUST_E1_N_CONTROLLER_STATES] = ROBUST_E1_XI0; (nominal estimates: theta_hat) */
+#define ROBUST_E1_XI0 { 0.0 }
 
 void robust_e1_control(const double *x, const double *xi, const double *r,
                        const double *gains, double *u);
@@ -35,6 +43,13 @@ void robust_e1_control_batch(size_t count, const double *x, const double *xi,
                              const double *r, const double *gains, double *u);
 double robust_e1_lyapunov(const double *x, const double *xi, const double *r,
                           const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void robust_e1_step(const double *x, double *xi, const double *r, const double *gains,
+                    double dt, double *u);
 
 #ifdef __cplusplus
 }

@@ -26,6 +26,14 @@ extern "C" {
 #define ROBUST_PROJECTION_N_REFERENCE 0
 #define ROBUST_PROJECTION_N_PARAMETERS 1
 #define ROBUST_PROJECTION_N_GAINS 2
+/* The floating-point type of every argument: double (double precision). */
+#define ROBUST_PROJECTION_REAL double
+
+/* Initialisers, e.g. double gains[ROBUST_PROJECTION_N_GAINS] = ROBUST_PROJECTION_DEFAULT_GAINS;
+ * (c1, gamma) */
+#define ROBUST_PROJECTION_DEFAULT_GAINS { 1.0, 2.0 }
+/* double xi[ROBUST_PROJECTION_N_CONTROLLER_STATES] = ROBUST_PROJECTION_XI0; (nominal estimates: theta_hat) */
+#define ROBUST_PROJECTION_XI0 { 0.0 }
 
 void robust_projection_control(const double *x, const double *xi, const double *r,
                                const double *gains, double *u);
@@ -35,6 +43,13 @@ void robust_projection_control_batch(size_t count, const double *x, const double
                                      const double *r, const double *gains, double *u);
 double robust_projection_lyapunov(const double *x, const double *xi, const double *r,
                                   const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void robust_projection_step(const double *x, double *xi, const double *r, const double *gains,
+                            double dt, double *u);
 
 #ifdef __cplusplus
 }

@@ -6,7 +6,8 @@
  */
 /* robust_sigma: tuning_functions controller. Claim (proven by lyapgen verify): V' ≤ −c0·V + d, c0 = Min(c1, gamma*sigma), d = sigma*theta**2/2 + delta_x1**2/(2*c1): V ≤ max(V(0), d/c0) (ultimate bound; σ-modification)
  * Total ops: 15 (control 4, xi_dot 4, lyapunov 7)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,22 @@
 #include "robust_sigma.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double robust_sigma_default_gains[3] = { 1.0, 2.0, 0.1 };
+static const double robust_sigma_default_gains[3] = ROBUST_SIGMA_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: robust_sigma_control and the batch's loop use it. */
+LG_ROW void robust_sigma_control_row(double x1, double theta_hat, double c1, double *lg_o0)
+{
+    const double alpha1_ = -theta_hat*x1 - x1*c1;
+    *lg_o0 = alpha1_;
+}
 
 void robust_sigma_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                           const double *lg_gains, double *lg_u)
@@ -25,8 +40,7 @@ void robust_sigma_control(const double *lg_x, const double *lg_xi, const double 
     const double x1 = lg_x[0];
     const double theta_hat = lg_xi[0];
     const double c1 = lg_g[0];
-    const double alpha1_ = -theta_hat*x1 - x1*c1;
-    lg_u[0] = alpha1_;
+    robust_sigma_control_row(x1, theta_hat, c1, &lg_u[0]);
 }
 
 void robust_sigma_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -73,10 +87,7 @@ void robust_sigma_control_batch(size_t lg_count, const double *lg_x, const doubl
             lg_in[1][lg_k] = lg_xi[(lg_i + lg_k) * 1 + 0];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double x1 = lg_in[0][lg_k];
-            const double theta_hat = lg_in[1][lg_k];
-            const double alpha1_ = -theta_hat*x1 - x1*c1;
-            lg_out[0][lg_k] = alpha1_;
+            robust_sigma_control_row(lg_in[0][lg_k], lg_in[1][lg_k], c1, &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -84,5 +95,32 @@ void robust_sigma_control_batch(size_t lg_count, const double *lg_x, const doubl
     }
     for (; lg_i < lg_count; ++lg_i) {
         robust_sigma_control(lg_x + lg_i * 1, lg_xi + lg_i * 1, lg_r, lg_gains, lg_u + lg_i * 1);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void robust_sigma_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                       double lg_dt, double *lg_u)
+{
+    robust_sigma_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[ROBUST_SIGMA_N_CONTROLLER_STATES], lg_k2[ROBUST_SIGMA_N_CONTROLLER_STATES];
+        double lg_k3[ROBUST_SIGMA_N_CONTROLLER_STATES], lg_k4[ROBUST_SIGMA_N_CONTROLLER_STATES];
+        double lg_s[ROBUST_SIGMA_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        robust_sigma_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < ROBUST_SIGMA_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        robust_sigma_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < ROBUST_SIGMA_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        robust_sigma_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < ROBUST_SIGMA_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        robust_sigma_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < ROBUST_SIGMA_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

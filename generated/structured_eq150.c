@@ -6,7 +6,8 @@
  */
 /* structured_eq150: structured_adaptive controller. Claim (proven by lyapgen verify): V' = -κ(λ - c)θ z1² - cθ z2² ≤ 0 (θ > 0, 0 < c < λ)
  * Total ops: 29 (control 6, xi_dot 10, lyapunov 13)
- * C99, <math.h> only, no allocation. Row-major arrays; gains == NULL means the defaults.
+ * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
+ * the defaults.
  */
 #include <math.h>
 #include <stddef.h>
@@ -14,8 +15,23 @@
 #include "structured_eq150.h"
 
 #define LG_BLOCK 8
+/* The row function must be inlined into the batch loop for it to vectorise; gcc and clang
+ * otherwise keep a large function that has two callers out of line. */
+#if defined(__GNUC__)
+#define LG_ROW static inline __attribute__((always_inline))
+#else
+#define LG_ROW static inline
+#endif
 
-static const double structured_eq150_default_gains[3] = { 0.5, 2.0, 2.0 };
+static const double structured_eq150_default_gains[3] = STRUCTURED_EQ150_DEFAULT_GAINS;
+
+/* The control law for one row, inputs by value: structured_eq150_control and the batch's loop use it. */
+LG_ROW void structured_eq150_control_row(double theta_hat, double c, double weight2, double *lg_o0)
+{
+    const double q1_ = -weight2 - c*(1.0 - c);
+    const double u_ = -q1_*theta_hat;
+    *lg_o0 = u_;
+}
 
 void structured_eq150_control(const double *lg_x, const double *lg_xi, const double *lg_r,
                               const double *lg_gains, double *lg_u)
@@ -26,9 +42,7 @@ void structured_eq150_control(const double *lg_x, const double *lg_xi, const dou
     const double theta_hat = lg_xi[0];
     const double c = lg_g[0];
     const double weight2 = lg_g[1];
-    const double q1_ = -weight2 - c*(1.0 - c);
-    const double u_ = -q1_*theta_hat;
-    lg_u[0] = u_;
+    structured_eq150_control_row(theta_hat, c, weight2, &lg_u[0]);
 }
 
 void structured_eq150_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -85,10 +99,7 @@ void structured_eq150_control_batch(size_t lg_count, const double *lg_x, const d
             lg_in[0][lg_k] = lg_xi[(lg_i + lg_k) * 1 + 0];
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
-            const double theta_hat = lg_in[0][lg_k];
-            const double q1_ = -weight2 - c*(1.0 - c);
-            const double u_ = -q1_*theta_hat;
-            lg_out[0][lg_k] = u_;
+            structured_eq150_control_row(lg_in[0][lg_k], c, weight2, &lg_out[0][lg_k]);
         }
         for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {
             lg_u[(lg_i + lg_k) * 1 + 0] = lg_out[0][lg_k];
@@ -96,5 +107,32 @@ void structured_eq150_control_batch(size_t lg_count, const double *lg_x, const d
     }
     for (; lg_i < lg_count; ++lg_i) {
         structured_eq150_control(lg_x + lg_i * 2, lg_xi + lg_i * 1, lg_r, lg_gains, lg_u + lg_i * 1);
+    }
+}
+
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+void structured_eq150_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
+                           double lg_dt, double *lg_u)
+{
+    structured_eq150_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
+    {
+        double lg_k1[STRUCTURED_EQ150_N_CONTROLLER_STATES], lg_k2[STRUCTURED_EQ150_N_CONTROLLER_STATES];
+        double lg_k3[STRUCTURED_EQ150_N_CONTROLLER_STATES], lg_k4[STRUCTURED_EQ150_N_CONTROLLER_STATES];
+        double lg_s[STRUCTURED_EQ150_N_CONTROLLER_STATES];
+        const double lg_h = 0.5*lg_dt;
+        size_t lg_j;
+        structured_eq150_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        for (lg_j = 0; lg_j < STRUCTURED_EQ150_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
+        structured_eq150_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);
+        for (lg_j = 0; lg_j < STRUCTURED_EQ150_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k2[lg_j];
+        structured_eq150_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k3);
+        for (lg_j = 0; lg_j < STRUCTURED_EQ150_N_CONTROLLER_STATES; ++lg_j)
+            lg_s[lg_j] = lg_xi[lg_j] + lg_dt*lg_k3[lg_j];
+        structured_eq150_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k4);
+        for (lg_j = 0; lg_j < STRUCTURED_EQ150_N_CONTROLLER_STATES; ++lg_j)
+            lg_xi[lg_j] += lg_dt*(lg_k1[lg_j] + 2.0*(lg_k2[lg_j] + lg_k3[lg_j]) + lg_k4[lg_j])
+                           /6.0;
     }
 }

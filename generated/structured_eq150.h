@@ -26,6 +26,14 @@ extern "C" {
 #define STRUCTURED_EQ150_N_REFERENCE 0
 #define STRUCTURED_EQ150_N_PARAMETERS 1
 #define STRUCTURED_EQ150_N_GAINS 3
+/* The floating-point type of every argument: double (double precision). */
+#define STRUCTURED_EQ150_REAL double
+
+/* Initialisers, e.g. double gains[STRUCTURED_EQ150_N_GAINS] = STRUCTURED_EQ150_DEFAULT_GAINS;
+ * (c, weight2, gamma) */
+#define STRUCTURED_EQ150_DEFAULT_GAINS { 0.5, 2.0, 2.0 }
+/* double xi[STRUCTURED_EQ150_N_CONTROLLER_STATES] = STRUCTURED_EQ150_XI0; (nominal estimates: theta_hat) */
+#define STRUCTURED_EQ150_XI0 { 0.5 }
 
 void structured_eq150_control(const double *x, const double *xi, const double *r,
                               const double *gains, double *u);
@@ -35,6 +43,13 @@ void structured_eq150_control_batch(size_t count, const double *x, const double 
                                     const double *r, const double *gains, double *u);
 double structured_eq150_lyapunov(const double *x, const double *xi, const double *r,
                                  const double *theta, const double *gains);
+
+/* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
+ * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),
+ * x and r held at their sampled values over the period (apply u with a zero-order hold).
+ * gains == NULL: the defaults. */
+void structured_eq150_step(const double *x, double *xi, const double *r, const double *gains,
+                           double dt, double *u);
 
 #ifdef __cplusplus
 }
