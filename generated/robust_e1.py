@@ -24,6 +24,7 @@ e1-modification: V' ≤ 0 whenever V > (nu*theta**2/2 + Abs(delta_x1))/(gamma*nu
 All functions broadcast over leading batch dimensions: x has shape (..., 1),
 xi (..., 1), r (..., 0), theta (..., 1).
 `gains` is None (defaults) or a mapping from gain names to values.
+plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
 
 Total ops: 17 (control 4, xi_dot 6, lyapunov 7)
 """
@@ -250,3 +251,45 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, lg_s0, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def plant_rhs(x, u, theta):
+    """The plant model x' = f(x, u, theta), shape (..., len(STATES)); theta holds the true PARAMETERS. Unknown signals (a robust redesign's delta) and the simulation block's disturbance are not part of it."""
+    lg_x = _array(x, 1, "x", STATES)
+    lg_u = _array(u, 1, "u", INPUTS)
+    lg_theta = _array(theta, 1, "theta", PARAMETERS)
+    lg_g = _DEFAULT_GAINS
+    if lg_x.ndim == 1 and lg_u.ndim == 1 and lg_theta.ndim == 1:
+        try:
+            return np.array(_plant_rhs_point(lg_x, lg_u, lg_theta, lg_g), dtype=float)
+        except (ArithmeticError, ValueError):
+            pass  # outside the model's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
+                                 (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
+                                 1, 1, _plant_rhs_point, lg_g)
+    return lg_out.reshape(lg_shape + (1,))
+
+
+_PLANT_RHS_COLUMNS = ((0, 0), (1, 0), (2, 0))
+
+
+def _plant_rhs_scalars(lg_g):
+    """The quantities of plant_rhs that depend on the gains only (once per call)."""
+    return ()
+
+
+def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
+    """One state, in Python floats."""
+    x1, = lg_x.tolist()
+    u, = lg_u.tolist()
+    theta, = lg_theta.tolist()
+    return [u + theta*x1]
+
+
+def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply):
+    """One chunk: 2 operations on 1 work rows."""
+    x1, u, theta = lg_in
+    lg_w0, = lg_w
+    lg_o0, = lg_o
+    lg_multiply(theta, x1, lg_w0)
+    lg_add(u, lg_w0, lg_o0)
