@@ -1,6 +1,7 @@
 """The ``lyapgen`` command (docs/cli.md): thin — parse arguments, call the API, map errors.
 
-Exit status: 0 success, 1 a verification or simulation claim failed, 2 bad input,
+Exit status: 0 success, 1 a verification or simulation claim failed, 2 bad input (or a
+required package missing from the environment: the message gives the install command),
 3 an internal error (a bug in lyapgen).
 """
 from __future__ import annotations
@@ -11,6 +12,17 @@ import textwrap
 
 from . import __version__
 from .errors import ClaimError, LyapgenError
+
+# The packages of pyproject.toml's ``dependencies``: import name -> name on the package index.
+REQUIRED = {"sympy": "sympy", "symengine": "symengine", "numpy": "numpy", "scipy": "scipy",
+            "jinja2": "jinja2", "yaml": "PyYAML", "mpmath": "mpmath", "matplotlib": "matplotlib"}
+
+
+def missing_dependency(exc: ImportError):
+    """The index name of the required package whose absence raised *exc*, or None."""
+    if not isinstance(exc, ModuleNotFoundError) or not exc.name:
+        return None
+    return REQUIRED.get(exc.name.split(".")[0])
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -126,12 +138,24 @@ def main(argv=None) -> int:
         return 130
     except BrokenPipeError:  # pragma: no cover - output piped into head
         return 0
+    except ModuleNotFoundError as exc:
+        package = missing_dependency(exc)
+        if package is None:
+            return _internal_error(exc)
+        print(f"lyapgen: error: the required package {package} is not installed in this Python "
+              f"({sys.executable}); install it with: {sys.executable} -m pip install {package}",
+              file=sys.stderr)
+        return 2
     except Exception as exc:  # a bug in lyapgen, not in the user's input
-        import traceback
-        traceback.print_exc()
-        print(f"lyapgen: internal error ({type(exc).__name__}: {exc}); this is a bug in lyapgen, "
-              "please report it with the plant file", file=sys.stderr)
-        return 3
+        return _internal_error(exc)
+
+
+def _internal_error(exc: Exception) -> int:
+    import traceback
+    traceback.print_exception(exc)
+    print(f"lyapgen: internal error ({type(exc).__name__}: {exc}); this is a bug in lyapgen, "
+          "please report it with the plant file", file=sys.stderr)
+    return 3
 
 
 def _run(args) -> int:

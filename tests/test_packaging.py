@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import shutil
+import site
 import subprocess
 import sys
 import zipfile
@@ -65,6 +66,35 @@ def _build_wheel(tmp: Path) -> Path:
     return wheels[0]
 
 
+def _outer_site_dirs():
+    """The directories the running interpreter imports third-party packages from.
+
+    Inside a virtual environment ``--system-site-packages`` would expose the *base*
+    interpreter's packages, not this environment's; so the inner venv gets these directories
+    by a ``.pth`` file instead. Its own site-packages (with the wheel) stays first on
+    ``sys.path``, and ``.pth`` files inside the shared directories (such as the editable
+    install's finder hook) are not executed, so the installed copy cannot fall back on the
+    source tree.
+    """
+    dirs = list(site.getsitepackages())
+    if site.ENABLE_USER_SITE:
+        dirs.append(site.getusersitepackages())
+    dirs += [p for p in sys.path if Path(p).name in ("site-packages", "dist-packages")]
+    seen, out = set(), []
+    for d in dirs:
+        if d and Path(d).is_dir() and d not in seen and not Path(d).resolve().is_relative_to(ROOT):
+            seen.add(d)
+            out.append(d)
+    return out
+
+
+def _share_site_packages(vpy, cwd):
+    inner = _run([vpy, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                 cwd=cwd, env=_env()).stdout.strip()
+    (Path(inner) / "_lyapgen_test_outer_env.pth").write_text(
+        "".join(d + "\n" for d in _outer_site_dirs()))
+
+
 @pytest.mark.slow
 def test_wheel_ships_templates_and_installed_copy_matches_source(tmp_path):
     wheel = _build_wheel(tmp_path)
@@ -80,9 +110,10 @@ def test_wheel_ships_templates_and_installed_copy_matches_source(tmp_path):
         assert "lyapgen = lyapgen.cli:main" in zf.read(entry).decode()
 
     venv = tmp_path / "venv"
-    _run([sys.executable, "-m", "venv", "--system-site-packages", venv], cwd=tmp_path, env=_env())
+    _run([sys.executable, "-m", "venv", venv], cwd=tmp_path, env=_env())
     bindir = venv / ("Scripts" if os.name == "nt" else "bin")
     vpy = bindir / "python"
+    _share_site_packages(vpy, tmp_path)
     _run([vpy, "-m", "pip", "install", "--no-deps", "--no-index", "-q", wheel], cwd=tmp_path,
          env=_env())
 

@@ -19,3 +19,28 @@ def test_internal_error_exit_3(monkeypatch, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "internal error (RuntimeError: boom)" in err
     assert not any(tmp_path.iterdir())
+
+
+def test_missing_required_package_is_reported_with_install_command(tmp_path):
+    """A required package absent from the environment is not 'a bug in lyapgen' (exit 2)."""
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['symengine'] = None\n"
+            "from lyapgen.cli import main\n"
+            f"sys.exit(main(['design', {str(ROOT / 'examples' / 'chain3.yaml')!r}, "
+            f"'-o', {str(tmp_path / 'out')!r}]))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "required package symengine is not installed" in r.stderr
+    assert "-m pip install symengine" in r.stderr
+    assert "internal error" not in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_optional_module_stays_internal_error(monkeypatch, tmp_path, capsys):
+    """A module lyapgen does not list as a dependency is a bug, not a missing install."""
+    def broken(plant):
+        raise ModuleNotFoundError("No module named 'nonexistent_mod'", name="nonexistent_mod")
+    monkeypatch.setattr(design_pkg, "design", broken)
+    status = cli.main(["design", str(ROOT / "examples" / "chain3.yaml"), "-o", str(tmp_path)])
+    assert status == 3
