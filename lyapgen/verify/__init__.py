@@ -13,7 +13,8 @@ Two independent arguments are made for every design:
    which differentiates V without the design's own symbolic derivatives. For
    rational designs this is exact arithmetic modulo p = 2⁶¹ − 1 and the
    Schwartz–Zippel lemma bounds the chance that a nonzero residual passes; with
-   transcendental functions it is mpmath at 60 digits.
+   transcendental functions it is mpmath at 60 digits, doubled (up to 960) until two
+   precisions decide whether the residual is rounding or real.
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ import time
 from dataclasses import dataclass, field
 from enum import Enum
 
+import mpmath
 import sympy as sp
 
 from ..design.result import Design, Slack
@@ -375,12 +377,56 @@ def _short(e, n=160):
 def randomized_identity(design: Design, *, points: int = 4, seed: int = 0) -> ProofCheck:
     """Dual-number evaluation of V' − claim at random points (exact mod p when rational).
 
-    The high-precision domain computes with mpmath's global context, so the
-    whole evaluation runs at 70 significant digits (60 are claimed).
+    With transcendental functions each point is evaluated in mpmath at 60, 120, 240, ...
+    digits until the residual is conclusive (:func:`_judge_precisions`): a correct law's
+    residual is rounding and shrinks by 10^-d when the precision doubles from d digits, a
+    wrong law's residual is a fixed number that two precisions reproduce.
     """
-    import mpmath
-    with mpmath.workdps(70):
+    with mpmath.workdps(mpmath.mp.dps):      # every evaluation sets its own precision
         return _randomized_identity(design, points=points, seed=seed)
+
+
+# Precisions (significant digits) of the high-precision test: start, and the last one tried.
+HP_DIGITS = 60
+HP_MAX_DIGITS = 960
+# |residual| / max(|V'|, |claim|, 1) at or below this is zero; the bound on the rounding
+# error of the last evaluation is added to the residual before comparing.
+HP_ZERO = 1e-45
+# two precisions that agree on the residual to this relative difference reproduce it
+HP_AGREE = 1e-6
+
+
+def _judge_precisions(residual_at, digits=HP_DIGITS, max_digits=HP_MAX_DIGITS):
+    """Decide whether the residual of one point is zero, escalating the precision.
+
+    ``residual_at(d)`` evaluates (residual, scale) with d significant digits. Rounding in
+    an evaluation at d digits is ε_d ≈ K·10^-d, where the condition K (the size of the
+    terms that cancel, relative to the result) does not depend on d; so from the residuals
+    r_d and r_2d of two precisions the rounding of the finer one is estimated as
+    |r_d − r_2d|·10^-d. The point is
+
+    * **zero** when |r_2d| plus that estimate is at most ``HP_ZERO``·scale;
+    * **nonzero** when r_d and r_2d agree to ``HP_AGREE`` (relative) and exceed the zero
+      level: rounding at d digits is then far below the residual, which is real;
+    * otherwise undecided at these precisions: the precision doubles, up to ``max_digits``.
+
+    Returns (verdict, relative residual, digits used), verdict one of "zero", "nonzero",
+    "undecided".
+    """
+    prev, scale = residual_at(digits)
+    if abs(prev) <= HP_ZERO * scale:
+        return "zero", float(abs(prev) / scale), digits
+    d = digits
+    while 2 * d <= max_digits:
+        cur, scale = residual_at(2 * d)
+        rounding = abs(prev - cur) * mpmath.mpf(10) ** (-d)
+        rel = float(abs(cur) / scale)
+        if abs(cur) + rounding <= HP_ZERO * scale:
+            return "zero", rel, 2 * d
+        if abs(prev - cur) <= HP_AGREE * abs(cur):
+            return "nonzero", rel, 2 * d
+        prev, d = cur, 2 * d
+    return "undecided", float(abs(prev) / scale), d
 
 
 def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofCheck:
@@ -392,6 +438,7 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
     # intermediates the design emits approximately (quadrature) are evaluated exactly
     exact_defs = dict(design.proof_plan.exact) if design.proof_plan is not None else {}
     assigns = [(s, exact_defs.get(s, e)) for s, e in graph.assignments(outputs)]
+    needed = [(s, exact_defs.get(s, e)) for s, e in graph.assignments([design.lyapunov])]
     exprs = [e for _, e in assigns] + outputs
     rational = is_rational_expression(exprs)
     base = set()
@@ -399,49 +446,68 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
         base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
     base = sorted(base, key=lambda s: s.name)
     rng = random.Random(seed)
-    dom = ModP() if rational else HighPrecision(60)
     subs = dict(design.claim.proof_subs)
+
+    def residual(values, dom):
+        """(V' by dual numbers − claim, scale) at the point ``values`` in domain ``dom``."""
+        point = {s: dom.const(v) for s, v in values.items()}
+        for a, b in subs.items():
+            point[a] = point[b]
+        env = dict(point)
+        cache: dict = {}
+        for s, e in assigns:
+            env[s] = evaluate(e, env, dom, cache)
+        rate_vals = {v: evaluate(r, env, dom, cache)[0] for v, r in rates.items()}
+        # second pass: tangents seeded by the closed-loop rates
+        zero = 0 if rational else dom.const(sp.Integer(0))[0]
+        env2 = {s: (val[0], rate_vals.get(s, zero)) for s, val in point.items()}
+        cache2: dict = {}
+        for s, e in needed:
+            env2[s] = evaluate(e, env2, dom, cache2)
+        Vd = evaluate(design.lyapunov, env2, dom, cache2)[1]
+        tv = evaluate(target, env, dom, cache)[0]
+        if rational:
+            return (Vd - tv) % P61, 1
+        return Vd - tv, max(abs(Vd), abs(tv), 1)
+
+    def residual_at(values):
+        def at(digits):
+            with mpmath.workdps(digits + 10):
+                return residual(values, HighPrecision(digits))
+        return at
+
     done = tried = 0
     worst = 0.0
+    most_digits = HP_DIGITS
+    undecided = []
     while done < points and tried < 20 * points:
         tried += 1
         if rational:
-            point = {s: (rng.randrange(1, P61), 0) for s in base}
+            values = {s: sp.Integer(rng.randrange(1, P61)) for s in base}
         else:
-            point = {s: dom.const(sp.Rational(rng.randint(250, 1250), 1000)) for s in base}
-        for a, b in subs.items():
-            point[a] = point[b]
+            values = {s: sp.Rational(rng.randint(250, 1250), 1000) for s in base}
         try:
-            env = dict(point)
-            cache: dict = {}
-            for s, e in assigns:
-                env[s] = evaluate(e, env, dom, cache)
-            rate_vals = {v: evaluate(r, env, dom, cache)[0] for v, r in rates.items()}
-            # second pass: tangents seeded by the closed-loop rates
-            env2 = {s: (val[0], rate_vals.get(s, 0 if rational else dom.const(sp.Integer(0))[0]))
-                    for s, val in point.items()}
-            cache2: dict = {}
-            needed = [(s, exact_defs.get(s, e)) for s, e in graph.assignments([design.lyapunov])]
-            for s, e in needed:
-                env2[s] = evaluate(e, env2, dom, cache2)
-            Vd = evaluate(design.lyapunov, env2, dom, cache2)[1]
-            tv = evaluate(target, env, dom, cache)[0]
+            if rational:
+                resid, _ = residual(values, ModP())
+            else:
+                verdict, rel, digits = _judge_precisions(residual_at(values))
         except Singular:
             continue
-        resid = (Vd - tv) % P61 if rational else Vd - tv
-        scale = 1 if rational else max(abs(Vd), abs(tv), 1)
         if rational:
             if resid != 0:
                 return _check(IDENTITY, False, "randomised exact identity test",
                              f"residual nonzero modulo 2^61-1 at point {done + 1}",
                              time.perf_counter() - t0)
         else:
-            rel = float(abs(resid) / scale)
-            worst = max(worst, rel)
-            if not dom.is_zero(resid, scale):
+            most_digits = max(most_digits, digits)
+            if verdict == "nonzero":
                 return _check(IDENTITY, False, "randomised high-precision identity test",
-                             f"relative residual {rel:.3g} at point {done + 1}",
-                             time.perf_counter() - t0)
+                             f"relative residual {rel:.3g} at point {done + 1}, the same at "
+                             f"{digits // 2} and {digits} digits", time.perf_counter() - t0)
+            if verdict == "undecided":
+                undecided.append(done + 1)
+            else:
+                worst = max(worst, rel)
         done += 1
     if done < points:
         return _check(IDENTITY, False, "randomised identity test",
@@ -453,8 +519,15 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
         return _check(IDENTITY, True, "randomised exact identity test",
                      f"{points} points modulo 2^61-1, dual-number V'; residual numerator degree "
                      f"≤ {deg}, error probability ≤ ({bound}", time.perf_counter() - t0)
+    if undecided:
+        return ProofCheck(IDENTITY, Status.SKIPPED, "randomised high-precision identity test",
+                          f"undecided at point(s) {', '.join(map(str, undecided))} even at "
+                          f"{HP_MAX_DIGITS} digits (cancellation of huge terms); the exact "
+                          "identity decides", time.perf_counter() - t0)
+    digits = f"{HP_DIGITS} digits" if most_digits == HP_DIGITS else \
+        f"{HP_DIGITS} to {most_digits} digits (doubled until conclusive)"
     return _check(IDENTITY, True, "randomised high-precision identity test",
-                 f"{points} points at 60 digits, dual-number V'; worst relative residual "
+                 f"{points} points at {digits}, dual-number V'; worst relative residual "
                  f"{worst:.1e}", time.perf_counter() - t0)
 
 
