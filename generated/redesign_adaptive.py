@@ -30,7 +30,7 @@ xi (..., 2), r (..., 0), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
 
-Total ops: 37 (control 10, xi_dot 9, lyapunov 18)
+Total ops: 40 (control 10, xi_dot 10, lyapunov 20)
 """
 import math
 
@@ -137,20 +137,19 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     """One state, in Python floats."""
     x1, x2 = lg_x.tolist()
     theta1_hat, theta2_hat = lg_xi.tolist()
-    u0_ = -1.0*x1 - 1.7320508075689*x2
+    u0_ = -x1 - 1.7320508075689*x2
     omega_theta1_ = x1*x1
     omega_theta2_ = math.sin(x2)
     return [u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 10 operations on 2 work rows."""
+    """One chunk: 9 operations on 2 work rows."""
     x1, x2, theta1_hat, theta2_hat = lg_in
     lg_w0, lg_w1 = lg_w
     lg_o0, = lg_o
-    lg_multiply(x1, 1.0, lg_w0)
-    lg_multiply(x2, 1.7320508075689, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(x2, 1.7320508075689, lg_w0)
+    lg_add(x1, lg_w0, lg_w0)
     lg_negative(lg_w0, lg_w0)
     lg_multiply(x1, x1, lg_w1)
     lg_multiply(lg_w1, theta1_hat, lg_w1)

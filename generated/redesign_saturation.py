@@ -32,7 +32,7 @@ xi (..., 0), r (..., 0), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
 
-Total ops: 26 (control 18, xi_dot 0, lyapunov 8)
+Total ops: 29 (control 19, xi_dot 0, lyapunov 10)
 """
 import math
 
@@ -138,7 +138,7 @@ def _control_scalars(lg_g):
 def _control_point(lg_x, lg_xi, lg_r, lg_g):
     """One state, in Python floats."""
     x1, x2 = lg_x.tolist()
-    u0_ = -1.0*x1 - 1.7320508075689*x2
+    u0_ = -x1 - 1.7320508075689*x2
     LgV0_ = 2.0*x1 + 3.4641016151378*x2
     Delta_ = 0.5 + abs(x1)/2.0
     LgV0_Delta_ = Delta_*LgV0_
@@ -146,13 +146,12 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 16 operations on 4 work rows."""
+    """One chunk: 15 operations on 4 work rows."""
     x1, x2 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
     lg_o0, = lg_o
-    lg_multiply(x1, 1.0, lg_w0)
-    lg_multiply(x2, 1.7320508075689, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(x2, 1.7320508075689, lg_w0)
+    lg_add(x1, lg_w0, lg_w0)
     lg_negative(lg_w0, lg_w0)
     lg_absolute(x1, lg_w1)
     lg_multiply(lg_w1, 0.5, lg_w1)

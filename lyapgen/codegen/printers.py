@@ -29,6 +29,19 @@ def number_literal(value) -> str:
     return s
 
 
+def long_decimal(r) -> bool:
+    """A rational that is a decimal of more than six places (q divides 10^k, q > 10^6), such
+    as a rounded Riccati solution made exact: printed as its decimal literal, which gives the
+    same double as the division p/q would, in one constant instead of a division."""
+    q = int(r.q)
+    if q <= 10 ** 6:
+        return False
+    for f in (2, 5):
+        while q % f == 0:
+            q //= f
+    return q == 1
+
+
 class _Printer:
     functions: dict = {}
     lang = ""
@@ -100,7 +113,7 @@ class _Printer:
         for f in sp.Mul.make_args(e):
             if f.is_Pow and f.exp.is_Rational and f.exp.is_negative:
                 den.append(f.base ** (-f.exp))
-            elif f.is_Rational and f.q != 1:
+            elif f.is_Rational and f.q != 1 and not long_decimal(f):
                 if f.p != 1:
                     num.append(sp.Integer(f.p))
                 den.append(sp.Integer(f.q))

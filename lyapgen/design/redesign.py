@@ -44,8 +44,10 @@ def _nominal(plant: Plant, options: RedesignOptions, md: Matched, summary: list)
         sol, A, B = lqr_on_linearisation(plant, options, md.f, sp.Matrix(md.g),
                                          method="lyapunov_redesign")
         from .lyap import quadratic_form
-        u0 = -(sol.K * sp.Matrix(x))[0]
-        V0 = quadratic_form(x, sol.P)
+        # exact rationals (those the emitted floats denote): ∂V0/∂x (f + g u0) and the
+        # redesign terms are then formed without rounding Float products
+        u0 = -(exact_matrix(sol.K) * sp.Matrix(x))[0]
+        V0 = quadratic_form(x, exact_matrix(sol.P))
         summary.extend(lqr_summary(sol))
         return u0, V0, "nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation"
     u0, V0 = nominal.control, nominal.lyapunov

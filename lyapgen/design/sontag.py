@@ -24,7 +24,7 @@ from ..plant.model import Plant
 from ..plant.options import SontagOptions
 from .graph import Graph
 from .linear import lqr_on_linearisation, lqr_summary
-from .lyap import quadratic_form
+from .lyap import exact_matrix, quadratic_form
 from .result import Claim, Design
 from .structure_matched import control_affine, first_violation, linearisation, sample_points
 
@@ -98,7 +98,10 @@ def sontag(plant: Plant, options: SontagOptions) -> Design:
         source = "clf from the plant file"
     else:
         sol, A, B = lqr_on_linearisation(plant, options, ca.f, ca.G, method="sontag")
-        V = quadratic_form(x, sol.P)
+        # the rationals the emitted P denotes: L_fV, L_gV are then formed exactly (a Float
+        # times the plant's rational coefficients would be rounded, and the law would not be
+        # exactly Sontag's for this V)
+        V = quadratic_form(x, exact_matrix(sol.P))
         source = "V = xᵀPx from LQR on the linearisation"
         summary.extend(lqr_summary(sol))
     G = Graph(list(x))

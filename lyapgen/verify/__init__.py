@@ -146,17 +146,22 @@ ASSUMPTION = "assumption"
 
 
 def base_rates(design: Design, *, proof: bool = False) -> dict:
-    """Closed-loop time derivatives of the base variables (x, ξ, r)."""
+    """Closed-loop time derivatives of the base variables (x, ξ, r).
+
+    The control's floats are made exact (:func:`exact`) *before* it is substituted into
+    the plant: SymPy distributes a rational input gain over the law's terms, and the
+    product of a rational and a Float would be rounded, so that the closed loop would not
+    be the one the emitted numbers give (a multi-input LQR with B ≠ 0/1 failed that way).
+    """
     plan = design.proof_plan
     rates = {}
+    usub = dict(zip(design.inputs, (exact(c) for c in design.control)))
     if proof and plan is not None:
         rates.update(plan.rates)
     else:
-        usub = dict(zip(design.inputs, design.control))
         for x, f in zip(design.states, design.plant_rhs):
             rates[x] = f.xreplace(usub)
     if proof and plan is not None:
-        usub = dict(zip(design.inputs, design.control))
         rates = {k: v.xreplace(usub) for k, v in rates.items()}
     rates.update(zip(design.controller_states, design.xi_dot))
     rates.update(zip(design.reference, design.reference_rates))
