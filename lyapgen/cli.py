@@ -158,21 +158,41 @@ def _internal_error(exc: Exception) -> int:
     return 3
 
 
+def _check_outputs(args) -> None:
+    """Every output path of the command, before anything runs (exit 2, nothing written)."""
+    from .outputs import FIGURE_FORMATS, check_directory, check_file
+    if args.command == "design" and not args.check:
+        check_directory(args.output, "-o")
+    if getattr(args, "plot", None):
+        check_file(args.plot, "--plot", FIGURE_FORMATS)
+    if getattr(args, "csv", None):
+        check_file(args.csv, "--csv")
+
+
+def _design(plant):
+    """The design, and the simulation block's reference checked against what it needs."""
+    from .design import design
+    d = design(plant)
+    from .sim.core import check_reference
+    check_reference(d)
+    return d
+
+
 def _run(args) -> int:
     if args.command == "methods":
         print(methods_text())
         return 0
+    _check_outputs(args)
     from .plant import load_plant
     if args.command == "report" and args.output is not None:
         from .report import check_output
         check_output(args.output)          # a bad output path fails before any work
     plant = load_plant(args.plant)
-    from .design import design
     if args.command == "report":
         from .report import check_output, default_path, write_report
         out = args.output if args.output is not None else default_path(plant.name)
         check_output(out)
-        rep, written = write_report(design(plant), out, simulate=not args.no_simulate,
+        rep, written = write_report(_design(plant), out, simulate=not args.no_simulate,
                                     timings=args.timings)
         print(f"report {plant.name}: " + ", ".join(str(p) for p in written))
         if not rep.passed:
@@ -190,7 +210,7 @@ def _run(args) -> int:
         from .codegen import generate
         from .summary import design_summary
         from .verify import verify
-        d = design(plant)
+        d = _design(plant)
         report = verify(d)
         if not report.passed:
             print("\n".join(report.lines()), file=sys.stderr)
@@ -205,7 +225,7 @@ def _run(args) -> int:
         return 0
     if args.command == "verify":
         from .verify import verify
-        d = design(plant)
+        d = _design(plant)
         report = verify(d, points=args.points)
         print(f"verify {plant.name} ({plant.method}): claim {d.claim.text}")
         for line in report.lines():
@@ -220,7 +240,7 @@ def _run(args) -> int:
         return 0
     if args.command == "simulate":
         from .sim import simulate_command
-        d = design(plant)
+        d = _design(plant)
         ok = simulate_command(d, plot=args.plot, csv=args.csv, batch=args.batch, seed=args.seed,
                               controller=args.controller, stream=sys.stdout)
         if not ok:

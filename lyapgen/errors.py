@@ -54,6 +54,16 @@ class DesignError(PlantError):
     """The plant does not have the structure the chosen method needs."""
 
 
+class OutputError(LyapgenError):
+    """An output path the command cannot write: a missing or unwritable directory, a file
+    name that is a directory, an unknown figure format (exit status 2, checked before any
+    long work)."""
+
+
+class InternalError(RuntimeError):
+    """A state lyapgen's own mathematics should make impossible: a bug (exit status 3)."""
+
+
 class ClaimError(Exception):
     """A verification or simulation claim failed (exit status 1)."""
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..design.result import Design
-from ..errors import PlantError, Problem
+from ..errors import OutputError
 from .ir import ControllerIR, build_ir
 from .render import PRECISIONS, render_c, render_numpy
 
@@ -27,6 +27,7 @@ class GenerateResult:
     files: list = field(default_factory=list)      # paths (would be) written
     changed: list = field(default_factory=list)    # names whose bytes differ / differed
     sizes: dict = field(default_factory=dict)      # name -> bytes
+    checked: bool = False                          # --check: compared only, nothing written
 
 
 def render(design: Design, target: str = "all", precision: str = "double") -> tuple:
@@ -52,9 +53,8 @@ def generate(design: Design, outdir="generated", target: str = "all", check: boo
     ir, files = render(design, target, precision)
     outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
-        raise PlantError(Problem(None, "", None,
-                                 f"output path {outdir} exists and is not a directory"))
-    result = GenerateResult(ir)
+        raise OutputError(f"output path {outdir} exists and is not a directory")
+    result = GenerateResult(ir, checked=check)
     pending = []
     for name, text in files.items():
         data = text.encode("utf-8")
@@ -70,9 +70,9 @@ def generate(design: Design, outdir="generated", target: str = "all", check: boo
             pending.append((path, data))
     if check or not pending:
         return result
-    outdir.mkdir(parents=True, exist_ok=True)
     tmps = []
     try:
+        outdir.mkdir(parents=True, exist_ok=True)
         for path, data in pending:
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=outdir)
             with os.fdopen(fd, "wb") as fh:
@@ -81,6 +81,8 @@ def generate(design: Design, outdir="generated", target: str = "all", check: boo
         for tmp, path in tmps:
             os.chmod(tmp, 0o644)
             os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"cannot write {outdir}: {exc.strerror or exc}") from None
     finally:
         for tmp, _ in tmps:
             if os.path.exists(tmp):

@@ -23,7 +23,7 @@ from typing import Optional
 import numpy as np
 import sympy as sp
 
-from ..errors import PlantError
+from ..errors import InternalError
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import Numbers
@@ -319,7 +319,7 @@ def eig_bounds(M: sp.Matrix):
             break
         lo = lo / 2
     else:  # pragma: no cover - M ≻ 0 guarantees a small enough lo
-        raise PlantError("internal error: no eigenvalue lower bound")
+        raise InternalError("no eigenvalue lower bound for a matrix proven positive definite")
     for _ in range(60):
         if ldl_pivots(hi * sp.eye(n) - M) is not None:
             break

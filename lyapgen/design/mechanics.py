@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..errors import DesignError
+from ..errors import DesignError, InternalError
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 
@@ -134,7 +134,8 @@ def mechanics(plant: Plant, *, check_definite: bool = True) -> Mechanics:
     mech = Mechanics(tuple(q), tuple(qd), D, C, G, plant.unknowns, source)
     bad = [(a, b) for a in range(n) for b in range(n) if mech.skew_residual()[a, b] != 0]
     if bad:  # pragma: no cover - holds by construction for a symmetric D
-        raise _err(plant, source, f"internal error: Ḋ − 2C is not skew-symmetric at {bad}")
+        raise InternalError(f"Ḋ − 2C is not skew-symmetric at {bad} (the Christoffel "
+                            "construction guarantees it)")
     if check_definite:
         nominal = {p.symbol: p.nominal for p in plant.unknown_parameters}
         check_positive_definite(plant, mech, nominal, "the nominal parameters")

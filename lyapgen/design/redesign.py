@@ -71,8 +71,8 @@ def _nominal(plant: Plant, options: RedesignOptions, md: Matched, summary: list)
 
 def _check_disturbance(plant: Plant, bound, delta_node_path="simulation.disturbance"):
     sim = plant.simulation
-    if sim is None or sim.disturbance is None:
-        return
+    if sim is None or sim.disturbance is None or isinstance(sim.disturbance, dict):
+        return          # a per-state mapping is not matched: the claim does not cover it
     import random
     rng = random.Random(1)
     x, t = plant.states, plant.t

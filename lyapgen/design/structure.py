@@ -110,6 +110,39 @@ def nonvanishing(plant: Plant, key: str, gain, what: str, variables, *, equation
         ref = val > 0 if ref is None else ref
 
 
+def chain_order(plant: Plant, u) -> "list | None":
+    """The order of the states that makes the plant a strict-feedback chain, or None.
+
+    Walks the chain backwards: the last state is the one whose equation holds the input,
+    each earlier one the only remaining state whose equation holds its successor; the
+    order found must then be triangular (x_i' uses only x_1..x_{i+1}).
+    """
+    deps = {s: plant.dynamics[i].free_symbols for i, s in enumerate(plant.states)}
+    remaining = list(plant.states)
+    order = []
+    nxt = u
+    while remaining:
+        cand = [s for s in remaining if nxt in deps[s]]
+        if len(cand) != 1:
+            return None
+        order.insert(0, cand[0])
+        remaining.remove(cand[0])
+        nxt = cand[0]
+    states = set(plant.states)
+    for i, s in enumerate(order):
+        allowed = set(order[: i + 2]) | ({u} if i == len(order) - 1 else set())
+        if (deps[s] & (states | {u})) - allowed:
+            return None
+    return order
+
+
+def _reorder_hint(plant: Plant, u) -> str:
+    order = chain_order(plant, u)
+    if order is None or list(order) == list(plant.states):
+        return ""
+    return f"; the states in the order [{', '.join(s.name for s in order)}] would be (reorder 'states')"
+
+
 def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedback:
     """Decompose a plant in (parametric) strict-feedback form.
 
@@ -141,10 +174,12 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
             bad = extra[0]
             if bad == u:
                 raise _err(plant, key, f"{xi.name}' depends on the input {u.name}; strict-feedback "
-                                       f"form has {u.name} only in {x[-1].name}'")
+                                       f"form has {u.name} only in {x[-1].name}'"
+                                       + _reorder_hint(plant, u))
             raise _err(plant, key, f"{xi.name}' depends on {bad.name}, so the plant is not in "
                                    f"strict-feedback form: it allows {_names(x[: i + 1])}"
-                                   f"{'' if last else ', ' + nxt.name} here")
+                                   f"{'' if last else ', ' + nxt.name} here"
+                                   + _reorder_hint(plant, u))
         gi = sp.diff(e, nxt)
         if gi.has(nxt):
             raise _err(plant, key, f"{xi.name}' is not affine in {nxt.name} (its coefficient {gi} "

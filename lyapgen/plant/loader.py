@@ -21,7 +21,9 @@ from .yamlsrc import MAX_BYTES, YNode, describe, load_yaml
 TOP_KEYS = ("name", "description", "states", "inputs", "parameters", "dynamics", "output",
             "design", "simulation", "coordinates", "kinetic_energy", "potential_energy",
             "inertia_matrix")
-SIM_KEYS = ("parameters", "x0", "xi0", "t_final", "reference", "disturbance")
+SIM_KEYS = ("parameters", "x0", "xi0", "t_final", "reference", "disturbance", "checks")
+# simulation.checks: performance limits (SPEC §1); each optional
+CHECK_KEYS = ("settle_band", "settle_by", "final_error", "max_control")
 PARAM_KEYS = ("unknown", "nominal", "sign", "bounds", "value")
 
 C_KEYWORDS = {
@@ -490,10 +492,33 @@ class _Reader:
                                           "several outputs, one per output, or for mechanical "
                                           "plants, one per coordinate)")
                 reference = expression(rnode, {"t": t}, "a reference may use only t")
-        disturbance = None
-        dnode = node.get("disturbance")
-        if dnode is not None:
-            dn = {s.name: names[s.name] for s in states}
-            dn["t"] = t
-            disturbance = expression(dnode, dn, "a disturbance may use the states and t")
-        return SimulationSpec(true, x0, xi0, t_final, reference, disturbance)
+        disturbance = self.sim_disturbance(node.get("disturbance"), states, names, t)
+        return SimulationSpec(true, x0, xi0, t_final, reference, disturbance,
+                              checks=self.sim_checks(node.get("checks")))
+
+    def sim_disturbance(self, dnode, states, names, t):
+        """``simulation.disturbance``: one matched δ(x, t) (enters as u + δ), or a mapping
+        from state names to additive terms ({x2: 0.3}); None if absent."""
+        if dnode is None:
+            return None
+        dn = {s.name: names[s.name] for s in states}
+        dn["t"] = t
+        hint = "a disturbance may use the states and t"
+        if not dnode.is_map:
+            return expression(dnode, dn, hint)
+        dnode.check_keys([s.name for s in states])
+        return {names[k]: expression(dnode.get(k), dn, hint) for k in dnode.value}
+
+    def sim_checks(self, cnode) -> dict:
+        """``simulation.checks``: positive numbers for the performance limits."""
+        if cnode is None or cnode.value is None:
+            return {}
+        cnode.require_map("a mapping of performance limits (" + ", ".join(CHECK_KEYS) + ")")
+        cnode.check_keys(CHECK_KEYS)
+        out = {}
+        for k in cnode.value:
+            v = number(cnode.get(k), f"{k}: a positive number")
+            if v <= 0:
+                raise self.err(cnode.get(k), f"{k} must be positive, got {v}")
+            out[k] = v
+        return out

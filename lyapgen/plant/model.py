@@ -30,7 +30,8 @@ class SimulationSpec:
     xi0: Optional[tuple]       # Rationals or None (use the design's XI0)
     t_final: sp.Rational
     reference: Optional[object]  # Expr in t; for mechanical plants a tuple, one per coordinate
-    disturbance: Optional[sp.Expr]
+    disturbance: Optional[object]  # matched δ(x, t) (u + δ), or {state Symbol: additive term}
+    checks: dict = field(default_factory=dict)  # simulation.checks: name -> positive Rational
 
 
 @dataclass(frozen=True)

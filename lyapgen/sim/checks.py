@@ -1,13 +1,25 @@
 """Closed-loop checks a user can read: each has a name, pass/fail and its figure.
 
+Two kinds (SPEC §1, §5). **Claim checks** decide the exit status: the integration reached
+t_final, the signals are finite and bounded, and V is non-increasing (or, for a design
+with an ultimate bound, V ends inside it). **Performance figures** — final error, settling
+time, peak control — are always printed, and pass or fail only where the plant file's
+``simulation.checks`` sets a limit (``final_error``, ``settle_by``, ``max_control``;
+``settle_band`` sets the band); otherwise they are printed as ``[info]``.
+
+Where the simulation applies a ``simulation.disturbance`` that the design's claim does not
+cover (every claim V' = −W assumes the nominal plant), the V check is printed as
+``[info]`` with that reason instead of being judged (:func:`claim_covers_disturbance` is
+the place where a claim that bounds the disturbance's effect says so).
+
 Thresholds (module constants, so a reader can find them):
 
-* final error: |e(t_final)| ≤ ``FINAL_BAND`` · max(1, |e(0)|) (the usual 2 % band,
-  relative to the initial error when that exceeds 1). For designs with
-  an ultimate bound the claim is about V, so the check is V(t_final) ≤ the bound.
-* settling time: the first time after which |e| stays inside that band (V inside
-  the bound); it must come before ``SETTLE_BY`` · t_final, i.e. the loop stayed
-  settled over the last part of the horizon.
+* band: |e| ≤ ``settle_band`` · max(1, |e(0)|) (default ``FINAL_BAND``, the usual 2 %,
+  relative to the initial error when that exceeds 1); for designs with an ultimate
+  bound, V ≤ the bound.
+* final error: max |e| over the last ``FINAL_WINDOW`` of the horizon.
+* settling time: the first time after which |e| stays inside the band (V inside
+  the bound).
 * V non-increasing: the largest rise of V above its running minimum (above
   max(running minimum, bound) for ultimately bounded designs, whose V need only
   decrease outside the ball) must be ≤ ``V_RISE_TOL`` · max(V(0), 1e-12)
@@ -15,7 +27,8 @@ Thresholds (module constants, so a reader can find them):
   chattering at the switching surface moves V by O(step)).
 * finite and bounded: every state, controller state and control is finite and
   at most ``BOUND`` in magnitude; the integration reached t_final.
-* peak control effort: max |u| over the run, ≤ ``BOUND``.
+* peak control effort: max |u| over the run (the output grid and, for solve_ivp, every
+  accepted step of the integrator).
 """
 from __future__ import annotations
 
@@ -27,7 +40,7 @@ import numpy as np
 from .run import Run
 
 FINAL_BAND = 0.02
-SETTLE_BY = 0.9
+FINAL_WINDOW = 0.05
 V_RISE_TOL = 1e-5
 V_RISE_TOL_FIXED = 1e-3
 BOUND = 1e6
@@ -35,12 +48,42 @@ BOUND = 1e6
 
 @dataclass(frozen=True)
 class SimCheck:
+    """One line of the simulation report. ``info``: a figure that decides nothing (no
+    limit is set for it, or the claim it would test does not apply); ``passed`` is then
+    True and the line reads ``[info]``."""
+
     name: str
     passed: bool
     figure: str
+    info: bool = False
 
     def line(self) -> str:
-        return f"[{'pass' if self.passed else 'FAIL'}] {self.name}: {self.figure}"
+        mark = "info" if self.info else ("pass" if self.passed else "FAIL")
+        return f"[{mark}] {self.name}: {self.figure}"
+
+
+def claim_covers_disturbance(setup) -> bool:
+    """Whether the design's claim holds with the simulation block's disturbance applied.
+
+    With no disturbance every claim applies. Lyapunov redesign proves its claim for the
+    matched δ(x, t) (a single expression, entering as u + δ). Every other claim is
+    V' = −W for the nominal plant: it does not cover a disturbance.
+    """
+    spec = setup.design.plant.simulation
+    dist = None if spec is None else spec.disturbance
+    if dist is None:
+        return True
+    if getattr(setup.design, "disturbance_map", None):
+        return True        # a robust design's claim (ultimate bound) accounts for it
+    return bool(setup.design.uncertain) and not isinstance(dist, dict)
+
+
+def specs(setup) -> dict:
+    """``simulation.checks`` of the plant file (keys settle_band, settle_by, final_error,
+    max_control), as floats; absent keys are absent."""
+    spec = setup.design.plant.simulation
+    found = getattr(spec, "checks", None) or {}
+    return {k: float(v) for k, v in found.items() if v is not None}
 
 
 @dataclass
@@ -79,6 +122,10 @@ def metrics(run: Run) -> Metrics:
     finite = completed & np.all([np.all(np.isfinite(a), axis=(1, 2)) for a in arrays], axis=0)
     finite &= np.all(np.isfinite(run.V), axis=1)
     peak_x, peak_xi, peak_u = _peak(run.x), _peak(run.xi), _peak(run.u)
+    if run.peak_u_steps is not None and run.peak_u_steps.size:
+        with np.errstate(invalid="ignore"):
+            peak_u = np.fmax(peak_u, run.peak_u_steps.max(axis=1))
+    limits = specs(s)
     bounded = finite & (peak_x <= BOUND) & (peak_xi <= BOUND) & (peak_u <= BOUND)
 
     V = run.V
@@ -95,27 +142,39 @@ def metrics(run: Run) -> Metrics:
 
     e = run.error
     if bound is None:
-        band = FINAL_BAND * np.maximum(1.0, np.nan_to_num(np.abs(e[:, 0]), nan=1.0))
+        rel_band = limits.get("settle_band", FINAL_BAND)
+        band = rel_band * np.maximum(1.0, np.nan_to_num(np.abs(e[:, 0]), nan=1.0))
         inside = np.abs(e) <= band[:, None]
     else:
         band = np.full(N, bound * (1 + 1e-3))
         inside = V <= band[:, None]
-    final_e = np.abs(e[:, -1])
-    final_ok = finite & (inside[:, -1])
+    window = t >= t[-1] * (1 - FINAL_WINDOW)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        final_e = np.nanmax(np.abs(e[:, window]), axis=1)
+    if bound is not None:
+        final_ok = finite & inside[:, -1]
+    else:
+        final_ok = finite & (final_e <= limits.get("final_error", np.inf))
     # settling: first sample after the last one outside the band
     outside = ~inside
     last_out = np.where(outside.any(axis=1), t.size - 1 - np.argmax(outside[:, ::-1], axis=1), -1)
     settling = np.where(last_out < 0, t[0], np.where(last_out >= t.size - 1, np.nan,
                                                      t[np.minimum(last_out + 1, t.size - 1)]))
-    settle_ok = finite & np.isfinite(settling) & (settling <= SETTLE_BY * t[-1])
-    passed = {
-        "integration": completed,
-        "finite and bounded": bounded,
-        "V non-increasing": v_ok,
-        "final error": final_ok,
-        "settling time": settle_ok,
-        "peak control effort": finite & (peak_u <= BOUND),
-    }
+    settle_ok = finite & np.isfinite(settling) & (settling <= limits.get("settle_by", np.inf))
+    # only the checks that decide: the claim checks, and the performance figures that
+    # simulation.checks gives a limit
+    passed = {"integration": completed, "finite and bounded": bounded}
+    if claim_covers_disturbance(s):
+        passed["V non-increasing"] = v_ok
+        if bound is not None:
+            passed["final error"] = final_ok
+    if bound is None and "final_error" in limits:
+        passed["final error"] = final_ok
+    if "settle_by" in limits:
+        passed["settling time"] = settle_ok
+    if "max_control" in limits:
+        passed["peak control effort"] = finite & (peak_u <= limits["max_control"])
     return Metrics(completed, finite, peak_x, peak_xi, peak_u, final_e, band, settling, rise,
                    v_tol, v0, V[:, -1], passed)
 
@@ -140,28 +199,50 @@ def checks(run: Run) -> list:
     if not m.finite[0]:
         fig = "non-finite values: " + fig
     out.append(SimCheck("finite and bounded", p["finite and bounded"], fig))
+    lim = specs(s)
+
+    def judged(name, figure, limit_text=None):
+        """A performance figure: pass/FAIL where simulation.checks limits it, else info."""
+        if name in p:
+            return SimCheck(name, p[name], figure + (f"; {limit_text}" if limit_text else ""))
+        return SimCheck(name, True, figure, info=True)
+
     where = "" if s.ultimate_bound is None else \
         f" while V > {s.ultimate_bound:.4g} (ultimate bound)"
-    out.append(SimCheck("V non-increasing", p["V non-increasing"],
-                     f"largest rise {m.v_rise[0]:.3g}{where} (tolerance {m.v_tol[0]:.3g}); "
-                     f"V from {m.v0[0]:.4g} to {m.v_final[0]:.4g}"))
+    vfig = (f"largest rise {m.v_rise[0]:.3g}{where} (tolerance {m.v_tol[0]:.3g}); "
+            f"V from {m.v0[0]:.4g} to {m.v_final[0]:.4g}")
+    if claim_covers_disturbance(s):
+        out.append(SimCheck("V non-increasing", p["V non-increasing"], vfig))
+    else:
+        out.append(SimCheck("V non-increasing", True, "not judged: the claim assumes no "
+                            "disturbance and simulation.disturbance is applied; " + vfig,
+                            info=True))
+    last = f"max over the last {FINAL_WINDOW:.0%} of the run"
     if s.ultimate_bound is None:
-        out.append(SimCheck("final error", p["final error"],
-                         f"{run.error_label} = {m.final_error[0]:.3g} at t = {run.t[-1]:g} "
-                         f"(band {m.band[0]:.3g})"))
+        out.append(judged("final error", f"{run.error_label} = {m.final_error[0]:.3g} ({last})",
+                          f"limit {lim['final_error']:g} (simulation.checks.final_error)"
+                          if "final_error" in lim else None))
         band = f"|e| ≤ {m.band[0]:.3g}"
     else:
-        out.append(SimCheck("final error", p["final error"],
-                         f"V = {m.v_final[0]:.4g} at t = {run.t[-1]:g} (ultimate bound "
-                         f"{s.ultimate_bound:.4g}); {run.error_label} = {m.final_error[0]:.3g}"))
+        fig = (f"V = {m.v_final[0]:.4g} at t = {run.t[-1]:g} (ultimate bound "
+               f"{s.ultimate_bound:.4g}); {run.error_label} = {m.final_error[0]:.3g} ({last})")
+        if "final error" in p:
+            out.append(SimCheck("final error", p["final error"], fig))
+        else:
+            out.append(SimCheck("final error", True, fig, info=True))
         band = f"V ≤ {m.band[0]:.4g}"
     st = m.settling[0]
-    out.append(SimCheck("settling time", p["settling time"],
-                     (f"{st:.3g} s ({band} from then on; must settle by "
-                      f"{SETTLE_BY * run.t[-1]:g} s)"
-                      if np.isfinite(st) else f"never settled ({band})")))
+    out.append(judged("settling time",
+                      (f"{st:.3g} s ({band} from then on)" if np.isfinite(st)
+                       else f"never settled ({band})"),
+                      f"must settle by {lim['settle_by']:g} s (simulation.checks.settle_by)"
+                      if "settle_by" in lim else None))
     u_peaks = np.nanmax(np.abs(run.u[0]), axis=0) if run.u.shape[-1] else np.zeros(0)
+    if run.peak_u_steps is not None:
+        u_peaks = np.fmax(u_peaks, run.peak_u_steps[0])
     per = ", ".join(f"{n} {v:.4g}" for n, v in zip(s.input_names, u_peaks))
-    out.append(SimCheck("peak control effort", p["peak control effort"],
-                     f"max |u| = {m.peak_u[0]:.4g} ({per})"))
+    out.append(judged("peak control effort", f"max |u| = {m.peak_u[0]:.4g} over the "
+                      f"output grid and the integrator's steps ({per})",
+                      f"limit {lim['max_control']:g} (simulation.checks.max_control)"
+                      if "max_control" in lim else None))
     return out

@@ -107,22 +107,42 @@ def ultimate_bound_value(design: Design, t_final: float) -> Optional[float]:
         return None
 
 
+def disturbed_rhs(design: Design, rhs: list) -> list:
+    """The plant's right-hand side with the simulation block's disturbance (SPEC §1).
+
+    A single expression δ(x, t) is matched: it enters as u + δ on every input channel,
+    x' = f + g(u + δ) — for Lyapunov redesign, whose dynamics carry δ as the symbols of
+    ``design.uncertain``, by replacing those. A mapping {x2: 0.3} adds each term to its
+    state's equation. Without a disturbance the uncertain symbols are 0.
+    """
+    spec = design.plant.simulation
+    dist = spec.disturbance if spec is not None else None
+    rhs = [sp.sympify(e) for e in rhs]
+    if isinstance(dist, dict):
+        rhs = [e.xreplace({s: 0 for s in design.uncertain}) for e in rhs]
+        return [e + dist.get(x, 0) for e, x in zip(rhs, design.states)]
+    delta = sp.Integer(0) if dist is None else sp.sympify(dist)
+    if design.disturbance_map:
+        # per-state disturbance symbols of a robust design: 0, and the matched δ as u + δ
+        rhs = [e.xreplace(disturbance_substitution(design, delta)) for e in rhs]
+        if delta != 0:
+            rhs = [e.xreplace({u: u + delta for u in design.inputs}) for e in rhs]
+        return rhs
+    if design.uncertain:
+        return [e.xreplace({s: delta for s in design.uncertain}) for e in rhs]
+    if delta != 0:
+        rhs = [e.xreplace({u: u + delta for u in design.inputs}) for e in rhs]
+    return rhs
+
+
 class TruePlant:
-    """x' = f(x, u, θ, t): ``design.plant_rhs`` with the unknown signals of
-    ``design.uncertain`` replaced by the simulation block's disturbance δ(x, t)
-    (0 if it has none). The true parameters stay arguments, so a batch can give
+    """x' = f(x, u, θ, t): ``design.plant_rhs`` with the simulation block's disturbance
+    (:func:`disturbed_rhs`). The true parameters stay arguments, so a batch can give
     each member its own."""
 
     def __init__(self, design: Design):
-        spec = design.plant.simulation
         t = design.plant.t
-        delta = spec.disturbance if spec is not None and spec.disturbance is not None else sp.Integer(0)
-        rhs = _inline(design, design.plant_rhs)
-        rhs = [sp.sympify(e).xreplace(disturbance_substitution(design, delta)) for e in rhs]
-        if design.disturbance_map and delta != 0:
-            # a scalar disturbance is matched: it enters as u + δ
-            u = design.inputs[0]
-            rhs = [e.xreplace({u: u + delta}) for e in rhs]
+        rhs = disturbed_rhs(design, _inline(design, design.plant_rhs))
         allowed = set(design.states) | set(design.inputs) | set(design.parameters) | {t}
         extra = sorted({s.name for e in rhs for s in e.free_symbols} - {s.name for s in allowed})
         if extra:
@@ -141,6 +161,64 @@ class TruePlant:
         return self._f(*cols)
 
 
+# functions whose derivative is discontinuous or a distribution: a reference built from them
+# has no classical derivative of the orders a tracking design feeds its controller
+NONSMOOTH = (sp.Abs, sp.sign, sp.Min, sp.Max, sp.Heaviside, sp.DiracDelta, sp.Piecewise,
+             sp.Derivative, sp.Subs)
+
+
+def _ordinal(k: int) -> str:
+    return {1: "first", 2: "second", 3: "third"}.get(k, f"{k}th")
+
+
+def check_reference(design: Design) -> None:
+    """Refuse a reference that is not smooth enough for the design (PlantError, exit 2).
+
+    The design's controller reads the simulation block's reference and its derivatives up
+    to the orders of ``design.reference_map``; each of those derivatives must be a smooth
+    function of t. A derivative that still contains |·|, sign, Min, Max, Heaviside or a
+    Dirac delta is not (Abs(sin t) has a jump in its first derivative, Min(t, 1) a kink).
+    Runs right after the design, before any proof, simulation or file.
+    """
+    spec = design.plant.simulation
+    if spec is None or spec.reference is None or not design.reference_map:
+        return
+    ref = spec.reference
+    signals = tuple(ref) if isinstance(ref, (tuple, list)) else (ref,)
+    t = design.plant.t
+    tn = sp.Symbol("t_nonneg", nonnegative=True)        # the simulation runs on t ≥ 0
+    need = {}
+    for s, k in design.reference_map:
+        need[s] = max(need.get(s, 0), k)
+    coords = design.plant.coordinates if design.plant.kind == "mechanical" else None
+    for s, k in sorted(need.items()):
+        if k == 0 or s >= len(signals):
+            continue
+        sig = sp.sympify(signals[s]).xreplace({t: tn})
+        path = "simulation.reference"
+        if coords is not None:
+            path += f".{coords[s].name}"
+        e = sig
+        for order in range(1, k + 1):
+            e = sp.diff(e, tn)
+            bad = sorted({type(a).__name__ for a in e.atoms(*NONSMOOTH)})
+            if bad:
+                shown = str(e.xreplace({tn: t}))
+                shown = shown if len(shown) <= 80 else shown[:80] + " ..."
+                raise _sim_error_at(design, path, (
+                    f"the reference {signals[s]} is not smooth enough: the design uses it and "
+                    f"its first {k} derivative{'s' if k > 1 else ''}, but its {_ordinal(order)} "
+                    f"derivative is {shown} (contains {', '.join(bad)}); give a reference that "
+                    f"is {k} times continuously differentiable (e.g. sin, exp, polynomials, "
+                    "tanh for a smooth step)"))
+
+
+def _sim_error_at(design: Design, path: str, message: str) -> PlantError:
+    plant = design.plant
+    line = plant.line(path) or plant.line("simulation.reference") or plant.line("simulation")
+    return PlantError(Problem(plant.file, path, line, message))
+
+
 class References:
     """Every entry of REFERENCE as a function of t: entry k is the derivative
     ``design.reference_map[k] = (signal, order)`` of the simulation block's
@@ -157,6 +235,7 @@ class References:
             signals = tuple(sp.sympify(r) for r in ref)
         else:
             signals = (sp.sympify(ref),)
+        check_reference(design)
         nsig = max([s for s, _ in design.reference_map] + [-1]) + 1
         if design.reference and len(design.reference_map) != len(design.reference):
             raise _sim_error(design, "reference", "the design does not say which derivative of the "

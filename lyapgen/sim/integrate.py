@@ -364,7 +364,12 @@ def solve_single(fun: Callable, t0: float, t_final: float, y0: np.ndarray, t_eva
 
     y0 = np.asarray(y0, dtype=float)
     with np.errstate(all="ignore"):
-        sol = solve_ivp(f1, (t0, t_final), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
+        sol = solve_ivp(f1, (t0, t_final), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                        dense_output=True)
+    # the accepted steps' end points (the interpolant there is the step's own value), for
+    # figures that must not miss what happens between output samples (peak |u|)
+    steps_t = np.asarray(sol.sol.ts) if sol.sol is not None else np.zeros(0)
+    steps_y = sol.sol(steps_t).T if steps_t.size else np.zeros((0, y0.size))
     out = np.full((1, len(t_eval), y0.size), np.nan)
     ny = sol.y.shape[1]
     out[0, :ny] = sol.y.T
@@ -374,4 +379,5 @@ def solve_single(fun: Callable, t0: float, t_final: float, y0: np.ndarray, t_eva
                          np.array([-1]), np.array([0]), calls[0],   # solve_ivp does not count steps
                          f"solve_ivp {method}", rtol, atol,
                          time.perf_counter() - wall0, time.process_time() - cpu0,
-                         extra={"nfev": sol.nfev, "nsteps": _steps_of(method, sol.nfev)})
+                         extra={"nfev": sol.nfev, "nsteps": _steps_of(method, sol.nfev),
+                                "steps_t": steps_t, "steps_y": steps_y})

@@ -39,6 +39,7 @@ class Run:
     solution: BatchSolution
     y: Optional[np.ndarray] = None        # (N, T) tracked output, (N, T, k) for k outputs
     y_ref: Optional[np.ndarray] = None    # (T,) or (T, k) reference of that output
+    peak_u_steps: Optional[np.ndarray] = None   # (N, n_inputs) max |u_j| over the steps
 
     @property
     def N(self) -> int:
@@ -56,7 +57,8 @@ class Run:
                             sol.rtol, sol.atol, sol.wall, sol.cpu)
         return Run(self.setup, self.t, self.x[i:i + 1], self.xi[i:i + 1], self.u[i:i + 1], self.r,
                    self.V[i:i + 1], self.error[i:i + 1], self.error_label, self.theta[i:i + 1],
-                   self.x0[i:i + 1], sub, None if self.y is None else self.y[i:i + 1], self.y_ref)
+                   self.x0[i:i + 1], sub, None if self.y is None else self.y[i:i + 1], self.y_ref,
+                   None if self.peak_u_steps is None else self.peak_u_steps[i:i + 1])
 
 
 def default_method(setup: Setup, batch: bool) -> str:
@@ -98,7 +100,22 @@ def simulate(setup: Setup, x0: Optional[np.ndarray] = None, theta: Optional[np.n
         sol = rk4_fixed(loop, 0.0, tf, Y0, t_eval, max_step=FIXED_STEP, progress=progress)
     else:
         raise ValueError(f"unknown integration method {method!r}")
-    return collect(setup, sol, theta, x0)
+    run = collect(setup, sol, theta, x0)
+    if method == "solve_ivp":
+        run.peak_u_steps = np.stack([step_peak_u(setup, s) for s in sols])
+    return run
+
+
+def step_peak_u(setup: Setup, sol: BatchSolution) -> np.ndarray:
+    """max |u_j| over the accepted steps of a solve_ivp run, (n_inputs,)."""
+    ts, ys = sol.extra.get("steps_t"), sol.extra.get("steps_y")
+    ni = len(setup.input_names)
+    if ts is None or not len(ts) or not ni:
+        return np.zeros(ni)
+    n = setup.n
+    with np.errstate(all="ignore"):
+        u = np.asarray(setup.controller.control(ys[:, :n], ys[:, n:], setup.refs(ts)), float)
+        return np.nanmax(np.abs(u).reshape(len(ts), ni), axis=0)
 
 
 def _stack(sols) -> BatchSolution:

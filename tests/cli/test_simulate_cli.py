@@ -60,12 +60,19 @@ def test_csv_has_one_column_per_signal_and_a_header(tmp_path):
 
 
 def test_a_failing_check_exits_1_and_is_named(tmp_path, capsys):
+    """A performance figure decides only where simulation.checks sets its limit (SPEC §5)."""
     short = tmp_path / "lqr_short.yaml"
     short.write_text(LQR.read_text().replace("t_final: 10", "t_final: 0.5"))
     assert "t_final: 0.5" in short.read_text()
+    assert main(["simulate", str(short)]) == 0          # not settled, but no spec says it must
+    cap = capsys.readouterr()
+    assert "[info] final error" in cap.out and "[info] settling time: never settled" in cap.out
+    spec = short.read_text().replace("t_final: 0.5", "t_final: 0.5\n  checks: {final_error: 0.01}")
+    short.write_text(spec)
     assert main(["simulate", str(short)]) == 1
     cap = capsys.readouterr()
     assert "[FAIL] final error" in cap.out and "failed: final error" in cap.out
+    assert "limit 0.01 (simulation.checks.final_error)" in cap.out
     assert "simulation check failed" in cap.err
 
 
@@ -80,6 +87,6 @@ def test_batch_prints_a_summary_of_the_worst_members(capsys):
 def test_verify_runs_the_simulation_checks(capsys):
     assert main(["verify", str(LQR)]) == 0
     out = capsys.readouterr().out
-    assert "[pass] V non-increasing" in out and "[pass] final error" in out
+    assert "[pass] V non-increasing" in out and "[info] final error" in out
     assert main(["verify", str(LQR), "--no-simulate"]) == 0
     assert "V non-increasing" not in capsys.readouterr().out
