@@ -22,6 +22,14 @@ runs on a random sample of ``--loop-sample`` members and its time is scaled to N
     python benchmarks/simulate.py --n 1000 --loop-sample 1000   # the full loop (long)
 
 Goal: batch ≥ 5x faster than the loop (wall and CPU) at no worse accuracy, no failures.
+
+``--nominal``: the nominal run instead (what ``lyapgen simulate`` integrates), the harness
+(``lyapgen.sim.run.simulate``) against a plain ``solve_ivp`` DOP853 loop at the same
+tolerances and output grid whose right-hand side calls the same generated module on 1-D
+arrays (x, xi, r of shape (n,)) and the plant lambdified on floats. Goal: harness
+integration time ≤ 1.2x the plain loop, same trajectory to the tolerances.
+
+    python benchmarks/simulate.py --nominal              # chain3, ~10 s
 """
 from __future__ import annotations
 
@@ -40,7 +48,65 @@ from lyapgen.sim.core import ClosedLoop, make_setup  # noqa: E402
 from lyapgen.sim.integrate import Progress, dopri45, solve_single  # noqa: E402
 
 
+def nominal(plant_file: str, repeat: int = 3) -> int:
+    """Harness vs a plain solve_ivp loop on 1-D arrays (module docstring); prints a table."""
+    import sympy as sp
+    from scipy.integrate import solve_ivp
+
+    from lyapgen.sim.core import _inline, disturbed_rhs
+    from lyapgen.sim.run import SINGLE_ATOL, SINGLE_RTOL, SAMPLES_SINGLE, simulate
+
+    d = design(load_plant(plant_file))
+    setup = make_setup(d, "numpy")
+    mod = setup.controller.module
+    n, m = setup.n, setup.m
+    t = d.plant.t
+    rhs = disturbed_rhs(d, _inline(d, d.plant_rhs))
+    f = sp.lambdify(list(d.states) + list(d.inputs) + list(d.parameters) + [t], rhs, "math",
+                    cse=True)
+    theta = [float(v) for v in setup.theta]
+    refs = setup.refs
+    t_eval = np.linspace(0.0, setup.t_final, SAMPLES_SINGLE)
+    Y0 = np.concatenate([setup.x0, setup.xi0])
+
+    def plain_rhs(tt, y):
+        x, xi = y[:n], y[n:]
+        r = refs(np.array([tt]))[0]
+        u = mod.control(x, xi, r)
+        out = np.empty_like(y)
+        out[:n] = f(*x, *u, *theta, tt)
+        if m:
+            out[n:] = mod.xi_dot(x, xi, r)
+        return out
+
+    best_h = best_p = np.inf
+    for _ in range(repeat):
+        run = simulate(setup)
+        best_h = min(best_h, run.solution.wall)
+        t0 = time.perf_counter()
+        sol = solve_ivp(plain_rhs, (0.0, setup.t_final), Y0, method="DOP853", t_eval=t_eval,
+                        rtol=SINGLE_RTOL, atol=SINGLE_ATOL)
+        best_p = min(best_p, time.perf_counter() - t0)
+    dev = float(np.nanmax(np.abs(run.solution.y[0] - sol.y.T)))
+    print(f"{d.plant.name}: nominal run, t = 0..{setup.t_final:g}, DOP853 rtol {SINGLE_RTOL:g}, "
+          f"atol {SINGLE_ATOL:g}, {SAMPLES_SINGLE} samples; best of {repeat}")
+    print(f"{'path':<44} {'wall s':>8} {'evaluations':>12} {'µs/eval':>9}")
+    for name, w, ev in (("harness (lyapgen simulate)", best_h, run.solution.evaluations),
+                        ("plain solve_ivp loop, 1-D arrays", best_p, sol.nfev)):
+        print(f"{name:<44} {w:>8.3f} {ev:>12d} {1e6 * w / ev:>9.1f}")
+    ratio = best_h / best_p
+    print(f"harness / plain = {ratio:.2f} (goal ≤ 1.2); max |Δy| between the two {dev:.2e}")
+    return 0 if ratio <= 1.2 else 1
+
+
 def main(argv=None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if "--nominal" in argv:
+        rest = [a for a in argv if a != "--nominal"]
+        plant = rest[rest.index("--plant") + 1] if "--plant" in rest else \
+            str(Path(__file__).resolve().parents[1] / "examples" / "chain3.yaml")
+        return nominal(plant)
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--plant", default=str(Path(__file__).resolve().parents[1] / "examples"
                                            / "chain3.yaml"))
