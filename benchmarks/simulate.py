@@ -26,8 +26,9 @@ Goal: batch ≥ 5x faster than the loop (wall and CPU) at no worse accuracy, no 
 ``--nominal``: the nominal run instead (what ``lyapgen simulate`` integrates), the harness
 (``lyapgen.sim.run.simulate``) against a plain ``solve_ivp`` DOP853 loop at the same
 tolerances and output grid whose right-hand side calls the same generated module on 1-D
-arrays (x, xi, r of shape (n,)) and the plant lambdified on floats. Goal: harness
-integration time ≤ 1.2x the plain loop, same trajectory to the tolerances.
+arrays (x, xi, r of shape (n,)) and the plant lambdified on floats, and the harness with the
+compiled C controller. Goals: harness integration time ≤ 1.2x the plain loop, the C
+controller no slower than NumPy, same trajectory to the tolerances.
 
     python benchmarks/simulate.py --nominal              # chain3, ~10 s
 """
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -79,10 +81,13 @@ def nominal(plant_file: str, repeat: int = 3) -> int:
             out[n:] = mod.xi_dot(x, xi, r)
         return out
 
-    best_h = best_p = np.inf
+    setup_c = make_setup(d, "c")
+    best_h = best_p = best_c = np.inf
     for _ in range(repeat):
         run = simulate(setup)
         best_h = min(best_h, run.solution.wall)
+        run_c = simulate(setup_c)
+        best_c = min(best_c, run_c.solution.wall)
         t0 = time.perf_counter()
         sol = solve_ivp(plain_rhs, (0.0, setup.t_final), Y0, method="DOP853", t_eval=t_eval,
                         rtol=SINGLE_RTOL, atol=SINGLE_ATOL)
@@ -92,11 +97,14 @@ def nominal(plant_file: str, repeat: int = 3) -> int:
           f"atol {SINGLE_ATOL:g}, {SAMPLES_SINGLE} samples; best of {repeat}")
     print(f"{'path':<44} {'wall s':>8} {'evaluations':>12} {'µs/eval':>9}")
     for name, w, ev in (("harness (lyapgen simulate)", best_h, run.solution.evaluations),
+                        ("harness, --controller c", best_c, run_c.solution.evaluations),
                         ("plain solve_ivp loop, 1-D arrays", best_p, sol.nfev)):
         print(f"{name:<44} {w:>8.3f} {ev:>12d} {1e6 * w / ev:>9.1f}")
     ratio = best_h / best_p
-    print(f"harness / plain = {ratio:.2f} (goal ≤ 1.2); max |Δy| between the two {dev:.2e}")
-    return 0 if ratio <= 1.2 else 1
+    dev_c = float(np.nanmax(np.abs(run_c.solution.y[0] - sol.y.T)))
+    print(f"harness / plain = {ratio:.2f} (goal ≤ 1.2); C / NumPy harness = {best_c / best_h:.2f} "
+          f"(goal ≤ 1); max |Δy| vs plain: NumPy {dev:.2e}, C {dev_c:.2e}")
+    return 0 if ratio <= 1.2 and best_c <= best_h else 1
 
 
 def main(argv=None) -> int:

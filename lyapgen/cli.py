@@ -124,8 +124,13 @@ def _sweep_parser(sub) -> None:
     w.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
 
 
+_progress = None
+
+
 def main(argv=None) -> int:
+    global _progress
     args = _parser().parse_args(argv)
+    _progress = Progress()
     try:
         return _run(args)
     except LyapgenError as exc:
@@ -148,6 +153,9 @@ def main(argv=None) -> int:
         return 2
     except Exception as exc:  # a bug in lyapgen, not in the user's input
         return _internal_error(exc)
+    finally:
+        _progress.close()
+        _progress = None
 
 
 def _internal_error(exc: Exception) -> int:
@@ -156,6 +164,52 @@ def _internal_error(exc: Exception) -> int:
     print(f"lyapgen: internal error ({type(exc).__name__}: {exc}); this is a bug in lyapgen, "
           "please report it with the plant file", file=sys.stderr)
     return 3
+
+
+# a command that runs longer than PROGRESS_AFTER seconds reports its phase on stderr, then
+# again every PROGRESS_EVERY seconds while a phase lasts
+PROGRESS_AFTER = 3.0
+PROGRESS_EVERY = 10.0
+
+
+class Progress:
+    """Phase and elapsed time on stderr for long runs (stdout stays the report)."""
+
+    def __init__(self, stream=None):
+        import threading
+        import time
+        self._time = time.perf_counter
+        self.t0 = self._time()
+        self.stream = stream if stream is not None else sys.stderr
+        self.name = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, daemon=True)
+        self._thread.start()
+
+    def elapsed(self) -> float:
+        return self._time() - self.t0
+
+    def _say(self, text):
+        print(f"lyapgen: {text} ({self.elapsed():.1f} s elapsed)", file=self.stream, flush=True)
+
+    def phase(self, name: str) -> None:
+        self.name = name
+        if self.elapsed() >= PROGRESS_AFTER:
+            self._say(name)
+
+    def _beat(self):
+        shown = None
+        while not self._stop.wait(min(PROGRESS_AFTER, PROGRESS_EVERY) / 2):
+            if self.name is None or self.elapsed() < PROGRESS_AFTER:
+                continue
+            now = self.elapsed()
+            if shown is None or now - shown >= PROGRESS_EVERY:
+                self._say(f"{self.name} ...")
+                shown = now
+
+    def close(self):
+        self._stop.set()
+        self._thread.join()
 
 
 def _check_outputs(args) -> None:
@@ -169,9 +223,15 @@ def _check_outputs(args) -> None:
         check_file(args.csv, "--csv")
 
 
+def _phase(name: str) -> None:
+    if _progress is not None:
+        _progress.phase(name)
+
+
 def _design(plant):
     """The design, and the simulation block's reference checked against what it needs."""
     from .design import design
+    _phase(f"designing {plant.name} ({plant.method})")
     d = design(plant)
     from .sim.core import check_reference
     check_reference(d)
@@ -211,10 +271,12 @@ def _run(args) -> int:
         from .summary import design_summary
         from .verify import verify
         d = _design(plant)
+        _phase("proving the claim")
         report = verify(d)
         if not report.passed:
             print("\n".join(report.lines()), file=sys.stderr)
             raise ClaimError(f"{plant.name}: the derived law failed its proof; nothing was written")
+        _phase("generating code")
         result = generate(d, args.output, target=args.target, check=args.check,
                           precision=args.precision)
         print(design_summary(d, result, report))
@@ -226,6 +288,7 @@ def _run(args) -> int:
     if args.command == "verify":
         from .verify import verify
         d = _design(plant)
+        _phase("proving the claim")
         report = verify(d, points=args.points)
         print(f"verify {plant.name} ({plant.method}): claim {d.claim.text}")
         for line in report.lines():
@@ -233,6 +296,7 @@ def _run(args) -> int:
         ok = report.passed
         if plant.simulation is not None and not args.no_simulate:
             from .sim import run_checks
+            _phase("simulating")
             sim_ok = run_checks(d, stream=sys.stdout)
             ok = ok and sim_ok
         if not ok:
@@ -241,6 +305,7 @@ def _run(args) -> int:
     if args.command == "simulate":
         from .sim import simulate_command
         d = _design(plant)
+        _phase("simulating")
         ok = simulate_command(d, plot=args.plot, csv=args.csv, batch=args.batch, seed=args.seed,
                               controller=args.controller, stream=sys.stdout)
         if not ok:

@@ -47,6 +47,7 @@ class CController:
         self.n = sizes
         self.GAINS = dict(zip(gain_names, default_gains))
         self._gain_index = {g: i for i, g in enumerate(gain_names)}
+        self._buffers = None
         dp = ctypes.POINTER(ctypes.c_double)
         for fn in ("control", "xi_dot"):
             f = getattr(self.lib, f"{name}_{fn}")
@@ -58,6 +59,30 @@ class CController:
         f = getattr(self.lib, f"{name}_lyapunov")
         f.argtypes = [dp, dp, dp, dp, dp]
         f.restype = ctypes.c_double
+
+    def closed_loop(self, x, xi, r):
+        """(u, ξ') of one state from 1-D arrays, default gains: the two C functions called
+        on preallocated buffers (no per-call pointer conversion)."""
+        b = self._buffers
+        if b is None:
+            b = self._buffers = self._make_buffers()
+        X, XI, R, U, XD, px, pxi, pr, pu, pxd, fc, fx = b
+        X[:] = x
+        XI[:] = xi
+        R[:] = r
+        fc(px, pxi, pr, None, pu)
+        if XD.size:
+            fx(px, pxi, pr, None, pxd)
+        return U.copy(), XD.copy()
+
+    def _make_buffers(self):
+        n = self.n
+        arrs = [np.zeros(max(n[k], 1)) for k in ("x", "xi", "r", "u", "xi")]
+        views = [a[:n[k]] for a, k in zip(arrs, ("x", "xi", "r", "u", "xi"))]
+        ptrs = [self._ptr(a) for a in arrs]
+        fc = getattr(self.lib, f"{self.name}_control")
+        fx = getattr(self.lib, f"{self.name}_xi_dot")
+        return (*views, *ptrs, fc, fx)
 
     def _gains(self, gains):
         if gains is None:

@@ -56,6 +56,16 @@ def _columns(exprs, args, n_rows_from):
         for j, v in enumerate(vals):
             out[:, j] = v
         return out
+
+    def point(*args):
+        """One row from floats: a 1-D array (the math version; NumPy on a domain error)."""
+        if fn1 is not None:
+            try:
+                return np.array(fn1(*args), dtype=float)
+            except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+                pass
+        return call(*[np.array([a], dtype=float) for a in args])[0]
+    call.point = point
     return call
 
 
@@ -160,6 +170,10 @@ class TruePlant:
             + [theta[:, i] for i in range(self.p)] + [t]
         return self._f(*cols)
 
+    def point(self, x, u, theta, t):
+        """x' of one state from 1-D x, u and a list of floats θ: a 1-D array."""
+        return self._f.point(*x.tolist(), *u.tolist(), *theta, t)
+
 
 # functions whose derivative is discontinuous or a distribution: a reference built from them
 # has no classical derivative of the orders a tracking design feeds its controller
@@ -258,6 +272,10 @@ class References:
             return np.zeros((t.size, 0))
         return self._r(t)
 
+    def point(self, t: float):
+        """REFERENCE at one time, a 1-D array."""
+        return self._r.point(float(t)) if self.n else np.zeros(0)
+
     def signal_values(self, t):
         """The reference signals themselves (no derivatives), (k, n_signals)."""
         t = np.asarray(t, dtype=float)
@@ -282,6 +300,18 @@ class Controller:
     files: list
     workdir: Optional[Path] = None
     keep: object = None            # keeps a C library object alive
+    closed_loop: object = None     # (x, xi, r) -> (u, xi') on 1-D arrays, one call
+
+    def __post_init__(self):
+        if self.closed_loop is None:
+            own = getattr(self.keep if self.kind == "c" else self.module, "closed_loop", None)
+            if own is not None:
+                self.closed_loop = own
+            else:
+                control, xi_dot, m = self.control, self.xi_dot, len(self.module.CONTROLLER_STATES)
+                empty = np.zeros(0)
+                self.closed_loop = (lambda x, xi, r: (control(x, xi, r), xi_dot(x, xi, r))) if m \
+                    else (lambda x, xi, r: (control(x, xi, r), empty))
 
     @property
     def name(self) -> str:
@@ -411,3 +441,30 @@ class ClosedLoop:
         self.calls += 1
         self.rows += len(t)
         return out
+
+    def single(self, member: int = 0):
+        """The right-hand side ``(t, y) -> y'`` of one member on 1-D arrays.
+
+        The generated controller is called on 1-D x, ξ, r (its single-state path, Python
+        floats), once per evaluation through ``closed_loop`` where the controller has it
+        (u and ξ' together); the plant and the references are evaluated in floats.
+        """
+        s = self.s
+        n, m = s.n, s.m
+        theta = [float(v) for v in self.theta[member]]
+        refs, plant = s.refs.point, s.plant.point
+        both = s.controller.closed_loop
+        out = np.empty(n + m)
+
+        def rhs(t, y):
+            x, xi = y[:n], y[n:]
+            r = refs(t)
+            u, xd = both(x, xi, r)
+            res = out.copy()
+            res[:n] = plant(x, np.asarray(u, dtype=float), theta, t)
+            if m:
+                res[n:] = xd
+            self.calls += 1
+            self.rows += 1
+            return res
+        return rhs

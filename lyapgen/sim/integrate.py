@@ -349,35 +349,59 @@ def _steps_of(method: str, nfev: int) -> int:
 
 def solve_single(fun: Callable, t0: float, t_final: float, y0: np.ndarray, t_eval: np.ndarray, *,
                  member: int = 0, method: str = "DOP853", rtol: float = 1e-9,
-                 atol: float = 1e-11) -> BatchSolution:
-    """One member through ``scipy.integrate.solve_ivp``; a solver failure is reported,
-    with the samples it did not reach set to NaN."""
-    from scipy.integrate import solve_ivp
+                 atol: float = 1e-11, fun1: Optional[Callable] = None) -> BatchSolution:
+    """One member with SciPy's explicit Runge–Kutta solver (``method`` of ``solve_ivp``).
+
+    The steps are taken as ``solve_ivp`` takes them (same solver, same tolerances, the
+    output grid from each step's dense output), but the loop is ours, so that the
+    accepted steps' end points are kept (``extra["steps_t"]``, ``["steps_y"]``) at no
+    extra evaluation. ``fun1(t, y)`` is a right-hand side on 1-D arrays; without it the
+    batch right-hand side ``fun`` is called on one row. A solver failure is reported,
+    with the samples it did not reach set to NaN.
+    """
+    from scipy.integrate import DOP853, RK23, RK45
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     members = np.array([member])
     calls = [0]
 
-    def f1(tt, yy):
-        calls[0] += 1
-        return np.asarray(fun(np.array([tt]), yy[None, :], members), dtype=float)[0]
+    if fun1 is None:
+        def f1(tt, yy):
+            calls[0] += 1
+            return np.asarray(fun(np.array([tt]), yy[None, :], members), dtype=float)[0]
+    else:
+        def f1(tt, yy):
+            calls[0] += 1
+            return fun1(tt, yy)
 
     y0 = np.asarray(y0, dtype=float)
+    t_eval = np.asarray(t_eval, dtype=float)
+    T = len(t_eval)
+    out = np.full((1, T, y0.size), np.nan)
+    solver_cls = {"DOP853": DOP853, "RK45": RK45, "RK23": RK23}[method]
+    steps_t, steps_y = [t0], [y0.copy()]
+    msg = ""
+    j = 0
     with np.errstate(all="ignore"):
-        sol = solve_ivp(f1, (t0, t_final), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
-                        dense_output=True)
-    # the accepted steps' end points (the interpolant there is the step's own value), for
-    # figures that must not miss what happens between output samples (peak |u|)
-    steps_t = np.asarray(sol.sol.ts) if sol.sol is not None else np.zeros(0)
-    steps_y = sol.sol(steps_t).T if steps_t.size else np.zeros((0, y0.size))
-    out = np.full((1, len(t_eval), y0.size), np.nan)
-    ny = sol.y.shape[1]
-    out[0, :ny] = sol.y.T
-    failed = sol.status != 0 or ny < len(t_eval) or not np.all(np.isfinite(out))
-    msg = "" if not failed else f"solve_ivp ({method}): {sol.message}"
-    return BatchSolution(np.asarray(t_eval, float), out, np.array([failed]), [msg],
-                         np.array([-1]), np.array([0]), calls[0],   # solve_ivp does not count steps
+        solver = solver_cls(f1, t0, y0, t_final, rtol=rtol, atol=atol)
+        while solver.status == "running":
+            message = solver.step()
+            if solver.status == "failed":
+                msg = f"solve_ivp ({method}): {message}"
+                break
+            t_new = solver.t
+            steps_t.append(t_new)
+            steps_y.append(solver.y.copy())
+            j1 = int(np.searchsorted(t_eval, t_new, side="right"))
+            if j1 > j:
+                out[0, j:j1] = solver.dense_output()(t_eval[j:j1]).T
+                j = j1
+    failed = bool(msg) or j < T or not np.all(np.isfinite(out))
+    if failed and not msg:
+        msg = f"solve_ivp ({method}): stopped before t = {t_eval[min(j, T - 1)]:.6g}"
+    return BatchSolution(t_eval, out, np.array([failed]), [msg],
+                         np.array([-1]), np.array([0]), calls[0],   # steps: see extra
                          f"solve_ivp {method}", rtol, atol,
                          time.perf_counter() - wall0, time.process_time() - cpu0,
-                         extra={"nfev": sol.nfev, "nsteps": _steps_of(method, sol.nfev),
-                                "steps_t": steps_t, "steps_y": steps_y})
+                         extra={"nfev": solver.nfev, "nsteps": _steps_of(method, solver.nfev),
+                                "steps_t": np.array(steps_t), "steps_y": np.array(steps_y)})

@@ -90,7 +90,7 @@ def simulate(setup: Setup, x0: Optional[np.ndarray] = None, theta: Optional[np.n
     t_eval = np.linspace(0.0, tf, T)
     loop = ClosedLoop(setup, theta)
     if method == "solve_ivp":
-        sols = [solve_single(loop, 0.0, tf, Y0[i], t_eval, member=i,
+        sols = [solve_single(loop, 0.0, tf, Y0[i], t_eval, member=i, fun1=loop.single(i),
                              rtol=rtol or SINGLE_RTOL, atol=atol or SINGLE_ATOL) for i in range(N)]
         sol = sols[0] if N == 1 else _stack(sols)
     elif method == "dopri45":
