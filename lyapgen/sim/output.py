@@ -31,13 +31,16 @@ def write_csv(run: Run, path, member: int = 0) -> Path:
 
 def estimate_pairs(run: Run) -> list:
     """(controller-state index, true value or None) for each controller state:
-    ``<p>_hat`` estimates parameter ``p``, whose true value is drawn beside it;
-    lumped estimates (robots) and reference-model states have no 1:1 true value."""
+    ``<p>_hat`` estimates parameter ``p``, and so does ``<p>_hat<i>`` (the estimate of p
+    in step i of an overparameterised design); its true value is drawn beside it.
+    Lumped estimates (robots) and reference-model states have no 1:1 true value."""
+    import re
     s = run.setup
     out = []
     for j, name in enumerate(s.xi_names):
         true = None
-        stem = name[:-4] if name.endswith("_hat") else None
+        m = re.fullmatch(r"(.+)_hat\d*", name)
+        stem = m.group(1) if m else None
         if stem in s.parameter_names:
             true = float(run.theta[0, s.parameter_names.index(stem)])
         out.append((j, true))
@@ -57,15 +60,16 @@ def plot(run: Run, path, member: int = 0) -> Path:
 
 def figure(run: Run, member: int = 0):
     """One figure, stacked panels sharing the time axis: output against reference
-    (or the regulation error), states, control, controller states (estimates with
-    their true values, dashed), V(t)."""
+    (or the regulation error), for tracking designs the tracking error, states, control,
+    controller states (estimates with their true values, dashed), V(t)."""
     import matplotlib
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
     s = run.setup
     t = run.t
-    panels = ["output", "states", "control"]
+    tracking = run.y is not None or (s.design.plant.kind == "mechanical" and s.design.reference)
+    panels = ["output"] + (["tracking error"] if tracking else []) + ["states", "control"]
     if s.m:
         panels.append("xi")
     panels.append("V")
@@ -100,6 +104,14 @@ def figure(run: Run, member: int = 0):
                 ax.plot(t, run.error[member], label=run.error_label)
                 ax.set_ylabel("error")
                 ax.set_title(run.error_label, fontsize=9)
+        elif what == "tracking error":
+            e = run.error[member]
+            if np.all(e[np.isfinite(e)] > 0):
+                ax.semilogy(t, e, label=run.error_label)
+            else:
+                ax.plot(t, e, label=run.error_label)
+            ax.set_ylabel("tracking error")
+            ax.set_title(run.error_label, fontsize=9)
         elif what == "states":
             for i, name in enumerate(s.state_names):
                 ax.plot(t, run.x[member, :, i], label=name)
@@ -121,8 +133,8 @@ def figure(run: Run, member: int = 0):
                 line, = ax.plot(t, run.xi[member, :, j], label=s.xi_names[j])
                 if true is not None:
                     any_true = True
-                    ax.axhline(true, ls="--", color=line.get_color(),
-                               label=f"true {s.xi_names[j][:-4]}")
+                    stem = s.xi_names[j].rsplit("_hat", 1)[0]
+                    ax.axhline(true, ls="--", color=line.get_color(), label=f"true {stem}")
             ax.set_ylabel("controller states ξ")
             title = "estimates vs true values" if any_true else "controller states"
             ax.set_title(title, fontsize=9)

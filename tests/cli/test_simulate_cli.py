@@ -44,6 +44,15 @@ def test_tracking_plot_shows_output_against_reference_and_true_parameters(tmp_pa
     fig = figure(simulate(make_setup(d)))
     assert fig.axes[0].get_title() == "output vs reference"
     assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][1] == "y_r (reference)"
+    assert fig.axes[1].get_ylabel() == "tracking error"
+    assert fig.axes[1].get_title().startswith("tracking error")
+    # overparameterised estimates (a_hat1, a_hat2 of a) get the true value of their parameter
+    run = simulate(make_setup(example_design("adaptive2")))
+    fig = figure(run)
+    ax = next(a for a in fig.axes if a.get_ylabel() == "controller states ξ")
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "a_hat1" in legend and "true a" in legend and "true b" in legend
+    assert ax.get_title() == "estimates vs true values"
 
 
 def test_csv_has_one_column_per_signal_and_a_header(tmp_path):
