@@ -524,7 +524,8 @@ def _simulation_section(doc, design, nt, simulation, timings=False):
         parts += ["; disturbance "] + ([M(dist)] if isinstance(dist, sp.Basic) else [str(dist)])
     doc.para(*parts, ".")
     doc.add(Table(("check", "status", "figure"),
-                  tuple(((c.name,), ("passed" if c.passed else "failed",),
+                  tuple(((c.name,), ("info" if getattr(c, "info", False)
+                                     else "passed" if c.passed else "failed",),
                          (c.figure if timings else _WALL.sub(")", c.figure),))
                         for c in checks)))
     if png is not None:
