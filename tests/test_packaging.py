@@ -82,7 +82,7 @@ def _outer_site_dirs():
     dirs += [p for p in sys.path if Path(p).name in ("site-packages", "dist-packages")]
     seen, out = set(), []
     for d in dirs:
-        if d and Path(d).is_dir() and d not in seen and not Path(d).resolve().is_relative_to(ROOT):
+        if d and Path(d).is_dir() and d not in seen:
             seen.add(d)
             out.append(d)
     return out
