@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design redesign_adaptive.yaml`.
  */
 /* redesign_adaptive: lyapunov_redesign controller. Claim (proven by lyapgen verify): V' = ∂V0/∂x (f + g u0)  (the nominal derivative; θ̃ terms cancel)
- * Total ops: 37 (control 10, xi_dot 9, lyapunov 18)
+ * Total ops: 40 (control 10, xi_dot 10, lyapunov 20)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -29,7 +29,7 @@ static const double redesign_adaptive_default_gains[2] = REDESIGN_ADAPTIVE_DEFAU
 LG_ROW void redesign_adaptive_control_row(double x1, double x2, double theta1_hat,
                                           double theta2_hat, double *lg_o0)
 {
-    const double u0_ = -1.0*x1 - 1.7320508075689*x2;
+    const double u0_ = -x1 - 1.7320508075689*x2;
     const double omega_theta1_ = x1*x1;
     const double omega_theta2_ = sin(x2);
     *lg_o0 = u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat;

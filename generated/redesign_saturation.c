@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design redesign_saturation.yaml`.
  */
 /* redesign_saturation: lyapunov_redesign controller. Claim (proven by lyapgen verify): V' ≤ ∂V0/∂x (f + g u0) + ε  (V is V0, ε: 1/20; robust redesign, saturation mode: ultimately bounded)
- * Total ops: 26 (control 18, xi_dot 0, lyapunov 8)
+ * Total ops: 29 (control 19, xi_dot 0, lyapunov 10)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -27,7 +27,7 @@
 /* The control law for one row, inputs by value: redesign_saturation_control and the batch's loop use it. */
 LG_ROW void redesign_saturation_control_row(double x1, double x2, double *lg_o0)
 {
-    const double u0_ = -1.0*x1 - 1.7320508075689*x2;
+    const double u0_ = -x1 - 1.7320508075689*x2;
     const double LgV0_ = 2.0*x1 + 3.4641016151378*x2;
     const double Delta_ = 0.5 + fabs(x1)/2.0;
     const double LgV0_Delta_ = Delta_*LgV0_;

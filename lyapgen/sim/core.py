@@ -204,7 +204,9 @@ def check_reference(design: Design) -> None:
     need = {}
     for s, k in design.reference_map:
         need[s] = max(need.get(s, 0), k)
-    coords = design.plant.coordinates if design.plant.kind == "mechanical" else None
+    plant = design.plant
+    coords = plant.coordinates if plant.kind == "mechanical" else \
+        (plant.outputs if isinstance(ref, (tuple, list)) and len(plant.outputs) > 1 else None)
     for s, k in sorted(need.items()):
         if k == 0 or s >= len(signals):
             continue

@@ -235,3 +235,13 @@ design:
     with pytest.raises(LyapgenError) as exc:
         design(plant_from_text(text))
     assert "the states in the order [x1, x2] would be" in str(exc.value)
+
+
+def test_reference_of_one_output_not_smooth_names_that_output(tmp_path, capsys):
+    text = (EX / "triangular2.yaml").read_text().replace("x3: 0.5}", "x3: Abs(t - 1)}")
+    assert "Abs(t - 1)" in text
+    plant = tmp_path / "triangular2.yaml"
+    plant.write_text(text)
+    assert main(["verify", str(plant), "--no-simulate"]) == 2
+    err = capsys.readouterr().err
+    assert "simulation.reference.x3" in err and "not smooth enough" in err
