@@ -182,6 +182,7 @@ class Progress:
         self.t0 = self._time()
         self.stream = stream if stream is not None else sys.stderr
         self.name = None
+        self._shown = None             # when a line was last printed
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._beat, daemon=True)
         self._thread.start()
@@ -190,7 +191,8 @@ class Progress:
         return self._time() - self.t0
 
     def _say(self, text):
-        print(f"lyapgen: {text} ({self.elapsed():.1f} s elapsed)", file=self.stream, flush=True)
+        self._shown = self.elapsed()
+        print(f"lyapgen: {text} ({self._shown:.1f} s elapsed)", file=self.stream, flush=True)
 
     def phase(self, name: str) -> None:
         self.name = name
@@ -198,14 +200,11 @@ class Progress:
             self._say(name)
 
     def _beat(self):
-        shown = None
         while not self._stop.wait(min(PROGRESS_AFTER, PROGRESS_EVERY) / 2):
             if self.name is None or self.elapsed() < PROGRESS_AFTER:
                 continue
-            now = self.elapsed()
-            if shown is None or now - shown >= PROGRESS_EVERY:
+            if self._shown is None or self.elapsed() - self._shown >= PROGRESS_EVERY:
                 self._say(f"{self.name} ...")
-                shown = now
 
     def close(self):
         self._stop.set()
