@@ -260,7 +260,7 @@ def _run(args) -> int:
     if args.command == "sweep":
         from .sim.sweep import sweep_command, validate
         validate(args, plant)
-        ok = sweep_command(design(plant), n=args.n, x0_box=args.x0_box, param_box=args.param_box,
+        ok = sweep_command(_design(plant), n=args.n, x0_box=args.x0_box, param_box=args.param_box,
                            scheduler=args.scheduler, out=args.out, plot=args.plot, seed=args.seed)
         if not ok:
             raise ClaimError(f"{plant.name}: members of the sweep failed a check (see above)")
