@@ -56,7 +56,7 @@ def nominal(plant_file: str, repeat: int = 3) -> int:
     from scipy.integrate import solve_ivp
 
     from lyapgen.sim.core import _inline, disturbed_rhs
-    from lyapgen.sim.run import SINGLE_ATOL, SINGLE_RTOL, SAMPLES_SINGLE, simulate
+    from lyapgen.sim.run import SAMPLES_SINGLE, SINGLE_ATOL, SINGLE_RTOL, simulate
 
     d = design(load_plant(plant_file))
     setup = make_setup(d, "numpy")

@@ -140,7 +140,8 @@ def _reorder_hint(plant: Plant, u) -> str:
     order = chain_order(plant, u)
     if order is None or list(order) == list(plant.states):
         return ""
-    return f"; the states in the order [{', '.join(s.name for s in order)}] would be (reorder 'states')"
+    names = ", ".join(s.name for s in order)
+    return f"; the states in the order [{names}] would be (reorder 'states')"
 
 
 def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedback:
