@@ -41,6 +41,9 @@ from .run import Run
 
 FINAL_BAND = 0.02
 FINAL_WINDOW = 0.05
+# the compiled loop's (sim/compiled.py, sweep) settling heuristic: settled before this
+# fraction of the horizon; the nominal run's checks use simulation.checks.settle_by instead
+SETTLE_BY = 0.9
 V_RISE_TOL = 1e-5
 V_RISE_TOL_FIXED = 1e-3
 BOUND = 1e6
