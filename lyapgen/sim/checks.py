@@ -17,7 +17,7 @@ Thresholds (module constants, so a reader can find them):
 * band: |e| ≤ ``settle_band`` · max(1, |e(0)|) (default ``FINAL_BAND``, the usual 2 %,
   relative to the initial error when that exceeds 1); for designs with an ultimate
   bound, V ≤ the bound.
-* final error: max |e| over the last ``FINAL_WINDOW`` of the horizon.
+* final error: |e(t_final)| (the compiled loop reduces the same figure).
 * settling time: the first time after which |e| stays inside the band (V inside
   the bound).
 * V non-increasing: the largest rise of V above its running minimum (above
@@ -40,7 +40,6 @@ import numpy as np
 from .run import Run
 
 FINAL_BAND = 0.02
-FINAL_WINDOW = 0.05
 # the compiled loop's (sim/compiled.py, sweep) settling heuristic: settled before this
 # fraction of the horizon; the nominal run's checks use simulation.checks.settle_by instead
 SETTLE_BY = 0.9
@@ -151,10 +150,7 @@ def metrics(run: Run) -> Metrics:
     else:
         band = np.full(N, bound * (1 + 1e-3))
         inside = V <= band[:, None]
-    window = t >= t[-1] * (1 - FINAL_WINDOW)
-    with np.errstate(invalid="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        final_e = np.nanmax(np.abs(e[:, window]), axis=1)
+    final_e = np.abs(e[:, -1])       # as the compiled loop's reductions (sim/compiled.py)
     if bound is not None:
         final_ok = finite & inside[:, -1]
     else:
@@ -220,7 +216,7 @@ def checks(run: Run) -> list:
         out.append(SimCheck("V non-increasing", True, "not judged: the claim assumes no "
                             "disturbance and simulation.disturbance is applied; " + vfig,
                             info=True))
-    last = f"max over the last {FINAL_WINDOW:.0%} of the run"
+    last = f"at t = {run.t[-1]:g}"
     if s.ultimate_bound is None:
         out.append(judged("final error", f"{run.error_label} = {m.final_error[0]:.3g} ({last})",
                           f"limit {lim['final_error']:g} (simulation.checks.final_error)"
