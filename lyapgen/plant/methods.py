@@ -52,6 +52,8 @@ PLANT_CLASSES = {
                       "tracking, regressor derived",
     "integral_adaptive": "m(x) x' = f(x) + u (or the chain form) with m, f linear in theta, "
                          "m > 0: integral Lyapunov function",
+    "structured_adaptive": "x1' = theta (x2 - lambda x1), x2' = f20 + theta f21 + g(x) u with "
+                           "theta > 0 declared and an input gain g that may vanish (eq. 150-158)",
 }
 
 
@@ -90,7 +92,7 @@ def _table():
          "structured:structured_adaptive"),
     )
     return {name: Method(name, kind, cls, gains, func, checks.get(name, ()),
-                         PLANT_CLASSES.get(name, ""))
+                         PLANT_CLASSES[name])
             for name, kind, cls, gains, func in rows}
 
 
