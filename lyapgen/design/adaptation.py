@@ -207,7 +207,7 @@ class LeakClaim:
     text: str
 
 
-def leak_claim(rob: Robust, estimates, V, rates, *, d_extra=sp.Integer(0)):
+def leak_claim(rob: Robust, estimates, V, rates, *, d_extra=sp.S.Zero):
     """The claim of a σ/e1 design.
 
     ``rates`` lists (w_i, v_i, q_i): the unmodified V' = −W with W = Σ w_i q_i and

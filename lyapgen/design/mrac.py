@@ -210,8 +210,9 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
     else:
         estimate = ad.Estimate(est, tuple(theta), tuple(th0), Gamma, PH * ePb, mu=sp.Integer(2),
                                law=upd)
-    upd, claim, bound, extra = _robust(plant, options.adaptation, estimate, G, e, Pe, Qhat, V, V_e, V_dot, text,
-                                       assumptions, gsubs)
+    upd, claim, bound, extra = _robust(
+        plant, options.adaptation, estimate, G, e, Pe, Qhat, V, V_e, V_dot, text,
+        assumptions, gsubs)
     ggains = list(ggains) + list(extra)
     xi = tuple(xm) + tuple(est)
     xi0 = tuple([sp.Integer(0)] * n) + tuple(th0)

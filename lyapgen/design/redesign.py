@@ -230,8 +230,8 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
         parameters = md.theta
         est = ad.Estimate(th_hat, tuple(md.theta), xi0, Gamma, Om * LgV0,
                           law=Gamma * Om * LgV0)
-        xi_dot, claim, ultimate, extra = _robust(plant, options.adaptation, est, G, x, V0, W, V, gsubs,
-                                                 summary)
+        xi_dot, claim, ultimate, extra = _robust(
+            plant, options.adaptation, est, G, x, V0, W, V, gsubs, summary)
         gains.extend(extra)
         quantities["omega"] = tuple(omega)
         summary.append("δ = ω(x)ᵀθ with ω = (" + ", ".join(str(w) for w in md.omega) + ")")

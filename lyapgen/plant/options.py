@@ -312,7 +312,10 @@ class RobotAdaptiveOptions(DesignOptions):
 
 @dataclass(frozen=True)
 class StructuredOptions(DesignOptions):
-    """``structured_adaptive`` (eq. 150–158): gains ``c``, ``gamma``; ``weights``; ``adaptation``."""
+    """``structured_adaptive`` (eq. 150–158).
+
+    Gains ``c``, ``gamma``; keys ``weights`` and ``adaptation``.
+    """
 
     weights: Optional[Weights] = None
     adaptation: Adaptation = Adaptation()

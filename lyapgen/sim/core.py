@@ -25,7 +25,8 @@ from ..errors import PlantError, Problem
 def _sim_error(design: Design, key: str, message: str) -> PlantError:
     plant = design.plant
     path = f"simulation.{key}" if key else "simulation"
-    return PlantError(Problem(plant.file, path, plant.line(path) or plant.line("simulation"), message))
+    line = plant.line(path) or plant.line("simulation")
+    return PlantError(Problem(plant.file, path, line, message))
 
 
 def _columns(exprs, args, n_rows_from):
@@ -393,7 +394,8 @@ def make_setup(design: Design, controller: str | Controller = "numpy") -> Setup:
                                  "the plant file has no simulation block (parameters, x0, "
                                  "t_final, reference, ...: see docs/plant-file.md); add one "
                                  "to simulate"))
-    ctl = controller if isinstance(controller, Controller) else generate_controller(design, controller)
+    ctl = (controller if isinstance(controller, Controller)
+           else generate_controller(design, controller))
     mod = ctl.module
     names = [s.name for s in design.states]
     if tuple(mod.STATES) != tuple(names):
@@ -401,8 +403,9 @@ def make_setup(design: Design, controller: str | Controller = "numpy") -> Setup:
     x0 = np.array([float(v) for v in spec.x0])
     if spec.xi0 is not None:
         if len(spec.xi0) != len(mod.CONTROLLER_STATES):
-            raise _sim_error(design, "xi0", f"xi0 needs {len(mod.CONTROLLER_STATES)} values (one per "
-                             f"controller state {', '.join(mod.CONTROLLER_STATES) or '(none)'}), "
+            xi_names = ', '.join(mod.CONTROLLER_STATES) or '(none)'
+            raise _sim_error(design, "xi0", f"xi0 needs {len(mod.CONTROLLER_STATES)} values (one "
+                             f"per controller state {xi_names}), "
                              f"got {len(spec.xi0)}")
         xi0 = np.array([float(v) for v in spec.xi0])
     else:

@@ -121,7 +121,8 @@ def step_peak_u(setup: Setup, sol: BatchSolution) -> np.ndarray:
 def _stack(sols) -> BatchSolution:
     s0 = sols[0]
     return BatchSolution(s0.t, np.concatenate([s.y for s in sols]),
-                         np.concatenate([s.failed for s in sols]), sum((s.message for s in sols), []),
+                         np.concatenate([s.failed for s in sols]),
+                         sum((s.message for s in sols), []),
                          np.concatenate([s.steps for s in sols]),
                          np.concatenate([s.rejected for s in sols]),
                          sum(s.evaluations for s in sols), s0.method, s0.rtol, s0.atol,
