@@ -47,7 +47,7 @@ def _alarm(signum, frame):
 
 
 def naive(n: int):
-    """Tuning functions with every quantity a full SymPy expression (THEORY §2)."""
+    """Tuning functions with every quantity a full SymPy expression (docs/theory.md §2)."""
     x = sp.symbols(f"x1:{n + 1}", real=True)
     th, theta, gamma = sp.symbols("theta_hat theta gamma", real=True)
     c = sp.symbols(f"c1:{n + 1}", positive=True)

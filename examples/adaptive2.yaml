@@ -2,7 +2,7 @@ name: adaptive2
 description: >
   Second-order parametric strict-feedback plant with two unknown parameters,
   overparameterised adaptive backstepping (one estimate per step), regulation,
-  matrix adaptation gain (THEORY.md section 3).
+  matrix adaptation gain (docs/theory.md §3).
 states: [x1, x2]
 inputs: [u]
 parameters:

@@ -1,7 +1,7 @@
 name: backstepping3
 description: >
   Third-order strict-feedback plant with state-dependent virtual-control and input
-  gains, known parameters, tracking y_r = 0.5 sin t (THEORY.md section 1).
+  gains, known parameters, tracking y_r = 0.5 sin t (docs/theory.md §1).
 states: [x1, x2, x3]
 inputs: [u]
 parameters:

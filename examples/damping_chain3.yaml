@@ -1,6 +1,6 @@
 name: damping_chain3
 description: >
-  Nonlinear damping (THEORY.md section 11): backstepping for x1' = x2 + a*x1^2, x2' = x3,
+  Nonlinear damping (docs/theory.md §11): backstepping for x1' = x2 + a*x1^2, x2' = x3,
   x3' = u with a bounded matched disturbance. Each alpha_i gets -kappa_i*|psi_i|^2*z_i,
   psi_i the disturbance's regressor in the z_i equation, so V' <= -c0*V + sum |delta|^2/(4*kappa_i)
   for a bounded disturbance on any state equation: V is ultimately below d/c0.

@@ -4,7 +4,7 @@ description: >
   m = theta1 + theta2 (x1^2 + x2^2) > 0 and f = theta3 x1 x2, all three unknown.
   Filtered error s = e' + Lambda e (e = x1 - y_d), integral Lyapunov function
   V_0 = int_0^s sigma m(x1, sigma + nu) d sigma with x2 = s + nu; tracks y_d = sin t
-  (integral_adaptive, THEORY section 8).
+  (integral_adaptive, docs/theory.md §8).
 states: [x1, x2]
 inputs: [u]
 parameters:

@@ -3,7 +3,7 @@ description: >
   The survey's integral-Lyapunov example: m(x) x' = f(x) + u with
   m = exp(-x^2)(theta1 + theta2 x^2) and weighting alpha = exp(x^2)/(1 + x^2), so that
   m*alpha = (theta1 + theta2 x^2)/(1 + x^2); f = theta3 x^2. Tracks y_d = sin t with
-  unknown theta1, theta2, theta3 (integral_adaptive, THEORY section 8).
+  unknown theta1, theta2, theta3 (integral_adaptive, docs/theory.md §8).
 states: [x]
 inputs: [u]
 parameters:

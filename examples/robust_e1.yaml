@@ -2,7 +2,7 @@ name: robust_e1
 description: >
   The drift example with the e1-modification: the leakage nu*|x1|*(theta_hat - theta0)
   vanishes with the error. V' <= -|x1|*(c1*|x1| + (nu/2)*(|theta_err|^2 - (theta - theta0)^2)
-  - |delta|), so V' <= 0 whenever V exceeds the stated level (THEORY.md section 10).
+  - |delta|), so V' <= 0 whenever V exceeds the stated level (docs/theory.md §10).
 states: [x1]
 inputs: [u]
 parameters:

@@ -3,7 +3,7 @@ description: >
   The drift example with smooth projection onto the bounds [-2, 3] of theta: a boundary
   layer of width (3 - (-2))/10 outside the box removes the outward part of the update, so
   theta_hat never leaves [-2.5, 3.5]; V' <= -(c1/2)*x1^2 + delta^2/(2*c1) given theta in
-  its bounds (THEORY.md section 10).
+  its bounds (docs/theory.md §10).
 states: [x1]
 inputs: [u]
 parameters:

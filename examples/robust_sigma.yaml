@@ -4,7 +4,7 @@ description: >
   gradient law lets theta_hat grow without bound; the sigma-modification
   theta_hat' = gamma*(tau - sigma*(theta_hat - theta0)) gives V' <= -c0*V + d, an ultimate
   bound V <= d/c0 with c0 = min(c1, gamma*sigma) and d = sigma*(theta - theta0)^2/2
-  + delta^2/(2*c1) (THEORY.md section 10).
+  + delta^2/(2*c1) (docs/theory.md §10).
 states: [x1]
 inputs: [u]
 parameters:

@@ -1,6 +1,6 @@
 name: structured_eq150
 description: >
-  The survey's eq. 150-158 in the corrected form (THEORY.md section 12):
+  The survey's eq. 150-158 in the corrected form (docs/theory.md §12):
   x1' = theta*x2 - theta*x1, x2' = -x1*u with theta > 0 unknown and an input gain -x1 that
   vanishes at the origin. alpha1 = c*x1, z2 = x2 - c*x1, V = weight2*x1^2/2 + z2^2/2 +
   (theta - theta_hat)^2/(2*gamma) (weighted, eq. 149), u = (weight2 + c - c^2)*theta_hat,

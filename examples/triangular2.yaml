@@ -2,7 +2,7 @@ name: triangular2
 description: >
   Two strict-feedback chains whose inputs enter triangularly (eq. 143): u1 also drives the
   second chain's last equation. Backstepping with known parameters tracks x1 -> sin t and
-  x3 -> 0.5 (SPEC section 7: output list, one reference per output).
+  x3 -> 0.5 (docs/plant-file.md §7: output list, one reference per output).
 states: [x1, x2, x3, x4]
 inputs: [u1, u2]
 parameters:

@@ -1,4 +1,4 @@
-"""Block strict feedback: vector backstepping through square input matrices (THEORY §13).
+"""Block strict feedback: vector backstepping through square input matrices (docs/theory.md §13).
 
 The plant is r blocks of m states each (m = number of inputs),
 

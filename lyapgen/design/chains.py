@@ -45,15 +45,15 @@ def _run(name: str, plant: Plant, options) -> Design:
 
 
 def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
-    """Backstepping (THEORY §1): one chain, or triangular chains for several inputs."""
+    """Backstepping (docs/theory.md §1): one chain, or triangular chains for several inputs."""
     return _run("backstepping", plant, options)
 
 
 def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
-    """Adaptive backstepping, one estimate per step (THEORY §2): one chain or triangular."""
+    """Adaptive backstepping, one estimate per step (docs/theory.md §3): one chain or triangular."""
     return _run("adaptive_backstepping", plant, options)
 
 
 def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
-    """Tuning functions, one estimate of θ (THEORY §3): one chain or triangular."""
+    """Tuning functions, one estimate of θ (docs/theory.md §2): one chain or triangular."""
     return _run("tuning_functions", plant, options)

@@ -1,4 +1,4 @@
-"""Adaptive control with an integral Lyapunov function (THEORY §8, eq. 125–141, corrected).
+"""Adaptive control with an integral Lyapunov function (docs/theory.md §8, eq. 125–141, corrected).
 
 Plant: the chain x_i' = x_{i+1} (i < n), m(x) x_n' = f(x) + u (n = 1: m(x) x' = f(x) + u),
 with m = θᵀω_m + m_0 > 0 and f = θᵀω_f + f_0 linear in the unknown θ, weighting
@@ -125,7 +125,7 @@ def _smaller(e):
 
 
 def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
-    """Adaptive control of the chain x_i' = x_{i+1}, m(x)x_n' = f(x) + u (THEORY §8).
+    """Adaptive control of the chain x_i' = x_{i+1}, m(x)x_n' = f(x) + u (docs/theory.md §8).
 
     Parameters
     ----------

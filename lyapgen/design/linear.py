@@ -1,4 +1,4 @@
-"""Linear-quadratic regulator with an exact Lyapunov certificate (THEORY.md §6) — ``lqr``.
+"""Linear-quadratic regulator with an exact Lyapunov certificate (docs/theory.md §6) — ``lqr``.
 
 For x' = Ax + Bu the Riccati equation AᵀP + PA − PBR⁻¹BᵀP + Q = 0 (SciPy's
 ``solve_continuous_are``) gives u = −Kx, K = R⁻¹BᵀP and V = xᵀPx with
@@ -45,7 +45,7 @@ def lqr_summary(sol: LQRSolution) -> tuple:
 
 
 def lqr(plant: Plant, options: LqrOptions) -> Design:
-    """LQR for a linear plant, with V = xᵀPx and the exact V' (THEORY §6, eq. 13–16).
+    """LQR for a linear plant, with V = xᵀPx and the exact V' (docs/theory.md §6, eq. 13–16).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Matrix helpers shared by the linear-algebra designs (THEORY.md §4–6).
+"""Matrix helpers shared by the linear-algebra designs (docs/theory.md §4–6).
 
 * the weighting matrices ``Q`` and ``R`` of the typed options, with checks;
 * exact definiteness tests on rational matrices (LDLᵀ pivots = Sylvester's

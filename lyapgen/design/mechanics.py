@@ -5,7 +5,7 @@ For ``coordinates`` q with velocities q' (docs/plant-file.md §1) the equations 
     D(q) q'' + C(q, q') q' + G(q) = u,
 
 with D = ∂²T/∂q'² (or the given ``inertia_matrix``), G = ∂P/∂q and C from the
-Christoffel symbols of the first kind (THEORY §7),
+Christoffel symbols of the first kind (docs/theory.md §7),
 
     C_kj = Σ_i ½ (∂D_kj/∂q_i + ∂D_ki/∂q_j − ∂D_ij/∂q_k) q_i',
 

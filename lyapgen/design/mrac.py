@@ -1,4 +1,4 @@
-"""Model reference adaptive control (THEORY.md §4, eq. 17–38) — ``mrac``.
+"""Model reference adaptive control (docs/theory.md §4, eq. 17–38) — ``mrac``.
 
 **LTI form** (eq. 17–29). x' = Ax + g b u in controllable canonical form, last
 row of A = (−a_1 … −a_n) (unknown or known), g of known sign. Reference model
@@ -88,7 +88,7 @@ def _unique(plant: Plant, base: str, taken: set) -> str:
 
 
 def mrac(plant: Plant, options: MracOptions) -> Design:
-    """MRAC for a plant in controllable canonical form (THEORY §4).
+    """MRAC for a plant in controllable canonical form (docs/theory.md §4).
 
     Parameters
     ----------
@@ -226,7 +226,7 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
 
 
 def _robust(plant, adaptation, est, G, e, Pe, Qhat, V, V_e, V_dot, text, assumptions, gsubs):
-    """The ``design.adaptation`` modification of θ̂' (THEORY §10, :mod:`.adaptation`):
+    """The ``design.adaptation`` modification of θ̂' (docs/theory.md §10, :mod:`.adaptation`):
     (law, Claim, ultimate bound or None, extra gains). σ uses eᵀQ̂e ≥ a·eᵀPe (a rational,
     Q̂ − aP ⪰ 0 exact) for V' ≤ −c0V + d; projection boxes θ̂ by the bounds of θ* (interval
     arithmetic over the plant's bounds)."""

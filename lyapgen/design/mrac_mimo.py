@@ -1,4 +1,4 @@
-"""Multi-input MRAC: x' = Ax + BΛu with Λ diagonal unknown of known signs (THEORY §13).
+"""Multi-input MRAC: x' = Ax + BΛu with Λ diagonal unknown of known signs (docs/theory.md §13).
 
 The plant is linear, x' = A(θ)x + Σ_j λ_j b_j u_j: column j of ∂x'/∂u is an unknown
 parameter λ_j with a known ``sign`` times a known vector b_j (or a known column, λ_j = 1);

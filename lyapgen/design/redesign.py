@@ -1,4 +1,4 @@
-"""Lyapunov redesign for matched uncertainty (THEORY.md §5, eq. 41–60) — ``lyapunov_redesign``.
+"""Lyapunov redesign for matched uncertainty (docs/theory.md §5, eq. 41–60) — ``lyapunov_redesign``.
 
 Plant x' = f(x) + g(x)[u + δ], single input. A nominal law u_0 with Lyapunov
 function V_0 for x' = f + g u_0 comes from the file (``nominal: {control,
@@ -166,7 +166,7 @@ def _quadratic_forms(x, V0, W):
 
 def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
 
-    """Adaptive or robust Lyapunov redesign of a nominal law (THEORY §5).
+    """Adaptive or robust Lyapunov redesign of a nominal law (docs/theory.md §5).
 
     Parameters
     ----------

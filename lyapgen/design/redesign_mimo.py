@@ -1,4 +1,4 @@
-"""Adaptive Lyapunov redesign with several inputs (THEORY §5, §13).
+"""Adaptive Lyapunov redesign with several inputs (docs/theory.md §5, §13).
 
 Plant x' = f(x) + G(x)[u + Ω(x)θ] with G an n×m matrix and θ the unknown parameters:
 each column ∂x'/∂θ_l of the dynamics must be G(x) ω_l(x) for some ω_l(x) ∈ R^m (found by

@@ -1,4 +1,5 @@
-"""Robot manipulators: PD + gravity compensation and Slotine–Li adaptive tracking (THEORY §7).
+"""Robot manipulators: PD + gravity compensation and Slotine–Li adaptive tracking
+(docs/theory.md §7).
 
 The plant D(q) q'' + C(q, q') q' + G(q) = u comes from :mod:`lyapgen.design.mechanics`
 (energies or an inertia matrix; C from the Christoffel symbols, so Ḋ − 2C is skew).
@@ -70,7 +71,7 @@ def _quad(a, M, b):
 
 # -- robot_pd -------------------------------------------------------------------
 def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
-    """PD control plus gravity compensation to a set point (THEORY §7, eq. 105–112).
+    """PD control plus gravity compensation to a set point (docs/theory.md §7, eq. 105–112).
 
     Parameters
     ----------
@@ -182,7 +183,7 @@ def _plan(plant: Plant, mech: Mechanics, lam, what: str) -> ProofPlan:
 
 # -- robot_adaptive ----------------------------------------------------------------
 def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
-    """Slotine–Li adaptive tracking with an automatically derived regressor (THEORY §7).
+    """Slotine–Li adaptive tracking with an automatically derived regressor (docs/theory.md §7).
 
     Parameters
     ----------

@@ -1,4 +1,5 @@
-"""Sontag's universal formula for control-affine plants (THEORY.md §6, eq. 6, 147) — ``sontag``.
+"""Sontag's universal formula for control-affine plants (docs/theory.md §6, eq. 6, 147) —
+``sontag``.
 
 For x' = f(x) + G(x)u and a control Lyapunov function V, with a = L_fV = ∇V·f
 and the row b = L_GV = ∇V·G (β = |b|²):

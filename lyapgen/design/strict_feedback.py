@@ -1,4 +1,4 @@
-"""Backstepping for (parametric) strict-feedback plants (THEORY.md §1–3).
+"""Backstepping for (parametric) strict-feedback plants (docs/theory.md §1–3).
 
 Three methods share one recursion:
 
@@ -141,7 +141,7 @@ def _reference_terms(s: _Setup, alpha):
 
 
 def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
-    """Backstepping for a strict-feedback plant with known parameters (THEORY §1).
+    """Backstepping for a strict-feedback plant with known parameters (docs/theory.md §1).
 
     Parameters
     ----------
@@ -245,7 +245,7 @@ def _adaptive_claim_and_plan(s: _Setup, z, alpha, slack, gsubs):
 
 
 def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
-    """Adaptive backstepping with tuning functions: one estimate θ̂ (THEORY §2).
+    """Adaptive backstepping with tuning functions: one estimate θ̂ (docs/theory.md §2).
 
     Returns
     -------
@@ -309,7 +309,7 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
 
 
 def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
-    """Overparameterised adaptive backstepping: an estimate θ̂_i per step (THEORY §3).
+    """Overparameterised adaptive backstepping: an estimate θ̂_i per step (docs/theory.md §3).
 
     Returns
     -------
@@ -371,7 +371,7 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
                    summary=summary, ultimate_bound=bound)
 
 
-# -- robust adaptation (THEORY §10) -------------------------------------------------------------
+# -- robust adaptation (docs/theory.md §10) -------------------------------------------------------------
 def _robust(s: _Setup, Gamma, method, z1):
     """The ``design.adaptation`` modification, checked against the order: the recursion
     differentiates θ̂' (through α_i) n − 2 times (adaptive backstepping; tuning functions:
@@ -487,7 +487,7 @@ def _e1_level(s: _Setup, rob, ests):
     return s.c[0] * r ** 2 / (2 * sp.Min(*s.c)) + K * D2 / (2 * gmin)
 
 
-# -- nonlinear damping (THEORY §11) --------------------------------------------------------------
+# -- nonlinear damping (docs/theory.md §11) --------------------------------------------------------------
 def _damping_gains(damping, n: int) -> list:
     """``design.damping: κ`` (a scalar or one per step) as gains kappa1..kappan, or []."""
     if damping is None:

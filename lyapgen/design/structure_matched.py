@@ -1,6 +1,6 @@
 """Structure tests for the linear, canonical, matched and control-affine plant classes.
 
-Used by ``lqr``, ``mrac``, ``lyapunov_redesign`` and ``sontag`` (THEORY.md §4–6).
+Used by ``lqr``, ``mrac``, ``lyapunov_redesign`` and ``sontag`` (docs/theory.md §4–6).
 Each function returns a decomposition of the plant's dynamics or raises
 :class:`DesignError` naming the key, its line and the term that breaks the form.
 """

@@ -19,7 +19,7 @@ smooth (checked exactly, each of f20, f21 and x1 separately, since k is a gain),
 
     u = −q0 − θ̂ q1,   θ̂' = γ g q1 z2,   V' = −κ(λ − c)θz1² − cθz2² ≤ 0  (θ > 0).
 
-The survey's example gives u = kθ̂, θ̂' = γk x1 z2 (THEORY.md §12). (The survey's printed
+The survey's example gives u = kθ̂, θ̂' = γk x1 z2 (docs/theory.md §12). (The survey's printed
 α1 = −c0 z1 gives V' = +c0θz2² + …: wrong.) Where a term is not a multiple of g no such
 design exists along this route, and the plant is refused naming the term.
 """

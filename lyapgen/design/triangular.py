@@ -13,7 +13,7 @@ before it,
 lyapgen finds the chains and their order from the dynamics (:func:`find_chains`):
 an input that enters only one equation is the last chain's input, that equation is
 the chain's last one, and the chain is followed back through the states that drive
-it. The design then runs the scalar recursion on each chain in that order (THEORY
+it. The design then runs the scalar recursion on each chain in that order (docs/theory.md
 §13): chain j's last step solves for u_j with u_1 … u_{j−1} already known functions
 of the state, so no input is ever differentiated. V = Σ_j V_j.
 
@@ -483,7 +483,7 @@ def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     Returns
     -------
     Design
-        Per chain: z_1 = x_1 − y_r, z_i = x_i − α_{i−1}, α_i as in THEORY §1 with α̇ along
+        Per chain: z_1 = x_1 − y_r, z_i = x_i − α_{i−1}, α_i as in docs/theory.md §1 with α̇ along
         every state it depends on; u_j = α_ρ with the earlier inputs' laws substituted;
         V = ½Σz², V' = −Σc z².
     """

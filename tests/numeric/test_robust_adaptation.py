@@ -1,4 +1,4 @@
-"""Robust adaptation and nonlinear damping in closed loop (THEORY §10–11).
+"""Robust adaptation and nonlinear damping in closed loop (docs/theory.md §10–11).
 
 The drift example x1' = θx1 + u + δ with δ = 0.5: the pure gradient law lets θ̂ grow
 without bound; σ and e1 keep V inside the proven ultimate bound; projection keeps θ̂ in

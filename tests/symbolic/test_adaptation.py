@@ -1,5 +1,5 @@
 """Robust adaptation, nonlinear damping and the eq. 150–158 design: every claim proven exactly,
-a sign-flipped modification fails its proof, refusals name the reason (THEORY §10–12)."""
+a sign-flipped modification fails its proof, refusals name the reason (docs/theory.md §10–12)."""
 from dataclasses import replace
 
 import pytest

@@ -1,6 +1,6 @@
 """σ, e1 and projection for MRAC, adaptive redesign, Slotine–Li and the integral design:
 each modified claim proven (the projection's given the bounds), a flipped leakage refused by
-the proof, projection without bounds refused (THEORY §10)."""
+the proof, projection without bounds refused (docs/theory.md §10)."""
 import re
 from dataclasses import replace
 from pathlib import Path
