@@ -1,4 +1,4 @@
-"""Output paths the command line will write, checked before any long work (SPEC §5).
+"""Output paths the command line will write, checked before any long work (docs/cli.md §5).
 
 A figure needs a format matplotlib can write (from the suffix) and an existing, writable
 directory; a CSV an existing, writable directory; ``design -o DIR`` a directory that is or

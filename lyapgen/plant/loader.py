@@ -22,7 +22,7 @@ TOP_KEYS = ("name", "description", "states", "inputs", "parameters", "dynamics",
             "design", "simulation", "coordinates", "kinetic_energy", "potential_energy",
             "inertia_matrix")
 SIM_KEYS = ("parameters", "x0", "xi0", "t_final", "reference", "disturbance", "checks")
-# simulation.checks: performance limits (SPEC §1); each optional
+# simulation.checks: performance limits (docs/plant-file.md §1); each optional
 CHECK_KEYS = ("settle_band", "settle_by", "final_error", "max_control")
 PARAM_KEYS = ("unknown", "nominal", "sign", "bounds", "value")
 

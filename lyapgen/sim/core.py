@@ -119,7 +119,7 @@ def ultimate_bound_value(design: Design, t_final: float) -> Optional[float]:
 
 
 def disturbed_rhs(design: Design, rhs: list) -> list:
-    """The plant's right-hand side with the simulation block's disturbance (SPEC §1).
+    """The plant's right-hand side with the simulation block's disturbance (docs/plant-file.md §1).
 
     A single expression δ(x, t) is matched: it enters as u + δ on every input channel,
     x' = f + g(u + δ) — for Lyapunov redesign, whose dynamics carry δ as the symbols of

@@ -69,7 +69,7 @@ def test_csv_has_one_column_per_signal_and_a_header(tmp_path):
 
 
 def test_a_failing_check_exits_1_and_is_named(tmp_path, capsys):
-    """A performance figure decides only where simulation.checks sets its limit (SPEC §5)."""
+    """A performance figure decides only where simulation.checks sets its limit (docs/cli.md §5)."""
     short = tmp_path / "lqr_short.yaml"
     short.write_text(LQR.read_text().replace("t_final: 10", "t_final: 0.5"))
     assert "t_final: 0.5" in short.read_text()
