@@ -371,7 +371,7 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
                    summary=summary, ultimate_bound=bound)
 
 
-# -- robust adaptation (docs/theory.md §10) -------------------------------------------------------------
+# -- robust adaptation (docs/theory.md §10) --------------------------------------------------------
 def _robust(s: _Setup, Gamma, method, z1):
     """The ``design.adaptation`` modification, checked against the order: the recursion
     differentiates θ̂' (through α_i) n − 2 times (adaptive backstepping; tuning functions:
@@ -487,7 +487,7 @@ def _e1_level(s: _Setup, rob, ests):
     return s.c[0] * r ** 2 / (2 * sp.Min(*s.c)) + K * D2 / (2 * gmin)
 
 
-# -- nonlinear damping (docs/theory.md §11) --------------------------------------------------------------
+# -- nonlinear damping (docs/theory.md §11) --------------------------------------------------------
 def _damping_gains(damping, n: int) -> list:
     """``design.damping: κ`` (a scalar or one per step) as gains kappa1..kappan, or []."""
     if damping is None:

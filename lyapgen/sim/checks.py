@@ -1,9 +1,9 @@
 """Closed-loop checks a user can read: each has a name, pass/fail and its figure.
 
 Two kinds (docs/plant-file.md §1, docs/cli.md §5). **Claim checks** decide the exit status: the
-integration reached t_final, the signals are finite and bounded, and V is non-increasing (or, for a design
-with an ultimate bound, V ends inside it). **Performance figures** — final error, settling
-time, peak control — are always printed, and pass or fail only where the plant file's
+integration reached t_final, the signals are finite and bounded, and V is non-increasing (or,
+for a design with an ultimate bound, V ends inside it). **Performance figures** — final error,
+settling time, peak control — are always printed, and pass or fail only where the plant file's
 ``simulation.checks`` sets a limit (``final_error``, ``settle_by``, ``max_control``;
 ``settle_band`` sets the band); otherwise they are printed as ``[info]``.
 
