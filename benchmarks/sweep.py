@@ -158,7 +158,7 @@ def part1(d, setup, src, args) -> bool:
     print(f"max dev: largest |y - y_ref| over {ref_idx.size} members, reference DOP853 rtol "
           f"1e-11 ({ref_wall:.0f} s); {_load()}")
     if cblown:
-        print(f"+{cblown}b: members the compiled loop stopped early because |x|, |xi| or |u| "
+        print(f"+{cblown}b: members the compiled loop stopped early because |x| or |xi| "
               "exceeded 1e6 (they fail 'finite and bounded' on every path); the others "
               "integrate them to the end")
     return lc / cc >= 200 and cfail == 0

@@ -25,8 +25,10 @@ Thresholds (module constants, so a reader can find them):
   decrease outside the ball) must be ≤ ``V_RISE_TOL`` · max(V(0), 1e-12)
   (``V_RISE_TOL_FIXED`` for fixed-step runs of discontinuous laws, whose
   chattering at the switching surface moves V by O(step)).
-* finite and bounded: every state, controller state and control is finite and
-  at most ``BOUND`` in magnitude; the integration reached t_final.
+* finite and bounded: every state, controller state and control is finite, every
+  state and controller state is at most ``BOUND`` in magnitude, and the integration
+  reached t_final. (A large |u| alone is no blow-up: u is a continuous function of x, ξ
+  and r, bounded while they are; its size is the performance figure below.)
 * peak control effort: max |u| over the run (the output grid and, for solve_ivp, every
   accepted step of the integrator).
 """
@@ -128,7 +130,7 @@ def metrics(run: Run) -> Metrics:
         with np.errstate(invalid="ignore"):
             peak_u = np.fmax(peak_u, run.peak_u_steps.max(axis=1))
     limits = specs(s)
-    bounded = finite & (peak_x <= BOUND) & (peak_xi <= BOUND) & (peak_u <= BOUND)
+    bounded = finite & (peak_x <= BOUND) & (peak_xi <= BOUND)
 
     V = run.V
     bound = s.ultimate_bound

@@ -20,7 +20,7 @@ size; it writes the samples on a time grid (optional) and per-member figures
 (:data:`STATS`): how the run ended, the peaks of |x|, |ξ| and |u| (over every
 accepted step and every grid sample), V at the start and end and its largest rise
 above its running minimum, the error at the start and end, the band and the
-settling time. A member stops when |x|, |ξ| or |u| exceeds ``lyapgen.sim.checks.BOUND``
+settling time. A member stops when |x| or |ξ| exceeds ``lyapgen.sim.checks.BOUND``
 (blow-up: it has failed "finite and bounded" already) instead of integrating a diverging,
 ever stiffer loop to the end.
 
@@ -66,7 +66,7 @@ def status_message(code: int, t_end: float) -> str:
     why = {DONE: "", NONFINITE: "the state became non-finite",
            TINY_STEP: "step size fell below the floating-point spacing of t",
            TOO_MANY_STEPS: f"more than {MAX_STEPS} steps",
-           BLOWN_UP: f"blew up (|x|, |xi| or |u| exceeded {BOUND:g})"}[int(code)]
+           BLOWN_UP: f"blew up (|x| or |xi| exceeded {BOUND:g})"}[int(code)]
     return f"{why} at t = {t_end:.6g}" if why else ""
 
 
@@ -364,7 +364,7 @@ def metrics_from_stats(src: LoopSource, stats: np.ndarray, t_final: float) -> Me
     completed = col["status"] == DONE
     finite = completed & (col["grid_finite"] == 1)
     px, pxi, pu = col["peak_x"], col["peak_xi"], col["peak_u"]
-    bounded = finite & (px <= BOUND) & (pxi <= BOUND) & (pu <= BOUND)
+    bounded = finite & (px <= BOUND) & (pxi <= BOUND)
     rel = V_RISE_TOL_FIXED if src.discontinuous else V_RISE_TOL
     v0 = col["v0"]
     v_tol = rel * np.maximum(np.abs(v0), 1e-12)
