@@ -17,7 +17,8 @@ Thresholds (module constants, so a reader can find them):
 * band: |e| ≤ ``settle_band`` · max(1, |e(0)|) (default ``FINAL_BAND``, the usual 2 %,
   relative to the initial error when that exceeds 1); for designs with an ultimate
   bound, V ≤ the bound.
-* final error: |e(t_final)| (the compiled loop reduces the same figure).
+* final error: max |e| over the last 5 % of the horizon (the compiled loop reduces the
+  same figure).
 * settling time: the first time after which |e| stays inside the band (V inside
   the bound).
 * V non-increasing: the largest rise of V above its running minimum (above
@@ -152,7 +153,10 @@ def metrics(run: Run) -> Metrics:
     else:
         band = np.full(N, bound * (1 + 1e-3))
         inside = V <= band[:, None]
-    final_e = np.abs(e[:, -1])       # as the compiled loop's reductions (sim/compiled.py)
+    # max |e| over the last 5 % of the horizon (the compiled loop reduces the same figure);
+    # np.max propagates NaN
+    tail = t >= t[-1] - 0.05 * (t[-1] - t[0])
+    final_e = np.max(np.abs(e[:, tail]), axis=1)
     if bound is not None:
         final_ok = finite & inside[:, -1]
     else:
