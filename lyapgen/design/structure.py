@@ -144,6 +144,30 @@ def _reorder_hint(plant: Plant, u) -> str:
     return f"; the states in the order [{names}] would be (reorder 'states')"
 
 
+def split_equation(plant: Plant, key: str, xi, e, nxt, gi, theta, variables, *, last: bool,
+                   adaptive: bool):
+    """Split ``xi' = e = f_i + g_i nxt`` (``gi`` = ∂e/∂nxt, already known affine) into
+    (f_i, φ_i, f_i0) with f_i = φ_iᵀθ + f_i0, refusing an unknown or vanishing gain, a
+    non-unit gain of a virtual control in an adaptive design, and f_i nonlinear in θ.
+    φ_i and f_i0 are None when there are no unknowns."""
+    fi = sp.expand(e - gi * nxt) if sp.count_ops(e) < 200 else e.subs(nxt, 0)
+    if any(gi.has(t) for t in theta):
+        raise _err(plant, key, f"an unknown parameter enters the gain of {nxt.name} in "
+                               f"{xi.name}' ({gi}); the input gains must be known")
+    what = (f"the {'input' if last else 'virtual-control'} gain of {xi.name}' "
+            f"(coefficient of {nxt.name})")
+    nonvanishing(plant, key, gi, what, variables, equation=f"{xi.name}' = {e}")
+    if adaptive and not last and gi != 1:
+        raise _err(plant, key, f"{xi.name}' = ... + ({gi})*{nxt.name}: adaptive designs here "
+                               f"need the form {xi.name}' = {nxt.name} + φᵀθ + f0 (unit gain)")
+    if not theta:
+        return fi, None, None
+    check_linear_in(plant, key, fi, theta, f"{xi.name}'")
+    phi = tuple(sp.diff(fi, t) for t in theta)
+    f0i = fi.subs({t: 0 for t in theta})
+    return fi, phi, (sp.expand(f0i) if sp.count_ops(f0i) < 200 else f0i)
+
+
 def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedback:
     """Decompose a plant in (parametric) strict-feedback form.
 
@@ -185,22 +209,11 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
         if gi.has(nxt):
             raise _err(plant, key, f"{xi.name}' is not affine in {nxt.name} (its coefficient {gi} "
                                    f"depends on {nxt.name})")
-        fi = sp.expand(e - gi * nxt) if sp.count_ops(e) < 200 else e.subs(nxt, 0)
-        if any(gi.has(t) for t in theta):
-            raise _err(plant, key, f"an unknown parameter enters the gain of {nxt.name} in "
-                                   f"{xi.name}' ({gi}); the input gains must be known")
-        what = (f"the {'input' if last else 'virtual-control'} gain of {xi.name}' "
-                f"(coefficient of {nxt.name})")
-        nonvanishing(plant, key, gi, what, x, equation=f"{xi.name}' = {e}")
-        if adaptive and not last and gi != 1:
-            raise _err(plant, key, f"{xi.name}' = ... + ({gi})*{nxt.name}: adaptive designs here "
-                                   f"need the form {xi.name}' = {nxt.name} + φᵀθ + f0 (unit gain)")
+        fi, ph, f0i = split_equation(plant, key, xi, e, nxt, gi, theta, x, last=last,
+                                     adaptive=adaptive)
         if theta:
-            check_linear_in(plant, key, fi, theta, f"{xi.name}'")
-            ph = tuple(sp.diff(fi, t) for t in theta)
-            f0i = fi.subs({t: 0 for t in theta})
             phi.append(ph)
-            f0.append(sp.expand(f0i) if sp.count_ops(f0i) < 200 else f0i)
+            f0.append(f0i)
         f.append(fi)
         g.append(gi)
     if plant.output is not None and plant.output != x[0]:

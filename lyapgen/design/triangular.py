@@ -42,7 +42,7 @@ from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .strict_feedback import DEFAULT_C, DEFAULT_GAMMA, _selective_terms
-from .structure import check_linear_in, nonvanishing
+from .structure import split_equation
 
 # -- structure --------------------------------------------------------------------
 
@@ -229,21 +229,11 @@ def _decompose(plant, j, u, states, earlier, before, theta, adaptive) -> Chain:
         if gi.has(nxt) or any(gi.has(v) for v in earlier):
             raise _err(plant, key, f"{xi.name}' is not affine in {nxt.name} with a state-dependent "
                                    f"coefficient (its coefficient is {gi})")
-        fi = sp.expand(e - gi * nxt) if sp.count_ops(e) < 200 else e.subs(nxt, 0)
-        if any(gi.has(t) for t in theta):
-            raise _err(plant, key, f"an unknown parameter enters the gain of {nxt.name} in "
-                                   f"{xi.name}' ({gi}); the input gains must be known")
-        what = (f"the {'input' if last else 'virtual-control'} gain of {xi.name}' "
-                f"(coefficient of {nxt.name})")
-        nonvanishing(plant, key, gi, what, x, equation=f"{xi.name}' = {e}")
-        if adaptive and not last and gi != 1:
-            raise _err(plant, key, f"{xi.name}' = ... + ({gi})*{nxt.name}: adaptive designs here "
-                                   f"need the form {xi.name}' = {nxt.name} + φᵀθ + f0 (unit gain)")
+        fi, ph, f0i = split_equation(plant, key, xi, e, nxt, gi, theta, x, last=last,
+                                     adaptive=adaptive)
         if theta:
-            check_linear_in(plant, key, fi, theta, f"{xi.name}'")
-            phi.append(tuple(sp.diff(fi, t) for t in theta))
-            f0i = fi.subs({t: 0 for t in theta})
-            f0.append(sp.expand(f0i) if sp.count_ops(f0i) < 200 else f0i)
+            phi.append(ph)
+            f0.append(f0i)
         f.append(fi)
         g.append(gi)
     return Chain(j, u, tuple(states), tuple(f), tuple(g), tuple(phi), tuple(f0))
