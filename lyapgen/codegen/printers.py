@@ -6,10 +6,14 @@ become products, rationals become float literals, ``Piecewise`` becomes
 ``np.where`` (with every branch's denominators, square roots and logarithms
 guarded by the branch's mask, so no branch warns or produces 0/0) or a C
 conditional (only the selected branch runs).
+
+``Min``/``Max``, the logical connectives and ``Piecewise`` are printed by one
+code path from each printer's :class:`Syntax` table.  The three-address NumPy
+kernels built on :class:`NumPyPrinter` are in :mod:`lyapgen.codegen.kernel`.
 """
 from __future__ import annotations
 
-import re
+from dataclasses import dataclass
 
 import sympy as sp
 
@@ -42,9 +46,43 @@ def long_decimal(r) -> bool:
     return q == 1
 
 
+@dataclass(frozen=True)
+class Syntax:
+    """How a printer spells ``Min``/``Max``, the logical connectives and a conditional.
+
+    ``min``/``max`` are function names (with ``{s}`` for the printer's <math.h> suffix);
+    ``variadic`` calls them once on all arguments, otherwise as nested binary calls.
+    ``and_``/``or_`` are a function name (nested binary calls) or, with ``infix``, the
+    operator joining the parenthesised operands.  ``not_`` and ``conditional`` are format
+    templates; ``last`` formats the final (unconditional) branch of a ``Piecewise``.
+    """
+
+    min: str
+    max: str
+    variadic: bool
+    true: str
+    false: str
+    not_: str
+    and_: str
+    or_: str
+    infix: bool
+    conditional: str       # fields {c} (condition), {v} (its value), {out} (otherwise)
+    last: str = "({v})"
+
+
+def _nested(fn, args) -> str:
+    """``fn(fn(a, b), c)``: an n-ary function as nested binary calls."""
+    out = args[0]
+    for a in args[1:]:
+        out = f"{fn}({out}, {a})"
+    return out
+
+
 class _Printer:
     functions: dict = {}
     lang = ""
+    syntax: Syntax
+    suffix = ""           # of the <math.h> functions: "" (double) or "f" (float)
 
     def __init__(self):
         self._guard = None     # current Piecewise branch mask (NumPy)
@@ -151,6 +189,43 @@ class _Printer:
             return self._p(sp.Mul(b ** k, sp.sqrt(b), evaluate=False))
         return self.call("pow", [self._guarded_arg(self.doprint(b)), self.doprint(x)]), _PREC_ATOM
 
+    # -- table-driven: Min/Max, logic, Piecewise -------------------------------------
+    def minmax(self, e):
+        t = self.syntax
+        fn = (t.min if isinstance(e, sp.Min) else t.max).format(s=self.suffix)
+        args = [self.doprint(a) for a in e.args]
+        return f"{fn}({', '.join(args)})" if t.variadic else _nested(fn, args)
+
+    def logic(self, e):
+        t = self.syntax
+        if e is sp.true:
+            return t.true
+        if e is sp.false:
+            return t.false
+        if isinstance(e, sp.Not):
+            return t.not_.format(self.doprint(e.args[0]))
+        op = t.and_ if isinstance(e, sp.And) else t.or_
+        if t.infix:
+            return "(" + op.join(f"({self.doprint(a)})" for a in e.args) + ")"
+        return _nested(op, [self.doprint(a) for a in e.args])
+
+    def piecewise(self, e):
+        """Fold the branches into the table's conditional; the last branch must be
+        unconditional.  ``_branch_values`` prints each branch's value (NumPy guards it)."""
+        pieces = list(e.args)
+        if pieces[-1][1] is not sp.true:
+            raise ValueError("a Piecewise in a law needs a final unconditional branch")
+        conds = [self.doprint(c) for _, c in pieces[:-1]]
+        values = self._branch_values(pieces, conds)
+        t = self.syntax
+        out = t.last.format(v=values[-1])
+        for c, v in zip(reversed(conds), reversed(values[:-1])):
+            out = t.conditional.format(c=c, v=v, out=out)
+        return out
+
+    def _branch_values(self, pieces, conds):
+        return [self.doprint(expr) for expr, _ in pieces]
+
     # hooks for guarded evaluation (NumPy); identity by default
     def _guarded(self, s):
         return s
@@ -166,6 +241,11 @@ class NumPyPrinter(_Printer):
                  "cosh": "np.cosh", "atan": "np.arctan", "atan2": "np.arctan2",
                  "asin": "np.arcsin", "acos": "np.arccos", "Abs": "np.abs", "sign": "np.sign",
                  "pow": "np.power"}
+    # np.where evaluates every branch: each is printed under its mask (_branch_values)
+    syntax = Syntax(min="np.minimum", max="np.maximum", variadic=False, true="True",
+                    false="False", not_="np.logical_not({})", and_="np.logical_and",
+                    or_="np.logical_or", infix=False, conditional="np.where({c}, {v}, {out})",
+                    last="{v}")
 
     def pi(self):
         return "np.pi"
@@ -183,35 +263,9 @@ class NumPyPrinter(_Printer):
     def _guarded_arg(self, s):
         return self._guarded(s)
 
-    def minmax(self, e):
-        fn = "np.minimum" if isinstance(e, sp.Min) else "np.maximum"
-        args = [self.doprint(a) for a in e.args]
-        out = args[0]
-        for a in args[1:]:
-            out = f"{fn}({out}, {a})"
-        return out
-
-    def logic(self, e):
-        if e is sp.true:
-            return "True"
-        if e is sp.false:
-            return "False"
-        if isinstance(e, sp.Not):
-            return f"np.logical_not({self.doprint(e.args[0])})"
-        fn = "np.logical_and" if isinstance(e, sp.And) else "np.logical_or"
-        args = [self.doprint(a) for a in e.args]
-        out = args[0]
-        for a in args[1:]:
-            out = f"{fn}({out}, {a})"
-        return out
-
-    def piecewise(self, e):
-        # masks m_k = c_k and not any earlier c_j; the last branch must be unconditional
-        pieces = list(e.args)
-        if pieces[-1][1] is not sp.true:
-            raise ValueError("a Piecewise in a law needs a final unconditional branch")
+    def _branch_values(self, pieces, conds):
+        # masks m_k = c_k and not any earlier c_j, within the enclosing branch's mask
         outer = self._guard
-        conds = [self.doprint(c) for _, c in pieces[:-1]]
         masks, taken = [], None
         for c in conds:
             m = f"({c})" if taken is None else f"np.logical_and(np.logical_not({taken}), {c})"
@@ -225,10 +279,7 @@ class NumPyPrinter(_Printer):
             self._guard = m
             values.append(self.doprint(expr))
         self._guard = outer
-        out = values[-1]
-        for c, v in zip(reversed(conds), reversed(values[:-1])):
-            out = f"np.where({c}, {v}, {out})"
-        return out
+        return values
 
 
 class CPrinter(_Printer):
@@ -237,8 +288,11 @@ class CPrinter(_Printer):
                  "sqrt": "sqrt", "tanh": "tanh", "sinh": "sinh", "cosh": "cosh", "atan": "atan",
                  "atan2": "atan2", "asin": "asin", "acos": "acos", "Abs": "fabs", "pow": "pow"}
 
+    syntax = Syntax(min="fmin{s}", max="fmax{s}", variadic=False, true="1", false="0",
+                    not_="(!({}))", and_=" && ", or_=" || ", infix=True,
+                    conditional="(({c}) ? ({v}) : {out})")
+
     real = "double"
-    suffix = ""            # of the <math.h> functions: "" (double) or "f" (float)
 
     def pi(self):
         return self.number(sp.pi)
@@ -256,33 +310,6 @@ class CPrinter(_Printer):
         if isinstance(e, sp.sign):
             return self._sign(self.doprint(e.args[0])), _PREC_ATOM
         return super()._p(e)
-
-    def minmax(self, e):
-        fn = ("fmin" if isinstance(e, sp.Min) else "fmax") + self.suffix
-        args = [self.doprint(a) for a in e.args]
-        out = args[0]
-        for a in args[1:]:
-            out = f"{fn}({out}, {a})"
-        return out
-
-    def logic(self, e):
-        if e is sp.true:
-            return "1"
-        if e is sp.false:
-            return "0"
-        if isinstance(e, sp.Not):
-            return f"(!({self.doprint(e.args[0])}))"
-        op = " && " if isinstance(e, sp.And) else " || "
-        return "(" + op.join(f"({self.doprint(a)})" for a in e.args) + ")"
-
-    def piecewise(self, e):
-        pieces = list(e.args)
-        if pieces[-1][1] is not sp.true:
-            raise ValueError("a Piecewise in a law needs a final unconditional branch")
-        out = f"({self.doprint(pieces[-1][0])})"
-        for expr, c in reversed(pieces[:-1]):
-            out = f"(({self.doprint(c)}) ? ({self.doprint(expr)}) : {out})"
-        return out
 
 
 class CFloatPrinter(CPrinter):
@@ -323,6 +350,9 @@ class MathPrinter(_Printer):
                  "log": "math.log", "sqrt": "math.sqrt", "tanh": "math.tanh", "sinh": "math.sinh",
                  "cosh": "math.cosh", "atan": "math.atan", "atan2": "math.atan2",
                  "asin": "math.asin", "acos": "math.acos", "Abs": "abs", "pow": "math.pow"}
+    syntax = Syntax(min="min", max="max", variadic=True, true="True", false="False",
+                    not_="(not ({}))", and_=" and ", or_=" or ", infix=True,
+                    conditional="(({v}) if ({c}) else {out})")
 
     def pi(self):
         return "math.pi"
@@ -335,362 +365,3 @@ class MathPrinter(_Printer):
             a = self.doprint(e.args[0])
             return f"(float(({a}) > 0.0) - float(({a}) < 0.0))", _PREC_ATOM
         return super()._p(e)
-
-    def minmax(self, e):
-        fn = "min" if isinstance(e, sp.Min) else "max"
-        return f"{fn}({', '.join(self.doprint(a) for a in e.args)})"
-
-    def logic(self, e):
-        if e is sp.true:
-            return "True"
-        if e is sp.false:
-            return "False"
-        if isinstance(e, sp.Not):
-            return f"(not ({self.doprint(e.args[0])}))"
-        op = " and " if isinstance(e, sp.And) else " or "
-        return "(" + op.join(f"({self.doprint(a)})" for a in e.args) + ")"
-
-    def piecewise(self, e):
-        pieces = list(e.args)
-        if pieces[-1][1] is not sp.true:
-            raise ValueError("a Piecewise in a law needs a final unconditional branch")
-        out = f"({self.doprint(pieces[-1][0])})"
-        for expr, c in reversed(pieces[:-1]):
-            out = f"(({self.doprint(expr)}) if ({self.doprint(c)}) else {out})"
-        return out
-
-
-# -- three-address NumPy kernels ---------------------------------------------------
-#
-# A generated NumPy function evaluates its law on cache-sized chunks of the batch.
-# Per chunk, every operation is one ufunc call writing into a preallocated buffer
-# (``np.multiply(a, b, w3)``): no temporary arrays are allocated, and the few
-# buffers are reused as soon as their value is dead, so they stay in cache.
-# Quantities that depend on the gains only are computed once per call.
-
-_FUNCTION_UFUNCS = {"sin": "sin", "cos": "cos", "tan": "tan", "exp": "exp", "log": "log",
-                    "tanh": "tanh", "sinh": "sinh", "cosh": "cosh", "atan": "arctan",
-                    "atan2": "arctan2", "asin": "arcsin", "acos": "arccos", "Abs": "absolute",
-                    "sign": "sign"}
-
-
-class Kernel:
-    """A law lowered to ufunc calls over buffers (see :class:`NumPyKernelPrinter`).
-
-    ``scalar_lines`` compute, once per call, everything that depends on the gains only
-    (``scalars`` lists the names the chunk code reads); ``inputs`` are the array columns
-    read, ``(array, index, name)``, in the order of the input rows; ``lines`` is the
-    per-chunk code over the input rows (bound to their symbol names), the work buffers
-    ``lg_w0 .. lg_w<n_work-1>`` and the output rows ``lg_o0 ..``; ``ufuncs`` are the
-    ufuncs it calls, bound to local names ``lg_<ufunc>``.
-    """
-
-    def __init__(self, scalar_lines, scalars, inputs, lines, n_work, n_out, ufuncs):
-        self.scalar_lines = scalar_lines
-        self.scalars = scalars
-        self.inputs = inputs
-        self.lines = lines
-        self.n_work = n_work
-        self.n_out = n_out
-        self.ufuncs = ufuncs
-
-
-class NumPyKernelPrinter:
-    """Lower a FunctionIR to three-address ufunc calls over reusable buffers.
-
-    Values are either *scalar* (numbers, gains and anything computed from them only:
-    Python expressions, hoisted out of the chunk loop) or *arrays* (one value per
-    row). Array operations are emitted in SSA form over virtual registers, then the
-    registers are mapped to buffers by a linear scan over their live ranges; an
-    operation may write into the buffer of an operand it is the last use of
-    (elementwise ufuncs allow exact aliasing). Expressions outside the arithmetic
-    core (``Piecewise``, ``Min``/``Max``, relations) are evaluated by
-    :class:`NumPyPrinter` with its branch guards, on the registers they read.
-    """
-
-    def __init__(self, function, scalar_inputs):
-        self.f = function
-        self.scalar_syms = set(scalar_inputs)     # names of scalar inputs (gains)
-        self.pr = NumPyPrinter()
-        self.env = {}            # symbol name -> ("s", text) | ("v", reg)
-        self.ops = []            # (kind, dest reg, ufunc or template, operands)
-        self.n_regs = 0
-        self.scalar_lines = []
-        self.n_hoisted = 0
-        self.memo = {}
-
-    # -- values ------------------------------------------------------------------
-    def _reg(self):
-        self.n_regs += 1
-        return self.n_regs - 1
-
-    def _emit(self, ufunc, *operands):
-        dest = self._reg()
-        self.ops.append(("ufunc", dest, ufunc, operands))
-        return ("v", dest)
-
-    def _is_scalar(self, e) -> bool:
-        for s in e.free_symbols:
-            v = self.env.get(s.name)
-            if v is None or v[0] != "s":
-                return False
-        return True
-
-    def _scalar(self, e):
-        """A scalar value for ``e`` (free symbols all scalar): a literal, a name, or hoisted."""
-        if e.is_Number:
-            return ("s", number_literal(e))
-        if e.is_Symbol:
-            return self.env[e.name]
-        key = ("s", e)
-        if key not in self.memo:
-            name = f"lg_s{self.n_hoisted}"
-            self.n_hoisted += 1
-            self.scalar_lines.append(f"{name} = {self.pr.doprint(e)}")
-            self.memo[key] = ("s", name)
-        return self.memo[key]
-
-    def value(self, e):
-        """Lower ``e``; returns ("s", python text) or ("v", register)."""
-        if self._is_scalar(e):
-            return self._scalar(e)
-        if e.is_Symbol:
-            return self.env[e.name]
-        if e in self.memo:
-            return self.memo[e]
-        if e.is_Add:
-            v = self._add(e)
-        elif e.is_Mul:
-            reg, neg = self._term(e, fold_sign=True)
-            v = self._emit("negative", reg) if neg else reg
-        elif e.is_Pow:
-            v = self._pow(e)
-        elif isinstance(e, sp.Function) and type(e).__name__ in _FUNCTION_UFUNCS \
-                and not isinstance(e, (sp.Min, sp.Max)):
-            v = self._emit(_FUNCTION_UFUNCS[type(e).__name__], *[self.value(a) for a in e.args])
-        else:
-            v = self._fallback(e)
-        self.memo[e] = v
-        return v
-
-    def _fallback(self, e):
-        """Evaluate ``e`` with NumPyPrinter (its Piecewise guards) on the registers it reads."""
-        syms = sorted(e.free_symbols, key=lambda s: s.name)
-        operands, rep = [], {}
-        for s in syms:
-            v = self.env[s.name]
-            if v[0] == "v":
-                rep[s] = sp.Symbol(f"LGOP{len(operands)}Z", real=True)
-                operands.append(v)
-        text = self.pr.doprint(e.xreplace(rep) if rep else e)
-        dest = self._reg()
-        self.ops.append(("expr", dest, text, tuple(operands)))
-        return ("v", dest)
-
-    def _pow(self, e):
-        b, x = e.base, e.exp
-        if x.is_Integer and int(x) > 0:
-            return self._power(self.value(b), int(x))
-        if x.is_Integer:
-            return self._emit("divide", ("s", "1.0"), self._power(self.value(b), -int(x)))
-        if x == sp.Rational(1, 2):
-            return self._emit("sqrt", self.value(b))
-        if x.is_Rational and x.q == 2 and x.p > 0:
-            bv = self.value(b)
-            return self._emit("multiply", self._power(bv, int(x.p // 2)), self._emit("sqrt", bv))
-        if x.is_Rational and x.q == 2:
-            bv = self.value(b)
-            root = self._emit("sqrt", bv)
-            k = int((-x.p) // 2)
-            den = root if k == 0 else self._emit("multiply", self._power(bv, k), root)
-            return self._emit("divide", ("s", "1.0"), den)
-        return self._emit("power", self.value(b), self.value(x))
-
-    def _power(self, v, k):
-        """v**k for an integer k >= 1 by repeated squaring (products only)."""
-        if k == 1:
-            return v
-        half = self._power(v, k // 2)
-        sq = self._emit("multiply", half, half)
-        return self._emit("multiply", sq, v) if k % 2 else sq
-
-    def _term(self, e, fold_sign=False):
-        """Lower a product; returns (value, negated) so that a sum can subtract it.
-
-        With ``fold_sign`` a negative coefficient other than -1 is applied in the
-        scalar factor instead.
-        """
-        coeff, factors = sp.S.One, []
-        for f in sp.Mul.make_args(e):
-            if f.is_Number:
-                coeff *= f
-            else:
-                factors.append(f)
-        neg = bool(coeff.is_negative)
-        if neg:
-            coeff = -coeff
-        scal = [f for f in factors if self._is_scalar(f)]
-        arr = [f for f in factors if not self._is_scalar(f)]
-        num, den = [], []
-        for f in arr:
-            if f.is_Pow and f.exp.is_Integer and f.exp < 0:
-                den.append(self._power(self.value(f.base), -int(f.exp)))
-            else:
-                num.append(self.value(f))
-        if not arr:         # cannot happen for an array term; kept for safety
-            return self._scalar(e), False
-        s = sp.Mul(coeff, *scal)
-        if fold_sign and neg and s != 1:
-            s, neg = -s, False
-        sv = None if s == 1 else self._scalar(s)
-        d = None
-        for v in den:
-            d = v if d is None else self._emit("multiply", d, v)
-        if num:
-            acc = num[0]
-            for v in num[1:]:
-                acc = self._emit("multiply", acc, v)
-            if d is not None:
-                acc = self._emit("divide", acc, d)
-            if sv is not None:
-                acc = self._emit("multiply", acc, sv)
-        else:
-            acc = self._emit("divide", sv if sv is not None else ("s", "1.0"), d)
-        return acc, neg
-
-    def _add(self, e):
-        scal, pos, negs = [], [], []
-        for t in e.args:
-            if self._is_scalar(t):
-                scal.append(t)
-                continue
-            if t.is_Mul:
-                v, neg = self._term(t)
-            else:
-                v, neg = self.value(t), False
-            (negs if neg else pos).append(v)
-        if pos:
-            acc, negated = pos[0], False
-            rest = [(v, False) for v in pos[1:]] + [(v, True) for v in negs]
-        else:
-            acc, negated = negs[0], True
-            rest = [(v, False) for v in negs[1:]]
-        for v, sub in rest:
-            acc = self._emit("subtract" if sub else "add", acc, v)
-        if scal:
-            sv = self._scalar(sp.Add(*scal))
-            acc = self._emit("subtract", sv, acc) if negated else self._emit("add", acc, sv)
-        elif negated:
-            acc = self._emit("negative", acc)
-        return acc
-
-    # -- the whole function ----------------------------------------------------
-    def lower(self) -> Kernel:
-        f = self.f
-        inputs = []
-        for arr, items in f.reads.items():
-            for i, name in items:
-                if name in self.scalar_syms:
-                    self.env[name] = ("s", name)
-                else:
-                    self.env[name] = ("v", self._reg())
-                    inputs.append((arr, i, name))
-        input_regs = {self.env[n][1]: n for _, _, n in inputs}
-        for _, name in f.gains:
-            self.env[name] = ("s", name)
-        for a in f.assignments:
-            e = a.expr
-            if self._is_scalar(e):
-                self.scalar_lines.append(f"{a.name} = {self.pr.doprint(e)}")
-                self.env[a.name] = ("s", a.name)
-            else:
-                self.env[a.name] = self.value(e)
-        outs = [self.value(sp.sympify(e)) for e in f.outputs]
-        return self._allocate(inputs, input_regs, outs)
-
-    def _schedule(self, outs):
-        """Order the operations depth-first from the outputs (each value computed when
-        first needed), which keeps few values alive at a time."""
-        ops = self.ops
-        by_dest = {op[1]: i for i, op in enumerate(ops)}
-        done, order = set(), []
-        for v in outs:
-            if v[0] != "v" or v[1] not in by_dest:
-                continue
-            stack = [(by_dest[v[1]], False)]
-            while stack:
-                i, expanded = stack.pop()
-                if i in done:
-                    continue
-                if expanded:
-                    done.add(i)
-                    order.append(ops[i])
-                    continue
-                stack.append((i, True))
-                for kind, r in reversed(ops[i][3]):
-                    if kind == "v" and r in by_dest and by_dest[r] not in done:
-                        stack.append((by_dest[r], False))
-        self.ops = order
-
-    def _allocate(self, inputs, input_regs, outs) -> Kernel:
-        self._schedule(outs)
-        ops = self.ops
-        end = len(ops)
-        last = {}
-        for i, (_, _, _, operands) in enumerate(ops):
-            for kind, r in operands:
-                if kind == "v":
-                    last[r] = i
-        # a register computed here that is an output lives in its output row
-        out_loc, tail = {}, []
-        for k, v in enumerate(outs):
-            if v[0] == "v" and v[1] not in input_regs and v[1] not in out_loc:
-                out_loc[v[1]] = f"lg_o{k}"
-            else:
-                tail.append((k, v))
-        for _, v in tail:
-            if v[0] == "v":
-                last[v[1]] = end
-        loc = {r: n for r, n in input_regs.items()}
-        loc.update(out_loc)
-        free, n_work, lines, used, slots = [], 0, [], set(), set()
-        for i, (kind, dest, fn, operands) in enumerate(ops):
-            args = [loc[r] if k == "v" else r for k, r in operands]
-            dying = [r for k, r in operands if k == "v" and last.get(r) == i]
-            for r in dict.fromkeys(dying):
-                name = loc[r]
-                if name in slots:
-                    free.append(name)
-            if dest in out_loc:
-                target = out_loc[dest]
-            else:
-                first = next((loc[r] for k, r in operands if k == "v" and r in dying
-                              and loc[r] in free), None)
-                if first is not None:
-                    free.remove(first)
-                    target = first
-                elif free:
-                    target = free.pop()
-                else:
-                    target = f"lg_w{n_work}"
-                    slots.add(target)
-                    n_work += 1
-                loc[dest] = target
-                if dest not in last:        # never read (cannot happen for a pruned law)
-                    free.append(target)
-            if kind == "ufunc":
-                used.add(fn)
-                lines.append(f"lg_{fn}({', '.join(args)}, {target})")
-            else:
-                text = fn
-                for j, a in enumerate(args):
-                    text = re.sub(rf"\bLGOP{j}Z\b", a, text)
-                lines.append(f"np.copyto({target}, {text})")
-        for k, v in tail:
-            lines.append(f"np.copyto(lg_o{k}, {loc[v[1]] if v[0] == 'v' else v[1]})")
-        scalars = sorted({v[1] for v in self.env.values() if v[0] == "s"} |
-                         {v[1] for v in self.memo.values() if v[0] == "s"})
-        scalars = [s for s in scalars if s.isidentifier()]
-        scalars = [s for s in scalars if re.search(rf"\b{s}\b", "\n".join(lines))]
-        return Kernel(self.scalar_lines, scalars, inputs, lines, n_work, len(outs),
-                      sorted(used))

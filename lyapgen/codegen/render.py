@@ -7,7 +7,8 @@ import textwrap
 import jinja2
 
 from .ir import ControllerIR, FunctionIR
-from .printers import CFloatPrinter, CPrinter, MathPrinter, NumPyKernelPrinter, number_literal
+from .kernel import NumPyKernelPrinter
+from .printers import CFloatPrinter, CPrinter, MathPrinter, number_literal
 
 _ENV = None
 

@@ -1,0 +1,342 @@
+"""Three-address NumPy kernels: a FunctionIR lowered to ufunc calls over reusable buffers.
+
+A generated NumPy function evaluates its law on cache-sized chunks of the batch.
+Per chunk, every operation is one ufunc call writing into a preallocated buffer
+(``np.multiply(a, b, w3)``): no temporary arrays are allocated, and the few
+buffers are reused as soon as their value is dead, so they stay in cache.
+Quantities that depend on the gains only are computed once per call.
+"""
+from __future__ import annotations
+
+import re
+
+import sympy as sp
+
+from .printers import NumPyPrinter, number_literal
+
+_FUNCTION_UFUNCS = {"sin": "sin", "cos": "cos", "tan": "tan", "exp": "exp", "log": "log",
+                    "tanh": "tanh", "sinh": "sinh", "cosh": "cosh", "atan": "arctan",
+                    "atan2": "arctan2", "asin": "arcsin", "acos": "arccos", "Abs": "absolute",
+                    "sign": "sign"}
+
+
+class Kernel:
+    """A law lowered to ufunc calls over buffers (see :class:`NumPyKernelPrinter`).
+
+    ``scalar_lines`` compute, once per call, everything that depends on the gains only
+    (``scalars`` lists the names the chunk code reads); ``inputs`` are the array columns
+    read, ``(array, index, name)``, in the order of the input rows; ``lines`` is the
+    per-chunk code over the input rows (bound to their symbol names), the work buffers
+    ``lg_w0 .. lg_w<n_work-1>`` and the output rows ``lg_o0 ..``; ``ufuncs`` are the
+    ufuncs it calls, bound to local names ``lg_<ufunc>``.
+    """
+
+    def __init__(self, scalar_lines, scalars, inputs, lines, n_work, n_out, ufuncs):
+        self.scalar_lines = scalar_lines
+        self.scalars = scalars
+        self.inputs = inputs
+        self.lines = lines
+        self.n_work = n_work
+        self.n_out = n_out
+        self.ufuncs = ufuncs
+
+
+class NumPyKernelPrinter:
+    """Lower a FunctionIR to three-address ufunc calls over reusable buffers.
+
+    Values are either *scalar* (numbers, gains and anything computed from them only:
+    Python expressions, hoisted out of the chunk loop) or *arrays* (one value per
+    row). Array operations are emitted in SSA form over virtual registers, then the
+    registers are mapped to buffers by a linear scan over their live ranges; an
+    operation may write into the buffer of an operand it is the last use of
+    (elementwise ufuncs allow exact aliasing). Expressions outside the arithmetic
+    core (``Piecewise``, ``Min``/``Max``, relations) are evaluated by
+    :class:`NumPyPrinter` with its branch guards, on the registers they read.
+    """
+
+    def __init__(self, function, scalar_inputs):
+        self.f = function
+        self.scalar_syms = set(scalar_inputs)     # names of scalar inputs (gains)
+        self.pr = NumPyPrinter()
+        self.env = {}            # symbol name -> ("s", text) | ("v", reg)
+        self.ops = []            # (kind, dest reg, ufunc or template, operands)
+        self.n_regs = 0
+        self.scalar_lines = []
+        self.n_hoisted = 0
+        self.memo = {}
+
+    # -- values ------------------------------------------------------------------
+    def _reg(self):
+        self.n_regs += 1
+        return self.n_regs - 1
+
+    def _emit(self, ufunc, *operands):
+        dest = self._reg()
+        self.ops.append(("ufunc", dest, ufunc, operands))
+        return ("v", dest)
+
+    def _is_scalar(self, e) -> bool:
+        for s in e.free_symbols:
+            v = self.env.get(s.name)
+            if v is None or v[0] != "s":
+                return False
+        return True
+
+    def _scalar(self, e):
+        """A scalar value for ``e`` (free symbols all scalar): a literal, a name, or hoisted."""
+        if e.is_Number:
+            return ("s", number_literal(e))
+        if e.is_Symbol:
+            return self.env[e.name]
+        key = ("s", e)
+        if key not in self.memo:
+            name = f"lg_s{self.n_hoisted}"
+            self.n_hoisted += 1
+            self.scalar_lines.append(f"{name} = {self.pr.doprint(e)}")
+            self.memo[key] = ("s", name)
+        return self.memo[key]
+
+    def value(self, e):
+        """Lower ``e``; returns ("s", python text) or ("v", register)."""
+        if self._is_scalar(e):
+            return self._scalar(e)
+        if e.is_Symbol:
+            return self.env[e.name]
+        if e in self.memo:
+            return self.memo[e]
+        if e.is_Add:
+            v = self._add(e)
+        elif e.is_Mul:
+            reg, neg = self._term(e, fold_sign=True)
+            v = self._emit("negative", reg) if neg else reg
+        elif e.is_Pow:
+            v = self._pow(e)
+        elif isinstance(e, sp.Function) and type(e).__name__ in _FUNCTION_UFUNCS \
+                and not isinstance(e, (sp.Min, sp.Max)):
+            v = self._emit(_FUNCTION_UFUNCS[type(e).__name__], *[self.value(a) for a in e.args])
+        else:
+            v = self._fallback(e)
+        self.memo[e] = v
+        return v
+
+    def _fallback(self, e):
+        """Evaluate ``e`` with NumPyPrinter (its Piecewise guards) on the registers it reads."""
+        syms = sorted(e.free_symbols, key=lambda s: s.name)
+        operands, rep = [], {}
+        for s in syms:
+            v = self.env[s.name]
+            if v[0] == "v":
+                rep[s] = sp.Symbol(f"LGOP{len(operands)}Z", real=True)
+                operands.append(v)
+        text = self.pr.doprint(e.xreplace(rep) if rep else e)
+        dest = self._reg()
+        self.ops.append(("expr", dest, text, tuple(operands)))
+        return ("v", dest)
+
+    def _pow(self, e):
+        b, x = e.base, e.exp
+        if x.is_Integer and int(x) > 0:
+            return self._power(self.value(b), int(x))
+        if x.is_Integer:
+            return self._emit("divide", ("s", "1.0"), self._power(self.value(b), -int(x)))
+        if x == sp.Rational(1, 2):
+            return self._emit("sqrt", self.value(b))
+        if x.is_Rational and x.q == 2 and x.p > 0:
+            bv = self.value(b)
+            return self._emit("multiply", self._power(bv, int(x.p // 2)), self._emit("sqrt", bv))
+        if x.is_Rational and x.q == 2:
+            bv = self.value(b)
+            root = self._emit("sqrt", bv)
+            k = int((-x.p) // 2)
+            den = root if k == 0 else self._emit("multiply", self._power(bv, k), root)
+            return self._emit("divide", ("s", "1.0"), den)
+        return self._emit("power", self.value(b), self.value(x))
+
+    def _power(self, v, k):
+        """v**k for an integer k >= 1 by repeated squaring (products only)."""
+        if k == 1:
+            return v
+        half = self._power(v, k // 2)
+        sq = self._emit("multiply", half, half)
+        return self._emit("multiply", sq, v) if k % 2 else sq
+
+    def _term(self, e, fold_sign=False):
+        """Lower a product; returns (value, negated) so that a sum can subtract it.
+
+        With ``fold_sign`` a negative coefficient other than -1 is applied in the
+        scalar factor instead.
+        """
+        coeff, factors = sp.S.One, []
+        for f in sp.Mul.make_args(e):
+            if f.is_Number:
+                coeff *= f
+            else:
+                factors.append(f)
+        neg = bool(coeff.is_negative)
+        if neg:
+            coeff = -coeff
+        scal = [f for f in factors if self._is_scalar(f)]
+        arr = [f for f in factors if not self._is_scalar(f)]
+        num, den = [], []
+        for f in arr:
+            if f.is_Pow and f.exp.is_Integer and f.exp < 0:
+                den.append(self._power(self.value(f.base), -int(f.exp)))
+            else:
+                num.append(self.value(f))
+        if not arr:         # cannot happen for an array term; kept for safety
+            return self._scalar(e), False
+        s = sp.Mul(coeff, *scal)
+        if fold_sign and neg and s != 1:
+            s, neg = -s, False
+        sv = None if s == 1 else self._scalar(s)
+        d = None
+        for v in den:
+            d = v if d is None else self._emit("multiply", d, v)
+        if num:
+            acc = num[0]
+            for v in num[1:]:
+                acc = self._emit("multiply", acc, v)
+            if d is not None:
+                acc = self._emit("divide", acc, d)
+            if sv is not None:
+                acc = self._emit("multiply", acc, sv)
+        else:
+            acc = self._emit("divide", sv if sv is not None else ("s", "1.0"), d)
+        return acc, neg
+
+    def _add(self, e):
+        scal, pos, negs = [], [], []
+        for t in e.args:
+            if self._is_scalar(t):
+                scal.append(t)
+                continue
+            if t.is_Mul:
+                v, neg = self._term(t)
+            else:
+                v, neg = self.value(t), False
+            (negs if neg else pos).append(v)
+        if pos:
+            acc, negated = pos[0], False
+            rest = [(v, False) for v in pos[1:]] + [(v, True) for v in negs]
+        else:
+            acc, negated = negs[0], True
+            rest = [(v, False) for v in negs[1:]]
+        for v, sub in rest:
+            acc = self._emit("subtract" if sub else "add", acc, v)
+        if scal:
+            sv = self._scalar(sp.Add(*scal))
+            acc = self._emit("subtract", sv, acc) if negated else self._emit("add", acc, sv)
+        elif negated:
+            acc = self._emit("negative", acc)
+        return acc
+
+    # -- the whole function ----------------------------------------------------
+    def lower(self) -> Kernel:
+        f = self.f
+        inputs = []
+        for arr, items in f.reads.items():
+            for i, name in items:
+                if name in self.scalar_syms:
+                    self.env[name] = ("s", name)
+                else:
+                    self.env[name] = ("v", self._reg())
+                    inputs.append((arr, i, name))
+        input_regs = {self.env[n][1]: n for _, _, n in inputs}
+        for _, name in f.gains:
+            self.env[name] = ("s", name)
+        for a in f.assignments:
+            e = a.expr
+            if self._is_scalar(e):
+                self.scalar_lines.append(f"{a.name} = {self.pr.doprint(e)}")
+                self.env[a.name] = ("s", a.name)
+            else:
+                self.env[a.name] = self.value(e)
+        outs = [self.value(sp.sympify(e)) for e in f.outputs]
+        return self._allocate(inputs, input_regs, outs)
+
+    def _schedule(self, outs):
+        """Order the operations depth-first from the outputs (each value computed when
+        first needed), which keeps few values alive at a time."""
+        ops = self.ops
+        by_dest = {op[1]: i for i, op in enumerate(ops)}
+        done, order = set(), []
+        for v in outs:
+            if v[0] != "v" or v[1] not in by_dest:
+                continue
+            stack = [(by_dest[v[1]], False)]
+            while stack:
+                i, expanded = stack.pop()
+                if i in done:
+                    continue
+                if expanded:
+                    done.add(i)
+                    order.append(ops[i])
+                    continue
+                stack.append((i, True))
+                for kind, r in reversed(ops[i][3]):
+                    if kind == "v" and r in by_dest and by_dest[r] not in done:
+                        stack.append((by_dest[r], False))
+        self.ops = order
+
+    def _allocate(self, inputs, input_regs, outs) -> Kernel:
+        self._schedule(outs)
+        ops = self.ops
+        end = len(ops)
+        last = {}
+        for i, (_, _, _, operands) in enumerate(ops):
+            for kind, r in operands:
+                if kind == "v":
+                    last[r] = i
+        # a register computed here that is an output lives in its output row
+        out_loc, tail = {}, []
+        for k, v in enumerate(outs):
+            if v[0] == "v" and v[1] not in input_regs and v[1] not in out_loc:
+                out_loc[v[1]] = f"lg_o{k}"
+            else:
+                tail.append((k, v))
+        for _, v in tail:
+            if v[0] == "v":
+                last[v[1]] = end
+        loc = {r: n for r, n in input_regs.items()}
+        loc.update(out_loc)
+        free, n_work, lines, used, slots = [], 0, [], set(), set()
+        for i, (kind, dest, fn, operands) in enumerate(ops):
+            args = [loc[r] if k == "v" else r for k, r in operands]
+            dying = [r for k, r in operands if k == "v" and last.get(r) == i]
+            for r in dict.fromkeys(dying):
+                name = loc[r]
+                if name in slots:
+                    free.append(name)
+            if dest in out_loc:
+                target = out_loc[dest]
+            else:
+                first = next((loc[r] for k, r in operands if k == "v" and r in dying
+                              and loc[r] in free), None)
+                if first is not None:
+                    free.remove(first)
+                    target = first
+                elif free:
+                    target = free.pop()
+                else:
+                    target = f"lg_w{n_work}"
+                    slots.add(target)
+                    n_work += 1
+                loc[dest] = target
+                if dest not in last:        # never read (cannot happen for a pruned law)
+                    free.append(target)
+            if kind == "ufunc":
+                used.add(fn)
+                lines.append(f"lg_{fn}({', '.join(args)}, {target})")
+            else:
+                text = fn
+                for j, a in enumerate(args):
+                    text = re.sub(rf"\bLGOP{j}Z\b", a, text)
+                lines.append(f"np.copyto({target}, {text})")
+        for k, v in tail:
+            lines.append(f"np.copyto(lg_o{k}, {loc[v[1]] if v[0] == 'v' else v[1]})")
+        scalars = sorted({v[1] for v in self.env.values() if v[0] == "s"} |
+                         {v[1] for v in self.memo.values() if v[0] == "s"})
+        scalars = [s for s in scalars if s.isidentifier()]
+        scalars = [s for s in scalars if re.search(rf"\b{s}\b", "\n".join(lines))]
+        return Kernel(self.scalar_lines, scalars, inputs, lines, n_work, len(outs),
+                      sorted(used))
