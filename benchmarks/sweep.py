@@ -192,8 +192,8 @@ def part2(setup, src, args) -> bool:
               flush=True)
     first, last = results[args.workers[0]], results[args.workers[-1]]
     same = all(np.array_equal(first[2], r[2], equal_nan=True) for r in results.values())
-    m = K.metrics_from_stats(src, last[2], setup.t_final)
-    claim = np.all([m.passed[k] for k in SW.CLAIM_CHECKS], axis=0)
+    m = K.metrics_from_stats(setup, last[2])
+    claim = np.all([m.passed[k] for k in SW.CLAIM_CHECKS if k in m.passed], axis=0)
     print()
     print(f"{'LocalCluster':<14} {'wall s':>9} {'members/s':>11} {'start-up s':>11} "
           f"{'speed-up':>9}")

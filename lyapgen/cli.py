@@ -122,6 +122,12 @@ def _sweep_parser(sub) -> None:
     w.add_argument("--out", metavar="FILE.csv|.parquet", help="write one row per member")
     w.add_argument("--plot", metavar="FILE.png", help="write the figure")
     w.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    w.add_argument("--max-steps", type=int, default=2_000_000, metavar="N",
+                   help="step budget of each member (default 2000000); a member that needs more "
+                        "is undecided")
+    w.add_argument("--allow-undecided", action="store_true",
+                   help="exit 0 when no member fails, even if some are undecided (their "
+                        "integrator stopped before t_final)")
 
 
 _progress = None
@@ -260,10 +266,17 @@ def _run(args) -> int:
     if args.command == "sweep":
         from .sim.sweep import sweep_command, validate
         validate(args, plant)
-        ok = sweep_command(_design(plant), n=args.n, x0_box=args.x0_box, param_box=args.param_box,
-                           scheduler=args.scheduler, out=args.out, plot=args.plot, seed=args.seed)
-        if not ok:
+        d = _design(plant)
+        _phase(f"sweeping {args.n} members")
+        verdict = sweep_command(d, n=args.n, x0_box=args.x0_box,
+                                param_box=args.param_box, scheduler=args.scheduler, out=args.out,
+                                plot=args.plot, seed=args.seed, max_steps=args.max_steps)
+        if verdict == "fail":
             raise ClaimError(f"{plant.name}: members of the sweep failed a check (see above)")
+        if verdict == "undecided" and not args.allow_undecided:
+            raise ClaimError(f"{plant.name}: no member failed, but some are undecided (their "
+                             "integrator stopped before t_final; see above): rerun with a "
+                             "larger --max-steps, or pass --allow-undecided to accept them")
         return 0
     if args.command == "design":
         from .codegen import generate
@@ -303,6 +316,9 @@ def _run(args) -> int:
         return 0
     if args.command == "simulate":
         from .sim import simulate_command
+        if args.controller == "c":
+            from .codegen.cbuild import compiler
+            compiler("--controller c")         # before any work; no fallback: C was asked for
         d = _design(plant)
         _phase("simulating")
         ok = simulate_command(d, plot=args.plot, csv=args.csv, batch=args.batch, seed=args.seed,

@@ -7,7 +7,9 @@ functions are wrapped so they accept the same arrays as the NumPy module
 from __future__ import annotations
 
 import ctypes
+import os
 import re
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -15,11 +17,31 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import LyapgenError
+
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared"]
 
 
 class CompileError(RuntimeError):
     pass
+
+
+class CompilerMissing(LyapgenError):
+    """No C compiler to run: exit status 2, with what to install."""
+
+
+def compiler(what: str = "compiling the generated C") -> list:
+    """The C compiler command: ``$CC`` (split like a shell word list) if set, else gcc.
+    Raises :class:`CompilerMissing` (checked before any work) when it cannot be run."""
+    env = os.environ.get("CC", "").strip()
+    cmd = shlex.split(env) if env else ["gcc"]
+    if shutil.which(cmd[0]) is None:
+        named = f"CC={env!r}" if env else "gcc"
+        raise CompilerMissing(
+            f"{what} needs a C compiler, and {named} is not found on PATH. Install one "
+            "(Debian/Ubuntu: sudo apt install gcc; Fedora: sudo dnf install gcc; macOS: "
+            "xcode-select --install) or set CC to the compiler to use (e.g. CC=clang).")
+    return cmd
 
 
 def compile_shared(c_path, h_path=None, *, flags=None, outdir=None) -> Path:
@@ -31,7 +53,7 @@ def compile_shared(c_path, h_path=None, *, flags=None, outdir=None) -> Path:
         shutil.copy(c_path, outdir / c_path.name)
         c_path = outdir / c_path.name
     lib = outdir / f"lib{c_path.stem}.so"
-    cmd = ["gcc", *(flags or CFLAGS), str(c_path), "-o", str(lib), "-lm"]
+    cmd = [*compiler(), *(flags or CFLAGS), str(c_path), "-o", str(lib), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stderr}")

@@ -10,6 +10,8 @@ U uniform in [−1, 1] (so it keeps its sign for p < 1). The generator is
 """
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from .checks import metrics
@@ -33,11 +35,22 @@ def draw_batch(setup: Setup, n: int, seed: int = 0, vary_parameters: float = 0.0
 
 def run_batch(setup: Setup, n: int, seed: int = 0, vary_parameters: float = 0.0,
               progress: bool = True, method=None) -> Run:
-    """The batch; by default through the compiled closed loop (:mod:`.compiled`), the
-    NumPy integrators when ``method`` names one ("dopri45", "rk4", "solve_ivp")."""
+    """The batch; by default through the compiled closed loop (:mod:`.compiled`) — or,
+    with no C compiler, the NumPy integrators, with a note on stderr — the NumPy
+    integrators when ``method`` names one ("dopri45", "rk4", "solve_ivp")."""
     x0, theta = draw_batch(setup, n, seed, vary_parameters)
     prog = Progress(f"batch of {n}", enabled=progress)
     if method in (None, "compiled"):
+        from ..codegen.cbuild import CompilerMissing, compiler
+        try:
+            compiler("the compiled closed loop")
+        except CompilerMissing as exc:
+            if method == "compiled":
+                raise
+            # the fallback: the NumPy integrators, same checks, slower
+            print(f"lyapgen: note: {exc} The batch runs on the NumPy integrator instead "
+                  "(same checks, slower).", file=sys.stderr)
+            return simulate(setup, x0, theta, progress=prog)
         from .compiled import simulate_compiled
         return simulate_compiled(setup, x0, theta, progress=prog)
     return simulate(setup, x0, theta, method=method, progress=prog)
@@ -51,11 +64,13 @@ def summary(run: Run, worst: int = 5) -> tuple:
     lines = [f"batch: {N} members, {run.solution.method}" + tol
              + f", {run.solution.wall:.1f} s wall, {run.solution.cpu:.1f} s CPU, "
              f"{run.solution.evaluations} batched evaluations"]
-    all_ok = np.ones(N, dtype=bool)
+    all_ok = m.member_passed
     for name, ok in m.passed.items():
-        all_ok &= ok
-        lines.append(f"  [{'pass' if ok.all() else 'FAIL'}] {name}: {int(ok.sum())}/{N} members "
-                     f"pass")
+        bad = m.failed[name]
+        und = int(np.sum(~ok & ~bad))
+        mark = "FAIL" if bad.any() else "pass" if ok.all() else "undecided"
+        lines.append(f"  [{mark}] {name}: {int(ok.sum())}/{N} members pass"
+                     + (f", {int(bad.sum())} fail, {und} undecided (stopped early)" if und else ""))
     # badness score: how far past its threshold each member gets, worst check first
     with np.errstate(divide="ignore", invalid="ignore"):
         score = np.nan_to_num(np.maximum.reduce([
@@ -72,8 +87,9 @@ def summary(run: Run, worst: int = 5) -> tuple:
     lines.append(head)
     for i in order:
         x0 = ", ".join(f"{v:+.3f}" for v in run.x0[i])
-        failed = [k for k, ok in m.passed.items() if not ok[i]]
-        status = "ok" if not failed else "FAIL: " + ", ".join(failed)
+        failed = [k for k, bad in m.failed.items() if bad[i]]
+        status = ("FAIL: " + ", ".join(failed) if failed
+                  else "undecided" if not all_ok[i] else "ok")
         if run.solution.message[i]:
             status += f" ({run.solution.message[i]})"
         st = f"{m.settling[i]:.3g}" if np.isfinite(m.settling[i]) else "never"

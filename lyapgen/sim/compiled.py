@@ -24,11 +24,11 @@ settling time. A member stops when |x| or |ξ| exceeds ``lyapgen.sim.checks.BOUN
 (blow-up: it has failed "finite and bounded" already) instead of integrating a diverging,
 ever stiffer loop to the end.
 
-The library is built by the C compiler the controller tests use (gcc, see
-:mod:`lyapgen.codegen.cbuild`) into a cache keyed by the SHA-256 of the sources,
-the flags and the compiler version (``$LYAPGEN_CACHE``, else
-``$XDG_CACHE_HOME/lyapgen``, else ``~/.cache/lyapgen``), written through a
-temporary file and an atomic rename so concurrent builds (Dask workers) are safe.
+The library is built by the C compiler the controller tests use (``$CC``, else gcc: see
+:func:`lyapgen.codegen.cbuild.compiler`; none found: exit 2 with what to install) into a
+cache keyed by the SHA-256 of the sources, the flags and the compiler and its version
+(``$LYAPGEN_CACHE``, else ``$XDG_CACHE_HOME/lyapgen``, else ``~/.cache/lyapgen``), written
+through a temporary file and an atomic rename so concurrent builds (Dask workers) are safe.
 """
 from __future__ import annotations
 
@@ -47,25 +47,29 @@ from typing import Optional
 import numpy as np
 import sympy as sp
 
-from .checks import BOUND, FINAL_BAND, SETTLE_BY, V_RISE_TOL, V_RISE_TOL_FIXED, Metrics
+from .checks import BOUND, FINAL_BAND, V_RISE_TOL, V_RISE_TOL_FIXED, Metrics, judge, specs
 from .core import Setup, _inline
 from .integrate import BatchSolution, Progress
 from .run import BATCH_ATOL, BATCH_RTOL, FIXED_STEP, SAMPLES_BATCH, Run, collect
 
 STATS = ("status", "t_end", "steps", "rejected", "evaluations", "samples", "grid_finite",
          "peak_x", "peak_xi", "peak_u", "v0", "v_final", "v_rise", "e0", "band", "final_error",
-         "final_inside", "settling")
+         "final_inside", "settling", "last_out_t")
 S = {name: i for i, name in enumerate(STATS)}
 
 DONE, NONFINITE, TINY_STEP, TOO_MANY_STEPS, BLOWN_UP = 0, 1, 2, 3, 4
-MAX_STEPS = 200_000
+STOPPED = (TINY_STEP, TOO_MANY_STEPS)      # the integrator gave up: undecided, not failed
+# Step budget per member. Explicit Dormand-Prince is stability-limited on stiff stretches
+# (chain3 members starting near x1 = 1 with theta near 1 reach |u| ~ 5e6 and need 2-4e5
+# steps, about 0.2 s each here); 2e6 steps is about 1.5 s of one core for a 3-state loop.
+MAX_STEPS = 2_000_000
 
 
-def status_message(code: int, t_end: float) -> str:
+def status_message(code: int, t_end: float, max_steps: int = MAX_STEPS) -> str:
     """The harness's wording for how a member ended ("" when it reached t_final)."""
     why = {DONE: "", NONFINITE: "the state became non-finite",
            TINY_STEP: "step size fell below the floating-point spacing of t",
-           TOO_MANY_STEPS: f"more than {MAX_STEPS} steps",
+           TOO_MANY_STEPS: f"more than {max_steps} steps",
            BLOWN_UP: f"blew up (|x| or |xi| exceeded {BOUND:g})"}[int(code)]
     return f"{why} at t = {t_end:.6g}" if why else ""
 
@@ -82,6 +86,7 @@ class LoopSource:
     p: int                         # true parameters per member
     discontinuous: bool
     ultimate_bound: Optional[float]
+    band_rel: float = FINAL_BAND   # simulation.checks.settle_band (run-time: not in the key)
 
     @property
     def d(self) -> int:
@@ -184,26 +189,32 @@ def loop_source(setup: Setup, edit=None) -> LoopSource:
     bound = setup.ultimate_bound
     return LoopSource(p, ((f"{p}.c", ctl_c), (f"{p}.h", files[f"{p}.h"]), (f"{p}_loop.c", text)),
                       len(d.states), len(d.controller_states), len(d.parameters),
-                      bool(d.discontinuous), None if bound is None else float(bound))
+                      bool(d.discontinuous), None if bound is None else float(bound),
+                      specs(setup).get("settle_band", FINAL_BAND))
 
 
 # --- build and cache ------------------------------------------------------------------------
 
 _FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared")
-_COMPILER = []
+_COMPILER: dict = {}
 _LIBS: dict = {}
 
 
 def compiler_version() -> str:
-    if not _COMPILER:
+    """The compiler command and its version (part of the cache key); raises
+    :class:`~lyapgen.codegen.cbuild.CompilerMissing` (exit 2) when there is none."""
+    from ..codegen.cbuild import CompileError, compiler
+
+    cmd = compiler("the compiled closed loop")
+    key = " ".join(cmd)
+    if key not in _COMPILER:
         try:
-            out = subprocess.run(["gcc", "-dumpfullversion", "-dumpversion"], capture_output=True,
+            out = subprocess.run([*cmd, "-dumpfullversion", "-dumpversion"], capture_output=True,
                                  text=True, check=True).stdout.strip()
         except (OSError, subprocess.CalledProcessError) as exc:
-            from ..codegen.cbuild import CompileError
-            raise CompileError(f"the compiled closed loop needs gcc on PATH ({exc})") from exc
-        _COMPILER.append(out)
-    return _COMPILER[0]
+            raise CompileError(f"{key} -dumpversion failed ({exc})") from exc
+        _COMPILER[key] = f"{key} {out}"
+    return _COMPILER[key]
 
 
 def cache_dir() -> Path:
@@ -216,7 +227,7 @@ def cache_dir() -> Path:
 
 def build(src: LoopSource) -> Path:
     """The shared library of ``src``: from the cache, or compiled into it."""
-    from ..codegen.cbuild import CompileError
+    from ..codegen.cbuild import CompileError, compiler
 
     key = src.key
     root = cache_dir() / "closed-loop"
@@ -234,7 +245,7 @@ def build(src: LoopSource) -> Path:
         for name, text in src.files:
             (work / name).write_text(text)
         tmp = work / "lib.so"
-        cmd = ["gcc", *_FLAGS, *[str(work / n) for n, _ in src.files if n.endswith(".c")],
+        cmd = [*compiler(), *_FLAGS, *[str(work / n) for n, _ in src.files if n.endswith(".c")],
                "-o", str(tmp), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
@@ -301,7 +312,7 @@ def run_members(src: LoopSource, Y0, theta, t_eval, options: LoopOptions = LoopO
     lib.lg_loop_run(N, _ptr(Y0), _ptr(th), max(src.p, 1), _ptr(g),
                     te.size, _ptr(te), float(options.rtol), float(options.atol),
                     float(fixed or 0.0), float(options.max_step), int(options.max_steps),
-                    float(BOUND), ub, float(FINAL_BAND), _ptr(out), _ptr(stats))
+                    float(BOUND), ub, float(src.band_rel), _ptr(out), _ptr(stats))
     return out, stats
 
 
@@ -332,7 +343,8 @@ def solve(src: LoopSource, Y0, theta, t_eval, options: LoopOptions = LoopOptions
     y = np.concatenate(outs)
     st = np.concatenate(stats)
     failed = st[:, S["status"]] != DONE
-    message = [status_message(c, te) for c, te in zip(st[:, S["status"]], st[:, S["t_end"]])]
+    message = [status_message(c, te, options.max_steps)
+               for c, te in zip(st[:, S["status"]], st[:, S["t_end"]])]
     fixed = options.fixed_step is not None or src.discontinuous
     return BatchSolution(np.asarray(t_eval, float), y, failed, message,
                          st[:, S["steps"]].astype(int), st[:, S["rejected"]].astype(int),
@@ -356,28 +368,25 @@ def simulate_compiled(setup: Setup, x0, theta, *, options: Optional[LoopOptions]
     return collect(setup, sol, theta, x0)
 
 
-def metrics_from_stats(src: LoopSource, stats: np.ndarray, t_final: float) -> Metrics:
+def metrics_from_stats(setup: Setup, stats: np.ndarray) -> Metrics:
     """The harness's :class:`~lyapgen.sim.checks.Metrics` from the per-member figures,
-    with the same thresholds as :func:`lyapgen.sim.checks.metrics` (peaks of |x|, |ξ|
-    and |u| also over the integrator's accepted steps, not only the grid)."""
+    judged by :func:`lyapgen.sim.checks.judge` (the harness's rules and
+    ``simulation.checks``); the peaks of |x|, |ξ| and |u| also cover the integrator's
+    accepted steps, not only the grid."""
     col = {k: stats[:, i] for k, i in S.items()}
-    completed = col["status"] == DONE
-    finite = completed & (col["grid_finite"] == 1)
-    px, pxi, pu = col["peak_x"], col["peak_xi"], col["peak_u"]
-    bounded = finite & (px <= BOUND) & (pxi <= BOUND)
-    rel = V_RISE_TOL_FIXED if src.discontinuous else V_RISE_TOL
+    status = col["status"]
+    completed = status == DONE
+    stopped = np.isin(status, STOPPED)
+    finite = col["grid_finite"] == 1
+    rel = V_RISE_TOL_FIXED if setup.design.discontinuous else V_RISE_TOL
     v0 = col["v0"]
     v_tol = rel * np.maximum(np.abs(v0), 1e-12)
     rise = np.maximum(col["v_rise"], 0.0)
-    settling = col["settling"]
-    with np.errstate(invalid="ignore"):
-        passed = {
-            "integration": completed,
-            "finite and bounded": bounded,
-            "V non-increasing": finite & (rise <= v_tol),
-            "final error": finite & (col["final_inside"] == 1),
-            "settling time": finite & np.isfinite(settling) & (settling <= SETTLE_BY * t_final),
-            "peak control effort": finite & (pu <= BOUND),
-        }
-    return Metrics(completed, finite, px, pxi, pu, col["final_error"], col["band"], settling,
-                     rise, v_tol, v0, col["v_final"], passed)
+    passed, failed = judge(setup, completed=completed, stopped=stopped, finite=finite,
+                           peak_x=col["peak_x"], peak_xi=col["peak_xi"], peak_u=col["peak_u"],
+                           rise=rise, v_tol=v_tol, final_error=col["final_error"],
+                           final_inside=col["final_inside"], settling=col["settling"],
+                           last_out_t=col["last_out_t"])
+    return Metrics(completed, finite & (completed | stopped), col["peak_x"], col["peak_xi"],
+                   col["peak_u"], col["final_error"], col["band"], col["settling"], rise, v_tol,
+                   v0, col["v_final"], passed, failed, stopped)

@@ -40,9 +40,11 @@ from typing import Optional
 
 import numpy as np
 
+from ..codegen.cbuild import compiler
 from ..errors import LyapgenError
 from .batch import SPREAD_ABS, SPREAD_REL
 from .compiled import (
+    MAX_STEPS,
     LoopOptions,
     LoopSource,
     S,
@@ -59,6 +61,7 @@ from .run import SAMPLES_BATCH
 PARAM_SPREAD_REL = 0.5
 CLAIM_CHECKS = ("integration", "finite and bounded", "V non-increasing")
 SPEC_CHECKS = ("final error", "settling time", "peak control effort")
+VERDICTS = ("pass", "fail", "undecided")
 TABLE_SUFFIXES = (".csv", ".parquet")
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 MAX_CHUNK = 2000
@@ -86,12 +89,25 @@ class SweepResult:
     x0: np.ndarray                 # (N, n)
     theta: np.ndarray              # (N, p)
     stats: np.ndarray              # (N, len(STATS))
-    passed: dict                   # check -> (N,) bool
-    metrics: object
+    passed: dict                   # check -> (N,) bool: decided and holds
+    metrics: object                # lyapgen.sim.checks.Metrics (.failed: decided, violated)
     boxes: tuple                   # ((names, lo, hi) for states, same for parameters)
     wall: float
     scheduler: Scheduler
     seed: int = 0
+    options: LoopOptions = LoopOptions()
+    claims: tuple = CLAIM_CHECKS   # the deciding checks that are claim checks, in order
+    specs: tuple = ()              # those set by simulation.checks
+
+    @property
+    def failed(self) -> dict:
+        return self.metrics.failed
+
+    def verdict(self) -> np.ndarray:
+        """Per member: 0 pass (every check), 1 fail (some check), 2 undecided (no check
+        failed, the integrator stopped before t_final)."""
+        m = self.metrics
+        return np.where(m.member_failed, 1, np.where(m.member_passed, 0, 2))
 
 
 # --- arguments ------------------------------------------------------------------------------
@@ -286,13 +302,15 @@ def run_on_dask(src: LoopSource, Y0, theta, t_eval, options: LoopOptions, schedu
 # --- the whole command ----------------------------------------------------------------------
 
 def sweep(design, *, n: int = 1000, x0_box=None, param_box=None, scheduler="local", seed: int = 0,
-          progress: bool = True, edit=None, chunk=None) -> tuple:
+          progress: bool = True, edit=None, chunk=None,
+          options: Optional[LoopOptions] = None) -> tuple:
     """Run the sweep; returns ``(setup, src, SweepResult)``. ``edit``: see
     :func:`lyapgen.sim.compiled.loop_source` (testing aid)."""
     sched = scheduler if isinstance(scheduler, Scheduler) else parse_scheduler(scheduler)
     if n < 1:
         raise SweepError(f"--n {n}: need at least one member")
     _dask()
+    compiler("lyapgen sweep (the compiled closed loop)")
     setup = make_setup(design, "numpy")
     box = boxes(setup, x0_box, param_box)
     src = loop_source(setup, edit=edit)
@@ -303,47 +321,74 @@ def sweep(design, *, n: int = 1000, x0_box=None, param_box=None, scheduler="loca
     t_eval = np.linspace(0.0, setup.t_final, SAMPLES_BATCH)
     prog = Progress(f"sweep of {n}", enabled=progress, every=5.0)
     wall0 = time.perf_counter()
-    stats = run_on_dask(src, Y0, theta, t_eval, LoopOptions(), sched, prog, chunk)
+    options = options or LoopOptions()
+    stats = run_on_dask(src, Y0, theta, t_eval, options, sched, prog, chunk)
     wall = time.perf_counter() - wall0
-    m = metrics_from_stats(src, stats, setup.t_final)
-    return setup, src, SweepResult(x0, theta, stats, m.passed, m, box, wall, sched, seed)
+    m = metrics_from_stats(setup, stats)
+    claims = tuple(k for k in m.passed if k in CLAIM_CHECKS
+                   or (k == "final error" and setup.ultimate_bound is not None))
+    spec_names = tuple(k for k in m.passed if k not in claims)
+    return setup, src, SweepResult(x0, theta, stats, m.passed, m, box, wall, sched, seed,
+                                   options, claims, spec_names)
 
 
-def _fraction(ok) -> str:
-    return f"{int(ok.sum())}/{ok.size} ({100 * ok.mean():.1f} %)"
+def _counts(passed, failed) -> str:
+    n = passed.size
+    und = int(np.sum(~passed & ~failed))
+    text = f"{int(passed.sum())}/{n} ({100 * passed.mean():.1f} %)"
+    if failed.any() or und:
+        text += f"; failed by {int(failed.sum())}, undecided {und}"
+    return text
+
+
+def _mark(passed, failed) -> str:
+    return "FAIL" if failed.any() else ("pass" if passed.all() else "undecided")
+
+
+def _group(res: SweepResult, names) -> tuple:
+    """(passed every one of ``names``, failed at least one) per member."""
+    if not names:
+        ones = np.ones(res.x0.shape[0], dtype=bool)
+        return ones, ~ones
+    return (np.all([res.passed[k] for k in names], axis=0),
+            np.any([res.failed[k] for k in names], axis=0))
 
 
 def roa_level(res: SweepResult) -> tuple:
     """(c, members inside): the largest c such that every member with V(x0, ξ0) < c passes
-    the claim checks (inf if none fails)."""
-    ok = np.all([res.passed[k] for k in CLAIM_CHECKS], axis=0)
+    the claim checks (inf if every member passes them). An undecided member bounds c as a
+    failing one does: it is not known to pass."""
+    ok, _ = _group(res, res.claims)
     v0 = res.stats[:, S["v0"]]
     bad = ~ok & np.isfinite(v0)
     c = float(np.min(v0[bad])) if bad.any() else math.inf
     return c, int(np.sum(np.isfinite(v0) & (v0 < c)))
 
 
-def _score(res: SweepResult) -> np.ndarray:
-    """Worst first: failed checks (claim checks count more), then how far past the
-    threshold (V rise / tolerance, final error / band, peak |u| / bound)."""
+def _order(res: SweepResult, worst: int) -> np.ndarray:
+    """Worst first: failed claim checks, then failed specs, then undecided, then how far
+    past the threshold (V rise / tolerance, final error / band, peak |u| / bound)."""
     m = res.metrics
-    nfail = sum((~res.passed[k]).astype(float) * (10.0 if k in CLAIM_CHECKS else 1.0)
-                for k in res.passed)
+    nclaim = sum(res.failed[k].astype(int) for k in res.claims)
+    nspec = sum((res.failed[k].astype(int) for k in res.specs), np.zeros(res.x0.shape[0], int))
+    undecided = (res.verdict() == 2).astype(int)
     with np.errstate(divide="ignore", invalid="ignore"):
         past = np.nan_to_num(np.maximum.reduce([m.v_rise / m.v_tol, m.final_error / m.band,
                                                 m.peak_u / 1e6]), nan=np.inf, posinf=np.inf)
-    return nfail * 1e300 + np.minimum(past, 1e299)
+    order = np.lexsort((np.arange(past.size), -past, -undecided, -nspec, -nclaim))
+    return order[:min(worst, past.size)]
 
 
 def report(setup, src: LoopSource, res: SweepResult, worst: int = 5) -> tuple:
-    """(ok, lines) of the printed report."""
+    """(verdict, lines) of the printed report; verdict "pass" (every member passes every
+    check), "fail" (a member fails a check) or "undecided" (none fails, some stopped early)."""
     d = setup.design
     N = res.x0.shape[0]
     (sn, xlo, xhi), (pn, plo, phi) = res.boxes
-    opts = LoopOptions()
+    opts = res.options
     meth = method_name(src, opts)
     if not src.discontinuous:
-        meth += f", rtol {opts.rtol:g}, atol {opts.atol:g}"
+        meth += f", rtol {opts.rtol:g}, atol {opts.atol:g}, at most {opts.max_steps} steps"
     lines = [f"sweep {d.plant.name} ({d.method}): {N} members, {meth}, "
              f"t = 0..{setup.t_final:g}, {SAMPLES_BATCH} samples, seed {res.seed}",
              "  x0 box: " + ", ".join(f"{s} in [{a:.4g}, {b:.4g}]"
@@ -351,28 +396,39 @@ def report(setup, src: LoopSource, res: SweepResult, worst: int = 5) -> tuple:
              "  parameter box: " + (", ".join(f"{p} in [{a:.4g}, {b:.4g}]"
                                               for p, a, b in zip(pn, plo, phi)) or "(none)"),
              f"  {res.scheduler.describe()}: {res.wall:.1f} s wall"]
-    ok_claim = np.all([res.passed[k] for k in CLAIM_CHECKS], axis=0)
-    ok_spec = np.all([res.passed[k] for k in SPEC_CHECKS], axis=0)
-    for title, ok, names in (("claim checks", ok_claim, CLAIM_CHECKS),
-                             ("specs", ok_spec, SPEC_CHECKS)):
-        lines.append(f"  {title} met by {_fraction(ok)}")
+    verdict = res.verdict()
+    counts = [int(np.sum(verdict == k)) for k in range(3)]
+    lines.append(f"  members: {counts[0]} pass every check, {counts[1]} fail one, "
+                 f"{counts[2]} undecided")
+    for title, names in (("claim checks", res.claims), ("specs", res.specs)):
+        if not names:
+            lines.append("  specs: none set (simulation.checks may set final_error, settle_by, "
+                         "max_control); the figures below decide nothing")
+            continue
+        ok, bad = _group(res, names)
+        lines.append(f"  {title} met by {_counts(ok, bad)}")
         for k in names:
-            mark = "pass" if res.passed[k].all() else "FAIL"
-            lines.append(f"    [{mark}] {k}: {_fraction(res.passed[k])}")
+            lines.append(f"    [{_mark(res.passed[k], res.failed[k])}] {k}: "
+                         f"{_counts(res.passed[k], res.failed[k])}")
+    if counts[2]:
+        lines.append(f"  undecided: {counts[2]} member(s) whose integrator stopped before "
+                     f"t = {setup.t_final:g} (step budget or step size); their checks hold up "
+                     "to where they got and nothing is decided beyond (rerun with a larger "
+                     "--max-steps, or one member with `lyapgen simulate`)")
     m = res.metrics
-    fin = m.finite
+    fin = m.finite & m.completed
 
     def spread(a):
         a = a[fin & np.isfinite(a)]
         return f"median {np.median(a):.3g}, max {np.max(a):.3g}" if a.size else "n/a"
     lines.append(f"  final error: {spread(m.final_error)}; peak |u|: {spread(m.peak_u)}; "
-                 f"settling time: {spread(m.settling)} s")
+                 f"settling time: {spread(m.settling)} s (members that reached t_final)")
     if setup.n == 2:
         c, inside = roa_level(res)
         lines.append("  region of attraction (estimate): " + (
             f"every member with V(x0, xi0) < {c:.4g} passes the claim checks ({inside} members)"
-            if math.isfinite(c) else "no member failed the claim checks in the sampled box"))
-    order = np.argsort(-_score(res), kind="stable")[:min(worst, N)]
+            if math.isfinite(c) else "every member in the sampled box passes the claim checks"))
+    order = _order(res, worst)
     lines.append(f"  worst {len(order)} members (rerun one with `lyapgen simulate` by setting "
                  "simulation.x0 and simulation.parameters to its draw):")
     head = ", ".join(sn) + ("; " + ", ".join(pn) if pn else "")
@@ -382,15 +438,17 @@ def report(setup, src: LoopSource, res: SweepResult, worst: int = 5) -> tuple:
         draw_txt = ", ".join(f"{v:+.4g}" for v in res.x0[i])
         if pn:
             draw_txt += "; " + ", ".join(f"{v:.4g}" for v in res.theta[i])
-        failed = [k for k in res.passed if not res.passed[k][i]]
-        status = "ok" if not failed else "FAIL: " + ", ".join(failed)
-        msg = status_message(res.stats[i, S["status"]], res.stats[i, S["t_end"]])
+        failed = [k for k in res.failed if res.failed[k][i]]
+        status = ("FAIL: " + ", ".join(failed) if failed
+                  else "undecided" if verdict[i] == 2 else "ok")
+        msg = status_message(res.stats[i, S["status"]], res.stats[i, S["t_end"]],
+                             opts.max_steps)
         if msg:
             status += f" ({msg})"
         st = f"{m.settling[i]:.3g}" if np.isfinite(m.settling[i]) else "never"
         lines.append(f"  {i:>7}  {draw_txt:<40} {m.final_error[i]:>10.3g} {st:>9} "
                      f"{m.v_rise[i] / m.v_tol[i]:>10.3g} {m.peak_u[i]:>10.4g}  {status}")
-    return bool(ok_claim.all() and ok_spec.all()), lines
+    return ("fail" if counts[1] else "undecided" if counts[2] else "pass"), lines
 
 
 def table(setup, res: SweepResult) -> dict:
@@ -404,10 +462,12 @@ def table(setup, res: SweepResult) -> dict:
         v = res.stats[:, S[k]]
         cols[k] = v.astype(np.int64) if k in ("status", "steps", "rejected") else v
     cols["v_tol"] = res.metrics.v_tol
-    for k, ok in res.passed.items():
-        cols["pass_" + k.replace(" ", "_")] = ok
-    cols["claim_ok"] = np.all([res.passed[k] for k in CLAIM_CHECKS], axis=0)
-    cols["specs_ok"] = np.all([res.passed[k] for k in SPEC_CHECKS], axis=0)
+    cols["verdict"] = np.array(VERDICTS, dtype=object)[res.verdict()]
+    for k in res.passed:
+        cols["pass_" + k.replace(" ", "_")] = res.passed[k]
+        cols["fail_" + k.replace(" ", "_")] = res.failed[k]
+    cols["claim_ok"] = _group(res, res.claims)[0]
+    cols["specs_ok"] = _group(res, res.specs)[0]
     return cols
 
 
@@ -415,7 +475,9 @@ def write_table(path: Path, cols: dict) -> Path:
     if path.suffix.lower() == ".parquet":
         import pyarrow as pa
         import pyarrow.parquet as pq
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), str(path))
+        pq.write_table(pa.table({k: np.asarray(v) if np.asarray(v).dtype != object
+                                 else pa.array(list(v), pa.string()) for k, v in cols.items()}),
+                       str(path))
         return path
     import csv
     names = list(cols)
@@ -424,7 +486,8 @@ def write_table(path: Path, cols: dict) -> Path:
         w.writerow(names)
         arrays = [np.asarray(cols[k]) for k in names]
         for row in zip(*arrays):
-            w.writerow([int(v) if isinstance(v, (np.bool_, np.integer)) else repr(float(v))
+            w.writerow([v if isinstance(v, str) else
+                        int(v) if isinstance(v, (np.bool_, np.integer)) else repr(float(v))
                         for v in row])
     return path
 
@@ -437,13 +500,25 @@ def _axes(res: SweepResult) -> list:
     return out
 
 
+def _marks(a, X, Y, verdict) -> None:
+    """Failing members as red crosses, undecided ones as orange triangles."""
+    for code, style in ((1, dict(marker="x", c="red", s=14, label="fails a check")),
+                        (2, dict(marker="^", c="orange", s=14, label="undecided"))):
+        sel = verdict == code
+        if sel.any():
+            a.scatter(X[sel], Y[sel], **style)
+    if (verdict != 0).any():
+        a.legend(loc="upper right", fontsize=8)
+
+
 def figure(setup, res: SweepResult, path: Path) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     m = res.metrics
-    ok = np.all([res.passed[k] for k in CLAIM_CHECKS + SPEC_CHECKS], axis=0)
+    verdict = res.verdict()
+    ok = verdict == 0
     axes = _axes(res)
     two = setup.n == 2
     fig, ax = plt.subplots(1, 3 if two else 2, figsize=(15 if two else 10.5, 4.4),
@@ -459,20 +534,16 @@ def figure(setup, res: SweepResult, path: Path) -> Path:
         v = np.where(np.isfinite(vals) & m.finite, vals, np.nan)
         c = np.log10(np.maximum(v, 1e-16))
         sc = a.scatter(X[ok], Y[ok], c=c[ok], s=6, cmap="viridis")
-        if (~ok).any():
-            a.scatter(X[~ok], Y[~ok], marker="x", c="red", s=14, label="fails a check")
-            a.legend(loc="upper right", fontsize=8)
+        _marks(a, X, Y, verdict)
         fig.colorbar(sc, ax=a, label=f"log10 {title}")
         a.set_xlabel(lx)
         a.set_ylabel(ly)
         a.set_title(f"{title} over the sampled box")
     if two:
         a = ax[2]
-        claim = np.all([res.passed[k] for k in CLAIM_CHECKS], axis=0)
+        claim, bad = _group(res, res.claims)
         a.scatter(res.x0[claim, 0], res.x0[claim, 1], s=5, c="tab:green", label="claim checks pass")
-        if (~claim).any():
-            a.scatter(res.x0[~claim, 0], res.x0[~claim, 1], s=12, marker="x", c="red",
-                      label="claim checks fail")
+        _marks(a, res.x0[:, 0], res.x0[:, 1], np.where(claim, 0, np.where(bad, 1, 2)))
         c, _ = roa_level(res)
         if math.isfinite(c):
             (sn, xlo, xhi), _ = res.boxes
@@ -494,19 +565,21 @@ def figure(setup, res: SweepResult, path: Path) -> Path:
         a.set_title("region of attraction (estimate)")
         a.legend(loc="upper right", fontsize=8)
     fig.suptitle(f"lyapgen sweep {setup.design.plant.name}: {ok.sum()}/{ok.size} members pass "
-                 "every check")
+                 f"every check, {int(np.sum(verdict == 1))} fail, "
+                 f"{int(np.sum(verdict == 2))} undecided")
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 
 
 def sweep_command(design, *, n=1000, x0_box=None, param_box=None, scheduler="local", out=None,
-                  plot=None, seed=0, stream=None) -> bool:
-    """``lyapgen sweep``; returns False when a member fails a claim check or a spec."""
+                  plot=None, seed=0, stream=None, max_steps: int = MAX_STEPS) -> str:
+    """``lyapgen sweep``; returns the verdict of :func:`report` ("pass", "fail" or
+    "undecided")."""
     stream = stream if stream is not None else sys.stdout
     setup, src, res = sweep(design, n=n, x0_box=x0_box, param_box=param_box, scheduler=scheduler,
-                            seed=seed)
-    ok, lines = report(setup, src, res)
+                            seed=seed, options=LoopOptions(max_steps=max_steps))
+    verdict, lines = report(setup, src, res)
     for line in lines:
         print(line, file=stream)
     if out is not None:
@@ -515,7 +588,7 @@ def sweep_command(design, *, n=1000, x0_box=None, param_box=None, scheduler="loc
     if plot is not None:
         figure(setup, res, Path(plot))
         print(f"  figure: {plot}", file=stream)
-    return ok
+    return verdict
 
 
 def validate(args, plant) -> None:
@@ -525,7 +598,10 @@ def validate(args, plant) -> None:
     parse_scheduler(args.scheduler)
     check_output(args.out, TABLE_SUFFIXES, "--out")
     check_output(args.plot, PLOT_SUFFIXES, "--plot")
+    if args.max_steps < 1:
+        raise SweepError(f"--max-steps {args.max_steps}: need at least one step")
     _dask()
+    compiler("lyapgen sweep (the compiled closed loop)")
     if plant.simulation is None:
         from ..errors import PlantError, Problem
         raise PlantError(Problem(plant.file, "simulation", None, "lyapgen sweep needs a simulation "

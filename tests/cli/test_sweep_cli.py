@@ -74,9 +74,10 @@ def test_a_broken_controller_shows_failing_members_in_the_report():
     d = _design(LQR)
     setup, src, res = SW.sweep(d, n=12, scheduler="dask-local:1", progress=False,
                                edit=_flip_first_output)
-    ok, lines = SW.report(setup, src, res)
+    verdict, lines = SW.report(setup, src, res)
     text = "\n".join(lines)
-    assert not ok
+    print(text)
+    assert verdict == "fail"
     assert "claim checks met by 0/12 (0.0 %)" in text
     assert "[FAIL] V non-increasing: 0/12" in text
     assert "FAIL: " in text.split("worst 5 members")[1]
@@ -110,3 +111,71 @@ def test_sweep_on_2_workers_equals_1_worker_and_writes_table_and_figure(tmp_path
     SW.write_table(tmp_path / "t.parquet", cols)
     t = pq.read_table(str(tmp_path / "t.parquet")).to_pydict()
     assert t["final_error"] == [float(r["final_error"]) for r in rows]
+
+
+SPECS = "  checks: {max_control: 415, settle_by: 2.5, settle_band: 0.05}\n"
+
+
+def test_specs_fail_members_and_undecided_members_are_counted_apart(tmp_path, capsys):
+    """simulation.checks decides in the sweep as in `simulate`; a step budget of 1500 leaves
+    members undecided: counted apart in the report and the table, never passed."""
+    plant = tmp_path / "chain3-specs.yaml"
+    plant.write_text(CHAIN3.read_text() + SPECS)
+    out = tmp_path / "t.csv"
+    rc = main(["sweep", str(plant), "--n", "30", "--scheduler", "dask-local:1", "--max-steps",
+               "1500", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 1, text
+    assert re.search(r"members: [1-9]\d* pass every check, [1-9]\d* fail one, [1-9]\d* undecided",
+                     text), text
+    assert re.search(r"\[FAIL\] peak control effort: \d+/30 .*; failed by [1-9]", text)
+    assert re.search(r"\[FAIL\] settling time: ", text)
+    assert re.search(r"\[undecided\] integration: \d+/30 .*; failed by 0, undecided [1-9]", text)
+    assert "undecided: " in text and "--max-steps" in text
+    with out.open() as fh:
+        rows = list(csv.DictReader(fh))
+    verdicts = {r["verdict"] for r in rows}
+    assert verdicts == {"pass", "fail", "undecided"}
+    for r in rows:
+        failed = any(r[k] == "1" for k in r if k.startswith("fail_"))
+        passed = all(r[k] == "1" for k in r if k.startswith("pass_"))
+        assert r["verdict"] == ("fail" if failed else "pass" if passed else "undecided")
+        if r["verdict"] == "undecided":
+            assert int(r["status"]) == 3 and float(r["t_end"]) < 20
+            assert r["pass_integration"] == r["fail_integration"] == "0"
+        if float(r["peak_u"]) > 415:
+            assert r["fail_peak_control_effort"] == "1" and r["verdict"] == "fail"
+
+
+@pytest.mark.parametrize("verdict, allow, rc, message", [
+    ("pass", False, 0, None), ("fail", True, 1, "failed a check"),
+    ("undecided", False, 1, "some are undecided"), ("undecided", True, 0, None)])
+def test_exit_status_policy(monkeypatch, capsys, verdict, allow, rc, message):
+    monkeypatch.setattr(SW, "sweep_command", lambda *a, **k: verdict)
+    assert main(["sweep", str(LQR), *(["--allow-undecided"] if allow else [])]) == rc
+    err = capsys.readouterr().err
+    assert (message in err) if message else "claim failed" not in err
+
+
+@pytest.mark.parametrize("env", ["CC", "PATH"])
+def test_no_c_compiler_exits_2_before_any_work_or_falls_back(tmp_path, monkeypatch, capsys, env):
+    if env == "CC":
+        monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+        named = "no-such-cc"
+    else:
+        monkeypatch.delenv("CC", raising=False)
+        monkeypatch.setenv("PATH", str(tmp_path))
+        named = "gcc is not found on PATH"
+    monkeypatch.chdir(tmp_path)
+    for argv in (["sweep", str(LQR), "--out", "t.csv"],
+                 ["simulate", str(LQR), "--controller", "c", "--csv", "t.csv"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "needs a C compiler" in err and named in err, err
+        assert "apt install gcc" in err and "set CC" in err
+        assert "Traceback" not in err and not (tmp_path / "t.csv").exists()
+    # simulate --batch has a fallback: the NumPy integrator, said on stderr
+    assert main(["simulate", str(LQR), "--batch", "3"]) == 0
+    cap = capsys.readouterr()
+    assert "The batch runs on the NumPy integrator instead" in cap.err
+    assert "batch: 3 members, dopri45" in cap.out

@@ -17,8 +17,8 @@ import pytest
 
 from lyapgen.design import design
 from lyapgen.plant import load_plant
+from lyapgen.sim import checks, make_setup, metrics
 from lyapgen.sim import compiled as K
-from lyapgen.sim import make_setup, metrics
 from lyapgen.sim.batch import draw_batch
 from lyapgen.sim.core import ClosedLoop
 from lyapgen.sim.integrate import rk4_fixed, solve_single
@@ -72,7 +72,7 @@ def test_per_member_figures_equal_the_harness_metrics(name):
     src = K.loop_source(s)
     run = K.simulate_compiled(s, x0, theta, src=src)
     m = metrics(run)
-    mc = K.metrics_from_stats(src, run.solution.extra["stats"], s.t_final)
+    mc = K.metrics_from_stats(s, run.solution.extra["stats"])
     for k in m.passed:
         assert np.array_equal(m.passed[k], mc.passed[k]), k
     ok = m.finite
@@ -111,11 +111,13 @@ def test_a_broken_controller_shows_failing_members():
     x0, theta = draw_batch(s, 16, seed=0)
     Y0 = np.concatenate([x0, np.broadcast_to(s.xi0, (16, s.m))], axis=1)
     te = np.linspace(0, s.t_final, 201)
-    ok = K.metrics_from_stats(good, K.run_members(good, Y0, theta, te)[1], s.t_final).passed
-    ko = K.metrics_from_stats(bad, K.run_members(bad, Y0, theta, te)[1], s.t_final).passed
-    assert ok["V non-increasing"].all() and ok["final error"].all()
-    assert not ko["V non-increasing"].any()
-    assert not ko["final error"].any()
+    ok = K.metrics_from_stats(s, K.run_members(good, Y0, theta, te)[1])
+    ko = K.metrics_from_stats(s, K.run_members(bad, Y0, theta, te)[1])
+    assert ok.member_passed.all() and not ok.member_failed.any()
+    assert ko.failed["V non-increasing"].all() and not ko.passed["V non-increasing"].any()
+    # no simulation.checks: the final error is a figure, not a check, and it shows
+    assert "final error" not in ok.passed
+    assert np.all(ok.final_error < ok.band) and not np.any(ko.final_error < ko.band)
 
 
 def test_build_cache_is_keyed_by_content(tmp_path, monkeypatch):
@@ -129,3 +131,101 @@ def test_build_cache_is_keyed_by_content(tmp_path, monkeypatch):
     other = K.loop_source(s, edit=lambda t: t + "\n/* edited */\n")
     assert K.build(other) != lib
     assert not [p for p in lib.parent.iterdir() if p.name.startswith(".build-")]
+
+
+# --- simulation.checks and undecided members: one definition (lyapgen.sim.checks.judge) ---
+
+SPECS = "  checks: {max_control: 415, settle_by: 2.5, settle_band: 0.05, final_error: 2.5e-9}\n"
+
+
+@functools.lru_cache(maxsize=None)
+def _chain3_with_specs():
+    from lyapgen.plant import plant_from_text
+    text = (ROOT / "examples" / "chain3.yaml").read_text() + SPECS
+    return make_setup(design(plant_from_text(text, "chain3-specs.yaml")), "numpy")
+
+
+def test_simulation_checks_decide_in_the_compiled_loop_as_in_the_harness():
+    """The limits of simulation.checks fail the members that violate them, identically from
+    the C's per-member figures and from the samples (the harness); settle_band reaches the C."""
+    s = _chain3_with_specs()
+    x0, theta = draw_batch(s, 24, seed=3, vary_parameters=0.3)
+    src = K.loop_source(s)
+    assert src.band_rel == 0.05
+    run = K.simulate_compiled(s, x0, theta, src=src)
+    mh = metrics(run)
+    mc = K.metrics_from_stats(s, run.solution.extra["stats"])
+    assert list(mc.passed) == list(mh.passed) == [
+        "integration", "finite and bounded", "V non-increasing", "final error", "settling time",
+        "peak control effort"]
+    for k in mc.passed:
+        assert np.array_equal(mc.failed[k], ~mc.passed[k]), k     # all completed: decided
+        if k == "peak control effort":     # the C's peak also covers the steps between samples
+            assert np.all(mc.failed[k] >= mh.failed[k]) and mc.peak_u.max() > 415
+            continue
+        assert np.array_equal(mh.passed[k], mc.passed[k]), k
+        assert np.array_equal(mh.failed[k], mc.failed[k]), k
+    for k in ("final error", "settling time", "peak control effort"):
+        assert mc.passed[k].any() and mc.failed[k].any(), k
+    assert np.array_equal(mc.failed["peak control effort"], mc.peak_u > 415)
+    assert np.array_equal(mc.failed["settling time"], mc.settling > 2.5)
+    assert np.array_equal(mc.failed["final error"], mc.final_error > 2.5e-9)
+    assert np.allclose(mc.band, 0.05 * np.maximum(1, np.abs(run.error[:, 0])))
+
+
+def test_a_member_stopped_by_the_step_budget_is_undecided_not_failed():
+    """40 steps reach t ~ 1 of 20: integration, V, final error and settling are undecided
+    (neither passed nor failed); peak control fails where |u| passed 415 before the stop.
+    The compiled figures, the samples and the Python dopri45 (same stop) agree."""
+    from lyapgen.sim.integrate import dopri45
+    from lyapgen.sim.run import collect
+    s = _chain3_with_specs()
+    x0, theta = draw_batch(s, 12, seed=3, vary_parameters=0.3)
+    opts = K.LoopOptions(max_steps=40)
+    run = K.simulate_compiled(s, x0, theta, options=opts)
+    st = run.solution.extra["stats"]
+    assert np.all(st[:, K.S["status"]] == K.TOO_MANY_STEPS) and np.all(st[:, K.S["t_end"]] < 20)
+    mc = K.metrics_from_stats(s, st)
+    assert mc.stopped.all()
+    for k in ("integration", "V non-increasing", "final error", "settling time"):
+        assert not mc.passed[k].any() and not mc.failed[k].any(), k
+    over = mc.peak_u > 415
+    assert over.any() and not over.all()
+    assert np.array_equal(mc.failed["peak control effort"], over)
+    assert np.array_equal(mc.member_failed, over) and np.array_equal(mc.undecided, ~over)
+    mh = metrics(run)                              # from the samples up to the stop
+    Y0 = np.concatenate([x0, np.broadcast_to(s.xi0, (12, s.m))], axis=1)
+    sol = dopri45(ClosedLoop(s, theta), 0.0, s.t_final, Y0, run.t, max_steps=40)
+    mp = metrics(collect(s, sol, theta, x0))
+    assert mp.stopped.all()
+    for m in (mh, mp):
+        for k in ("integration", "finite and bounded", "V non-increasing", "final error",
+                  "settling time"):
+            assert np.array_equal(m.passed[k], mc.passed[k]), k
+            assert np.array_equal(m.failed[k], mc.failed[k]), k
+    lines = [c.line() for c in checks(run.member(int(np.flatnonzero(~over)[0])))]
+    assert lines[0].startswith("[undecided] integration: more than 40 steps at t = ")
+    assert lines[2].startswith("[undecided] V non-increasing: ")
+    assert "checked up to where the integrator stopped" in lines[2]
+    assert not any(line.startswith("[FAIL]") for line in lines)
+
+
+# a chain3 member of `lyapgen sweep examples/chain3.yaml --n 10000` (seed 0, member 593):
+# x1(0) near 1 and theta near 1 drive |u| to ~2.5e6 about t = 1, where explicit
+# Dormand-Prince is limited by stability (about 2.2e5 steps in all)
+STIFF = ([0.94798645, 0.43044579, -0.07821612, 0.0], [1.00072549])
+
+
+def test_a_stiff_member_finishes_within_the_default_budget_and_is_undecided_below_it():
+    s = _setup("chain3")
+    src = K.loop_source(s)
+    te = np.linspace(0.0, s.t_final, 401)
+    Y0, th = np.array([STIFF[0]]), np.array([STIFF[1]])
+    _, full = K.run_members(src, Y0, th, te)
+    assert full[0, K.S["status"]] == K.DONE and full[0, K.S["steps"]] > 200_000
+    m = K.metrics_from_stats(s, full)
+    assert m.member_passed.all()
+    _, cut = K.run_members(src, Y0, th, te, K.LoopOptions(max_steps=200_000))
+    m = K.metrics_from_stats(s, cut)
+    assert cut[0, K.S["status"]] == K.TOO_MANY_STEPS
+    assert m.undecided.all() and not m.member_failed.any()
