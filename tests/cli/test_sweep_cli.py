@@ -93,11 +93,11 @@ def test_sweep_on_2_workers_equals_1_worker_and_writes_table_and_figure(tmp_path
     assert rc == 0, text
     assert "claim checks met by 300/300 (100.0 %)" in text
     assert "2 single-threaded worker process(es)" in text
-    assert "region of attraction (estimate): no member failed" in text
+    assert "region of attraction (estimate): every member in the sampled box passes" in text
     assert fig.stat().st_size > 10_000
     with out.open() as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 300 and all(r["claim_ok"] == "1" for r in rows)
+    assert len(rows) == 300 and all(r["claim_ok"] == "1" and r["verdict"] == "pass" for r in rows)
 
     d = _design(LQR)
     setup, _, one = SW.sweep(d, n=300, x0_box="-3:3,-3:3", scheduler="dask-local:1", seed=4,
