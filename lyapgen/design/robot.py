@@ -27,8 +27,9 @@ import sympy as sp
 
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
-from ..plant.options import RobotAdaptiveOptions, RobotPdOptions
+from ..plant.options import RobotAdaptiveOptions, RobotPdOptions, RobotTrackingOptions
 from . import adaptation as ad
+from . import actuators as act
 from .gains import matrix_gain
 from .graph import Graph
 from .mechanics import Mechanics, mechanics, regressor
@@ -100,6 +101,7 @@ def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
                                         f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
                                         "unknown (give values, or use robot_adaptive)")
     options.refuse("cancellation")
+    act.refuse_unused(plant, options)
     mech = mechanics(plant)
     n, q, qd = mech.n, mech.q, mech.qd
     reference, rates, rmap, qdes = _setpoint(plant, options, mech)
@@ -109,34 +111,72 @@ def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
     e = [graph.define(f"e{k + 1}", q[k] - qdes[k]) for k in range(n)]
     Gq = [graph.define(f"G{k + 1}", mech.G[k]) for k in range(n)]
     E, QD = sp.Matrix(e), sp.Matrix(qd)
-    u = [graph.define(f"u{k + 1}", (-(Kd * QD) - Kp * E)[k] + Gq[k]) for k in range(n)]
-    Dsym = _define_D(graph, mech.D)
+    law = [(-(Kd * QD) - Kp * E)[k] + Gq[k] for k in range(n)]
+    motors = None
+    if plant.actuators:
+        Dsym = _define_D(graph, mech.D)
+        tau = [graph.define(f"tau{k + 1}_des", law[k]) for k in range(n)]
+        motors = act.through_motors(plant, options, mech, graph, Dsym, _Cqd(graph, mech), Gq,
+                                    tau, list(qd), dict(zip(reference, rates)))
+        u = list(motors.control)
+    else:
+        u = [graph.define(f"u{k + 1}", law[k]) for k in range(n)]
+        Dsym = _define_D(graph, mech.D)
     V = sp.Rational(1, 2) * _quad(qd, Dsym, qd) + sp.Rational(1, 2) * _quad(e, Kp, e)
     V_dot = -_quad(qd, Kd, qd)
     subs = dict(sub_p)
     subs.update(sub_d)
-    claim = Claim(V_dot, "V' = -q'ᵀ K_D q' ≤ 0", assumptions=(
-        "K_P = K_Pᵀ ≻ 0, K_D = K_Dᵀ ≻ 0", "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
-        "the parameters are known exactly (G(q) cancelled)"), proof_subs=subs)
-    plan = _plan(plant, mech, list(qd), "the PD law")
+    assumptions = ("K_P = K_Pᵀ ≻ 0, K_D = K_Dᵀ ≻ 0",
+                   "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
+                   "the parameters are known exactly (G(q) cancelled)")
     lasalle = (
         "LaSalle: V' = -q'ᵀK_Dq' ≤ 0 vanishes only where q' = 0; an invariant motion "
         "with q' ≡ 0 has q'' ≡ 0, so D q'' = -K_P(q - q_d) gives q = q_d. V is radially "
         "unbounded in (q - q_d, q') when D ≽ d_0 I, so (q_d, 0) is globally asymptotically "
         "stable (K_D ≻ 0 damps every joint).")
+    text = "V' = -q'ᵀ K_D q' ≤ 0"
+    if motors is None:
+        plan = _plan(plant, mech, list(qd), "the PD law")
+        states, plant_rhs, gains = tuple(q) + tuple(qd), _plant_rhs(mech, plant.inputs), gp + gd
+        quantities = dict(e=tuple(e), G=tuple(Gq))
+    else:
+        V += motors.V
+        V_dot += motors.V_dot
+        subs.update(motors.proof_subs)
+        text = "V' = -q'ᵀ K_D q' - zᵀ K_z z ≤ 0"
+        assumptions += _MOTOR_ASSUMPTIONS
+        lasalle = (
+            "LaSalle: V' = -q'ᵀK_Dq' - zᵀK_zz ≤ 0 vanishes only where q' = 0 and z = 0; an "
+            "invariant motion there has q'' ≡ 0, so D q'' = K_t z - K_D q' - K_P(q - q_d) - C q' "
+            "gives q = q_d. V is radially unbounded in (q - q_d, q', z) when D ≽ d_0 I, so "
+            "(q_d, 0, i_d) is globally asymptotically stable.")
+        plan, states, plant_rhs = motors.plan, motors.states, motors.plant_rhs
+        gains = gp + gd + list(motors.gains)
+        quantities = dict(e=tuple(e), G=tuple(Gq), tau_des=tuple(tau), **motors.quantities)
+    claim = Claim(V_dot, text, assumptions=assumptions, proof_subs=subs)
     summary = [f"mechanics: D(q) from {mech.source}, C(q, q') from the Christoffel symbols, "
                "G = ∂P/∂q; Ḋ - 2C skew (proven symbolically)",
                "set point: " + ("design.setpoint " + str(list(qdes)) if not reference
                                 else "REFERENCE " + ", ".join(r.name for r in reference)),
-               lasalle]
+               lasalle] + (list(motors.summary) if motors else [])
     return Design(
-        method="robot_pd", plant=plant, states=tuple(q) + tuple(qd), inputs=plant.inputs,
+        method="robot_pd", plant=plant, states=states, inputs=plant.inputs,
         controller_states=(), xi0=(), reference=reference, reference_rates=rates,
-        reference_map=rmap, parameters=(), gains=tuple(gp + gd), graph=graph,
+        reference_map=rmap, parameters=(), gains=tuple(gains), graph=graph,
         control=tuple(u), xi_dot=(), lyapunov=V, claim=claim,
-        plant_rhs=_plant_rhs(mech, plant.inputs), quantities=dict(e=tuple(e), G=tuple(Gq)),
+        plant_rhs=plant_rhs, quantities=quantities,
         error=tuple(e),
         proof_plan=plan, summary=tuple(summary))
+
+
+_MOTOR_ASSUMPTIONS = ("K_z = K_zᵀ ≻ 0; L_k > 0 and K_t,k ≠ 0 (checked)",
+                      "the motor constants L, R, K_t are known exactly")
+
+
+def _Cqd(graph: Graph, mech: Mechanics) -> list:
+    """C(q, q') q' as named quantities."""
+    c = mech.C * sp.Matrix(mech.qd)
+    return [graph.define(f"Cqd{k + 1}", c[k]) for k in range(mech.n)]
 
 
 def _setpoint(plant: Plant, options: RobotPdOptions, mech: Mechanics):
@@ -181,6 +221,118 @@ def _plan(plant: Plant, mech: Mechanics, lam, what: str) -> ProofPlan:
         implicit=(ImplicitRates(tuple(acc), mech.D, tuple(b), tuple(lam)),))
 
 
+# -- Slotine–Li quantities ------------------------------------------------------------
+def _trajectory(plant: Plant, q, levels: int):
+    """q_d and its first ``levels`` derivatives as REFERENCE (q1_d, q2_d, q1_d_d1, ...)."""
+    n = len(q)
+    qdes = [[_sym(plant, f"{c.name}_d" + (f"_d{k}" if k else ""), "coordinates") for c in q]
+            for k in range(levels + 2)]
+    reference = tuple(v for k in range(levels + 1) for v in qdes[k])
+    rates = tuple(v for k in range(1, levels + 2) for v in qdes[k])
+    rmap = tuple((i, k) for k in range(levels + 1) for i in range(n))
+    return qdes, reference, rates, rmap
+
+
+def _sliding(graph: Graph, q, qd, qdes, Lam):
+    """e = q − q_d, q_r' = q_d' − Λe, q_r'' = q_d'' − Λe', s = q' − q_r' (named)."""
+    n = len(q)
+    E = sp.Matrix([graph.define(f"e{k + 1}", q[k] - qdes[0][k]) for k in range(n)])
+    edot = sp.Matrix(qd) - sp.Matrix(qdes[1])
+    qr1 = sp.Matrix([graph.define(f"qr{k + 1}_d1", (sp.Matrix(qdes[1]) - Lam * E)[k])
+                     for k in range(n)])
+    qr2 = sp.Matrix([graph.define(f"qr{k + 1}_d2", (sp.Matrix(qdes[2]) - Lam * edot)[k])
+                     for k in range(n)])
+    s = sp.Matrix([graph.define(f"s{k + 1}", qd[k] - qr1[k]) for k in range(n)])
+    return E, qr1, qr2, s
+
+
+# -- robot_tracking -----------------------------------------------------------------
+def robot_tracking(plant: Plant, options: RobotTrackingOptions) -> Design:
+    """Slotine–Li tracking with every parameter known (docs/theory.md §7).
+
+    Parameters
+    ----------
+    plant : Plant
+        A mechanical plant with every parameter known, optionally driven by motors
+        (``actuators``).
+
+    Returns
+    -------
+    Design
+        e = q − q_d, q_r' = q_d' − Λe, s = q' − q_r', τ_d = D q_r'' + C q_r' + G − K s,
+        V = ½ sᵀ D s, V' = −sᵀ K s. With ``actuators``: the voltages of
+        :func:`lyapgen.design.actuators.through_motors`, V = ½ sᵀ D s + ½ zᵀ L z,
+        V' = −sᵀ K s − zᵀ K_z z; REFERENCE then also holds the third derivative of
+        q_d (the law differentiates τ_d, which holds q_d'').
+
+    Raises
+    ------
+    DesignError
+        Unknown parameters, ``Kz`` without actuators, or a plant refused by
+        :func:`mechanics`.
+    """
+    if plant.unknowns:
+        names = ", ".join(p.name for p in plant.unknown_parameters)
+        raise _err(plant, "parameters", f"robot_tracking uses the model D, C, G, so every "
+                                        f"parameter must be known; {names} "
+                                        f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
+                                        "unknown (give values, or use robot_adaptive)")
+    options.refuse("cancellation")
+    act.refuse_unused(plant, options)
+    mech = mechanics(plant)
+    n, q, qd = mech.n, mech.q, mech.qd
+    qdes, reference, rates, rmap = _trajectory(plant, q, 3 if plant.actuators else 2)
+    Lam, g_l, sub_l = matrix_gain(options.gains, "Lambda", n, DEFAULT_LAMBDA)
+    K, g_k, sub_k = matrix_gain(options.gains, "K", n, DEFAULT_K)
+    graph = Graph(list(q) + list(qd) + list(reference))
+    E, qr1, qr2, s = _sliding(graph, q, qd, qdes, Lam)
+    Dsym = _define_D(graph, mech.D)
+    Gq = [graph.define(f"G{k + 1}", mech.G[k]) for k in range(n)]
+    law = Dsym * qr2 + mech.C * qr1 + sp.Matrix(Gq) - K * s
+    V = sp.Rational(1, 2) * _quad(s, Dsym, s)
+    V_dot = -_quad(s, K, s)
+    subs = {}
+    for d in (sub_l, sub_k):
+        subs.update(d)
+    assumptions = ("K = Kᵀ ≻ 0, Λ = Λᵀ ≻ 0", "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
+                   "the parameters are known exactly (D, C, G in the law are the plant's)")
+    text = "V' = -sᵀ K s ≤ 0"
+    quantities = dict(e=tuple(E), qr_d1=tuple(qr1), qr_d2=tuple(qr2), s=tuple(s))
+    summary = [f"mechanics: D(q) from {mech.source}, C(q, q') from the Christoffel symbols, "
+               "G = ∂P/∂q; Ḋ - 2C skew (proven symbolically)"]
+    gains = g_l + g_k
+    if plant.actuators:
+        tau = [graph.define(f"tau{k + 1}_des", law[k]) for k in range(n)]
+        motors = act.through_motors(plant, options, mech, graph, Dsym, _Cqd(graph, mech), Gq,
+                                    tau, list(s), dict(zip(reference, rates)))
+        u = list(motors.control)
+        V += motors.V
+        V_dot += motors.V_dot
+        subs.update(motors.proof_subs)
+        text = "V' = -sᵀ K s - zᵀ K_z z ≤ 0"
+        assumptions += _MOTOR_ASSUMPTIONS
+        plan, states, plant_rhs = motors.plan, motors.states, motors.plant_rhs
+        gains = gains + list(motors.gains)
+        quantities.update(tau_des=tuple(tau), **motors.quantities)
+        summary += list(motors.summary)
+        summary.append("convergence: V' ≤ -2 min(λ_min(K)/d_1, λ_min(K_z)/max L)·V when "
+                       "D(q) ≼ d_1 I, so s and z decay exponentially; s = e' + Λe then gives "
+                       "e → 0")
+    else:
+        u = [graph.define(f"u{k + 1}", law[k]) for k in range(n)]
+        plan = _plan(plant, mech, list(s), "the Slotine–Li law with the known model")
+        states, plant_rhs = tuple(q) + tuple(qd), _plant_rhs(mech, plant.inputs)
+        summary.append("convergence: V' = -sᵀKs ≤ -2 (λ_min(K)/d_1)·V when D(q) ≼ d_1 I, so s "
+                       "decays exponentially; s = e' + Λe then gives e → 0")
+    claim = Claim(V_dot, text, assumptions=assumptions, proof_subs=subs)
+    return Design(
+        method="robot_tracking", plant=plant, states=states, inputs=plant.inputs,
+        controller_states=(), xi0=(), reference=reference, reference_rates=rates,
+        reference_map=rmap, parameters=(), gains=tuple(gains), graph=graph,
+        control=tuple(u), xi_dot=(), lyapunov=V, claim=claim, plant_rhs=plant_rhs,
+        quantities=quantities, error=tuple(E), proof_plan=plan, summary=tuple(summary))
+
+
 # -- robot_adaptive ----------------------------------------------------------------
 def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     """Slotine–Li adaptive tracking with an automatically derived regressor (docs/theory.md §7).
@@ -208,17 +360,15 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
         raise _err(plant, "parameters", "robot_adaptive estimates unknown parameters, but none is "
                                         "declared unknown (use robot_pd for a known plant)")
     options.refuse("cancellation")
+    act.refuse_adaptive(plant)
+    act.refuse_unused(plant, options)
     mech = mechanics(plant)
     reg = regressor(plant, mech)
     n, q, qd = mech.n, mech.q, mech.qd
     p = reg.Y.shape[1]
     if p == 0:
         raise _err(plant, "parameters", "the unknown parameters do not enter the dynamics")
-    qdes = [[_sym(plant, f"{c.name}_d" + (f"_d{k}" if k else ""), "coordinates") for c in q]
-            for k in range(4)]
-    reference = tuple(qdes[0] + qdes[1] + qdes[2])
-    rates = tuple(qdes[1] + qdes[2] + qdes[3])
-    rmap = tuple((i, k) for k in range(3) for i in range(n))
+    qdes, reference, rates, rmap = _trajectory(plant, q, 2)
     Lam, g_l, sub_l = matrix_gain(options.gains, "Lambda", n, DEFAULT_LAMBDA)
     K, g_k, sub_k = matrix_gain(options.gains, "K", n, DEFAULT_K)
     Gamma, g_g, sub_g = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
@@ -236,13 +386,7 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
         xi0.append(sp.nsimplify(th.xreplace(nominal)))
 
     graph = Graph(list(q) + list(qd) + list(reference) + hats)
-    E = sp.Matrix([graph.define(f"e{k + 1}", q[k] - qdes[0][k]) for k in range(n)])
-    edot = sp.Matrix(qd) - sp.Matrix(qdes[1])
-    qr1 = sp.Matrix([graph.define(f"qr{k + 1}_d1", (sp.Matrix(qdes[1]) - Lam * E)[k])
-                     for k in range(n)])
-    qr2 = sp.Matrix([graph.define(f"qr{k + 1}_d2", (sp.Matrix(qdes[2]) - Lam * edot)[k])
-                     for k in range(n)])
-    s = sp.Matrix([graph.define(f"s{k + 1}", qd[k] - qr1[k]) for k in range(n)])
+    E, qr1, qr2, s = _sliding(graph, q, qd, qdes, Lam)
     place = dict(zip(reg.v, qr1))
     place.update(zip(reg.a, qr2))
     Y = sp.Matrix(n, p, lambda k, j: graph.define(f"Y{k + 1}_{j + 1}", reg.Y[k, j].xreplace(place)))

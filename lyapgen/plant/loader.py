@@ -14,13 +14,15 @@ from ..errors import PlantError, Problem
 from .design_options import Context, read_options, subtree_lines
 from .expr import RESERVED
 from .methods import METHODS
-from .model import Parameter, Plant, SimulationSpec
+from .model import Actuator, Parameter, Plant, SimulationSpec
 from .read import expression, number
 from .yamlsrc import MAX_BYTES, YNode, describe, load_yaml
 
 TOP_KEYS = ("name", "description", "states", "inputs", "parameters", "dynamics", "output",
             "design", "simulation", "coordinates", "kinetic_energy", "potential_energy",
-            "inertia_matrix")
+            "inertia_matrix", "actuators")
+# actuators.<coordinate>: the motor that drives it (docs/plant-file.md §1)
+ACTUATOR_KEYS = ("current", "inductance", "resistance", "torque_constant")
 SIM_KEYS = ("parameters", "x0", "xi0", "t_final", "reference", "disturbance", "checks")
 # simulation.checks: performance limits (docs/plant-file.md §1); each optional
 CHECK_KEYS = ("settle_band", "settle_by", "final_error", "max_control")
@@ -44,6 +46,7 @@ SHADOWED_MODULES = set(getattr(sys, "stdlib_module_names", ())) | {"numpy", "np"
                                                                    "scipy", "sympy"}
 YAML_WORDS = {True: "yes/no/on/off/true/false", False: "yes/no/on/off/true/false",
               None: "null/~ or nothing"}
+MECHANICAL = tuple(m for m, row in METHODS.items() if row.kind == "mechanical")
 # methods that track several outputs (`output: [x1, x3]`, docs/plant-file.md §7)
 MULTI_OUTPUT = ("backstepping", "adaptive_backstepping", "tuning_functions", "mrac")
 T_ONLY = "t may appear only in simulation.reference and simulation.disturbance"
@@ -157,15 +160,20 @@ class _Reader:
         design = self.method_row()
         mechanical = self.kind == "mechanical"
         self.check_plant_kind()
-        coordinates = velocities = ()
+        coordinates = velocities = actuators = ()
         if mechanical:
             coordinates, velocities = self.coordinates()
-            states = coordinates + velocities
+            actuators = self.actuators(coordinates)
+            states = coordinates + velocities + tuple(a.current for a in actuators)
         else:
             snames = self.name_list(root.get("states"), "state")
             states = tuple(sp.Symbol(n, real=True) for n in snames)
         inames = self.name_list(root.get("inputs"), "input")
         inputs = tuple(sp.Symbol(n, real=True) for n in inames)
+        if actuators and len(inputs) != len(actuators):
+            raise self.err(root.get("inputs"), f"a mechanical plant with actuators takes one "
+                                               f"voltage per motor: {len(actuators)} motors "
+                                               f"(actuators), {len(inputs)} inputs")
         if mechanical and len(inputs) != len(coordinates):
             raise self.err(root.get("inputs"), f"a mechanical plant takes one generalised force "
                                                f"per coordinate: {len(coordinates)} coordinates, "
@@ -178,9 +186,11 @@ class _Reader:
             name=name, description=description, file=self.file, sha256=self.sha,
             kind=self.kind, states=states, inputs=inputs, parameters=parameters,
             method=self.method.name, coordinates=coordinates, velocities=velocities,
-            dynamics=None, kinetic_energy=None, potential_energy=None, inertia_matrix=None)
+            dynamics=None, kinetic_energy=None, potential_energy=None, inertia_matrix=None,
+            actuators=actuators)
         if mechanical:
-            plant_kw.update(self.energies(names, inputs, velocities, known, len(coordinates)))
+            plant_kw.update(self.energies(names, inputs, velocities, known, len(coordinates),
+                                          tuple(a.current for a in actuators)))
         else:
             plant_kw["dynamics"] = self.dynamics(states, names, known)
         outputs = self.outputs(states, names)
@@ -249,10 +259,11 @@ class _Reader:
             if root.get("coordinates") is None:
                 raise root.missing("coordinates")
         else:
-            for key in ("coordinates", "kinetic_energy", "potential_energy", "inertia_matrix"):
+            for key in ("coordinates", "kinetic_energy", "potential_energy", "inertia_matrix",
+                        "actuators"):
                 if root.get(key) is not None:
                     raise self.err(root.get(key), f"'{key}' belongs to mechanical plants (methods "
-                                                  f"robot_pd, robot_adaptive), not {method}")
+                                                  f"{', '.join(MECHANICAL)}), not {method}")
             for key in ("states", "dynamics"):
                 if root.get(key) is None:
                     raise root.missing(key)
@@ -270,6 +281,52 @@ class _Reader:
             vel.append(sp.Symbol(vn, real=True))
         return tuple(sp.Symbol(n, real=True) for n in cnames), tuple(vel)
 
+    def actuators(self, coordinates) -> tuple:
+        """``actuators``: one motor per coordinate, L i' = −R i + v, torque K_t i (or ())."""
+        anode = self.root.get("actuators")
+        if anode is None:
+            return ()
+        cnames = [c.name for c in coordinates]
+        motors = anode.require_map("a mapping: one motor per coordinate ("
+                                   + ", ".join(f"{c}: {{inductance: L, resistance: R, "
+                                               f"torque_constant: K_t}}" for c in cnames[:1])
+                                   + ", ...)")
+        anode.check_keys(cnames)
+        missing = [c for c in cnames if c not in motors]
+        if missing:
+            raise self.err(anode, f"{len(motors)} motor(s) for {len(cnames)} coordinates: "
+                                  f"{', '.join(missing)} {'has' if len(missing) == 1 else 'have'}"
+                                  " no motor; every coordinate needs one (the design commands a "
+                                  "torque on each coordinate through its motor current)")
+        out = []
+        for k, c in enumerate(coordinates):
+            mnode = motors[c.name]
+            mnode.require_map("a mapping with inductance, resistance, torque_constant (and "
+                              "optionally current: the current's name)")
+            mnode.check_keys(ACTUATOR_KEYS, required=ACTUATOR_KEYS[1:])
+            cur = mnode.get("current")
+            if cur is None:
+                cur = YNode(f"i{k + 1}", mnode.head_line, mnode.child_path("current"), self.file)
+            name = self.identifier(cur, "current")
+            ind = number(mnode.get("inductance"), "the inductance L (a number, henry)")
+            if not ind > 0:
+                raise self.err(mnode.get("inductance"), f"the inductance of {c.name}'s motor "
+                                                        f"must be positive, got {ind} (the "
+                                                        "design's V has ½ L z²)")
+            res = number(mnode.get("resistance"), "the resistance R (a number, ohm)")
+            if res < 0:
+                raise self.err(mnode.get("resistance"), f"the resistance of {c.name}'s motor "
+                                                        f"cannot be negative, got {res}")
+            kt = number(mnode.get("torque_constant"), "the torque constant K_t (a number)")
+            if kt == 0:
+                raise self.err(mnode.get("torque_constant"), f"the torque constant of "
+                                                             f"{c.name}'s motor is 0: K_t must "
+                                                             "be invertible (each motor's "
+                                                             "constant nonzero) so that a "
+                                                             "current can command the torque")
+            out.append(Actuator(c, sp.Symbol(name, real=True), ind, res, kt))
+        return tuple(out)
+
     def dynamics(self, states, names, known) -> tuple:
         """x' = f(x, u, θ), one expression per state, known parameters replaced."""
         dnode = self.root.get("dynamics")
@@ -278,7 +335,7 @@ class _Reader:
         return tuple(expression(dnode.get(s.name), names, HINT, {"t": T_ONLY}).xreplace(known)
                      for s in states)
 
-    def energies(self, names, inputs, velocities, known, n) -> dict:
+    def energies(self, names, inputs, velocities, known, n, currents=()) -> dict:
         """kinetic_energy or inertia_matrix (symmetric), and potential_energy."""
         root = self.root
         ke, pe, im = (root.get(k) for k in ("kinetic_energy", "potential_energy",
@@ -289,11 +346,13 @@ class _Reader:
             raise self.err(im, "give either 'kinetic_energy' or 'inertia_matrix', not both")
         if pe is None:
             raise root.missing("potential_energy")
-        no_u = {k: v for k, v in names.items() if v not in inputs}
+        no_u = {k: v for k, v in names.items() if v not in inputs and v not in currents}
         no_vel = {k: v for k, v in no_u.items() if v not in velocities}
         why = {"t": T_ONLY}
         why.update({s.name: "the energies and the inertia matrix cannot depend on the inputs"
                     for s in inputs})
+        why.update({s.name: "the energies and the inertia matrix cannot depend on the motor "
+                            "currents" for s in currents})
         why_pos = dict(why)
         why_pos.update({s.name: "this expression depends on the coordinates (and parameters) "
                                 "only, not on the velocities" for s in velocities})

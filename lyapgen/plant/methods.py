@@ -47,7 +47,10 @@ PLANT_CLASSES = {
               "function (default x^T P x from LQR)",
     "lqr": "linear x' = A x + B u; V = x^T P x from the Riccati equation",
     "robot_pd": "mechanical (coordinates, energies or inertia matrix): PD plus gravity "
-                "compensation, regulation to a setpoint",
+                "compensation, regulation to a setpoint (with actuators: through the motor "
+                "currents)",
+    "robot_tracking": "mechanical, every parameter known: Slotine-Li tracking of a joint "
+                      "trajectory (with actuators: through the motor currents)",
     "robot_adaptive": "mechanical with unknown physical parameters: Slotine-Li adaptive "
                       "tracking, regressor derived",
     "integral_adaptive": "m(x) x' = f(x) + u (or the chain form) with m, f linear in theta, "
@@ -83,7 +86,9 @@ def _table():
          "redesign:lyapunov_redesign"),
         ("sontag", "state", o.SontagOptions, (), "sontag:sontag"),
         ("lqr", "state", o.LqrOptions, (), "linear:lqr"),
-        ("robot_pd", "mechanical", o.RobotPdOptions, ("Kp", "Kd"), "robot:robot_pd"),
+        ("robot_pd", "mechanical", o.RobotPdOptions, ("Kp", "Kd", "Kz"), "robot:robot_pd"),
+        ("robot_tracking", "mechanical", o.RobotTrackingOptions, ("Lambda", "K", "Kz"),
+         "robot:robot_tracking"),
         ("robot_adaptive", "mechanical", o.RobotAdaptiveOptions, ("Lambda", "K", "gamma"),
          "robot:robot_adaptive"),
         ("integral_adaptive", "state", o.IntegralOptions, ("k", "gamma", "Lambda"),

@@ -24,6 +24,21 @@ class Parameter:
 
 
 @dataclass(frozen=True)
+class Actuator:
+    """The motor of one coordinate (``actuators:``): L i' = −R i + v, torque K_t i.
+
+    ``inductance`` > 0, ``resistance`` ≥ 0 and ``torque_constant`` ≠ 0 are exact numbers
+    (checked by the loader); ``current`` is the motor current's state symbol.
+    """
+
+    coordinate: sp.Symbol
+    current: sp.Symbol
+    inductance: sp.Expr
+    resistance: sp.Expr
+    torque_constant: sp.Expr
+
+
+@dataclass(frozen=True)
 class SimulationSpec:
     parameters: dict           # Symbol -> Rational: the true values of unknown parameters
     x0: tuple                  # Rationals, one per state
@@ -42,7 +57,8 @@ class Plant:
     their values and the unknown ones as symbols (``unknowns``), in ``states``
     order. Mechanical plants (``kind == "mechanical"``) have ``dynamics = None``
     and carry ``coordinates``, ``velocities`` and the energies instead; their
-    state vector is ``coordinates + velocities``.
+    state vector is ``coordinates + velocities`` (``+ currents`` with ``actuators``: one
+    :class:`Actuator` per coordinate, and the inputs are then the motor voltages).
 
     ``options`` are the typed ``design:`` options (:mod:`lyapgen.plant.options`);
     ``lines`` maps every dotted path of the file (``dynamics.x1``,
@@ -70,6 +86,7 @@ class Plant:
     inertia_matrix: Optional[sp.Matrix] = None
     t: sp.Symbol = sp.Symbol("t", real=True)
     outputs: tuple = ()        # every tracked output (``output`` is the first); () regulates
+    actuators: tuple = ()      # Actuator records, coordinate order; () = inputs are the forces
 
     # -- helpers --------------------------------------------------------------
     @property

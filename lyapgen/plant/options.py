@@ -298,9 +298,14 @@ class RedesignOptions(LqrOptions):
 
 @dataclass(frozen=True)
 class RobotPdOptions(DesignOptions):
-    """``robot_pd``: gains ``Kp``, ``Kd``; ``setpoint``."""
+    """``robot_pd``: gains ``Kp``, ``Kd`` (and ``Kz`` with actuators); ``setpoint``."""
 
     setpoint: Optional[Setpoint] = None
+
+
+@dataclass(frozen=True)
+class RobotTrackingOptions(DesignOptions):
+    """``robot_tracking``: gains ``Lambda``, ``K`` (and ``Kz`` with actuators)."""
 
 
 @dataclass(frozen=True)

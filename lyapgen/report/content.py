@@ -29,6 +29,8 @@ METHODS = {
     "sontag": ("a control Lyapunov function with Sontag's universal formula", "6, 147"),
     "lqr": ("the linear-quadratic regulator", "13–16"),
     "robot_pd": ("PD control with gravity compensation of a mechanical plant", "105–112"),
+    "robot_tracking": ("Slotine–Li tracking of a mechanical plant with known parameters",
+                       "113–124"),
     "robot_adaptive": ("Slotine–Li adaptive tracking of a mechanical plant", "113–124"),
     "integral_adaptive": ("adaptive control with an integral Lyapunov function", "125–141"),
 }
@@ -153,6 +155,10 @@ def _plant_section(doc, design, nt):
             doc.add(Eq(Ident("D"), sp.Matrix(plant.inertia_matrix), label="inertia matrix"))
         if plant.potential_energy is not None:
             doc.add(Eq(Ident("P"), plant.potential_energy, label="potential energy"))
+        for m in plant.actuators:
+            doc.para("The motor of ", M(m.coordinate), " (current ", M(m.current),
+                     f"): L i' = -R i + v, torque K_t i, with L = {m.inductance}, "
+                     f"R = {m.resistance}, K_t = {m.torque_constant}.")
     else:
         doc.para("Dynamics (known parameters replaced by their values):")
         for x, f in zip(plant.states, plant.dynamics):

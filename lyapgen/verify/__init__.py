@@ -193,7 +193,8 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
         for a, b, x in zip(lhs, rhs, design.states):
             if a in implicit_rates:
                 continue
-            if sp.expand(a - b) != 0:
+            if sp.expand(a - b) != 0 and not _expands_to_zero(sp.numer(sp.together(a - b))):
+                # (rational rates, e.g. D⁻¹ as adj D / det D: compare over one denominator)
                 return _check(IDENTITY, False, "exact symbolic",
                               f"the proof plan's {x}' differs from the plant",
                               time.perf_counter() - t0)
