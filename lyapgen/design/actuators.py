@@ -164,7 +164,8 @@ def through_motors(plant: Plant, options, mech, graph: Graph, D: sp.Matrix, Cqd,
     summary = (f"actuators: L i' = -R i + v, τ = K_t i ({motors}); i_d = K_t⁻¹ τ_d, "
                "z = i - i_d, v = R i + L i_d' - K_tᵀλ - K_z z with i_d' along the model "
                "q'' = D⁻¹(K_t i - C q' - G)",)
-    quantities = dict(i_des=tuple(i_d), z_motor=tuple(z), i_des_dot=tuple(i_d_dot), q_ddot=tuple(qdd))
+    quantities = dict(i_des=tuple(i_d), z_motor=tuple(z), i_des_dot=tuple(i_d_dot),
+                      q_ddot=tuple(qdd))
     return Motors(states=tuple(q) + tuple(qd) + tuple(cur), control=tuple(u), V=V, V_dot=V_dot,
                   plant_rhs=plant_rhs, plan=plan, gains=tuple(gz), proof_subs=dict(sub_z),
                   quantities=quantities, summary=summary)

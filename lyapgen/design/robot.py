@@ -1,5 +1,5 @@
-"""Robot manipulators: PD + gravity compensation and Slotine–Li adaptive tracking
-(docs/theory.md §7).
+"""Robot manipulators: PD + gravity compensation, Slotine–Li tracking (known model) and
+Slotine–Li adaptive tracking (docs/theory.md §7).
 
 The plant D(q) q'' + C(q, q') q' + G(q) = u comes from :mod:`lyapgen.design.mechanics`
 (energies or an inertia matrix; C from the Christoffel symbols, so Ḋ − 2C is skew).
@@ -9,6 +9,11 @@ The plant D(q) q'' + C(q, q') q' + G(q) = u comes from :mod:`lyapgen.design.mech
 * ``robot_adaptive`` (eq. 113–124, corrected signs): e = q − q_d, q_r' = q_d' − Λe,
   s = q' − q_r', Y θ = D q_r'' + C q_r' + G, u = Y θ̂ − K s, θ̂' = −Γ Yᵀ s,
   V = ½(sᵀ D s + θ̃ᵀ Γ⁻¹ θ̃), V' = −sᵀ K s.
+* ``robot_tracking``: the same with every parameter known, u = D q_r'' + C q_r' + G − K s,
+  V = ½ sᵀ D s, V' = −sᵀ K s.
+
+With ``actuators`` (motors L i' = −R i + v, torque K_t i) robot_pd and robot_tracking
+backstep their torque law through the motor currents (:mod:`lyapgen.design.actuators`).
 
 The proofs use the plant's accelerations only through D q'' = u − C q' − G (the
 :class:`~lyapgen.design.result.ProofPlan`'s ``implicit`` equations): ∂V/∂q' = D λ
@@ -28,8 +33,8 @@ import sympy as sp
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import RobotAdaptiveOptions, RobotPdOptions, RobotTrackingOptions
-from . import adaptation as ad
 from . import actuators as act
+from . import adaptation as ad
 from .gains import matrix_gain
 from .graph import Graph
 from .mechanics import Mechanics, mechanics, regressor
