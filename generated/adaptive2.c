@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design adaptive2.yaml`.
  */
 /* adaptive2: adaptive_backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_i z_i²
- * Total ops: 99 (control 27, xi_dot 25, lyapunov 47)
+ * Total ops: 98 (control 27, xi_dot 25, lyapunov 46)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -108,15 +108,16 @@ double adaptive2_lyapunov(const double *lg_x, const double *lg_xi, const double 
     const double cse0_ = x1*x1;
     const double alpha1_ = -a_hat1*cse0_ - x1*c1;
     const double z2_ = x2 - alpha1_;
-    const double cse1_ = a - a_hat1;
-    const double cse2_ = b - b_hat1;
-    const double cse3_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1);
-    const double cse4_ = cse3_*gamma_2_1;
-    const double cse5_ = a - a_hat2;
-    const double cse6_ = b - b_hat2;
-    const double cse7_ = cse3_*gamma_1_1;
-    const double cse8_ = cse3_*gamma_1_2;
-    return cse0_/2.0 + z2_*z2_/2.0 + cse1_*(-cse2_*cse4_ + cse1_*cse3_*gamma_2_2)/2.0 + cse2_*(cse2_*cse7_ - cse1_*cse8_)/2.0 + cse5_*(-cse4_*cse6_ + cse3_*cse5_*gamma_2_2)/2.0 + cse6_*(cse6_*cse7_ - cse5_*cse8_)/2.0;
+    const double cse2_ = a - a_hat2;
+    const double cse1_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1);
+    const double cse3_ = cse1_*cse2_;
+    const double cse4_ = b - b_hat2;
+    const double cse5_ = cse1_*cse4_;
+    const double cse6_ = a - a_hat1;
+    const double cse7_ = cse1_*cse6_;
+    const double cse8_ = b - b_hat1;
+    const double cse9_ = cse1_*cse8_;
+    return cse0_/2.0 + z2_*z2_/2.0 + cse2_*(cse3_*gamma_2_2 - cse5_*gamma_2_1)/2.0 + cse4_*(cse5_*gamma_1_1 - cse3_*gamma_1_2)/2.0 + cse6_*(cse7_*gamma_2_2 - cse9_*gamma_2_1)/2.0 + cse8_*(cse9_*gamma_1_1 - cse7_*gamma_1_2)/2.0;
 }
 
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a

@@ -23,7 +23,7 @@ xi (..., 4), r (..., 0), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
 
-Total ops: 99 (control 27, xi_dot 25, lyapunov 47)
+Total ops: 98 (control 27, xi_dot 25, lyapunov 46)
 """
 import math
 
@@ -276,7 +276,7 @@ def lyapunov(x, xi, r, theta, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_lyapunov_kernel, _lyapunov_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r, lg_theta), _LYAPUNOV_COLUMNS,
-                                 5, 1, _lyapunov_point, lg_g)
+                                 7, 1, _lyapunov_point, lg_g)
     return lg_out.reshape(lg_shape)
 
 
@@ -290,12 +290,8 @@ def _lyapunov_scalars(lg_g):
     gamma_1_2 = lg_g[3]
     gamma_2_1 = lg_g[4]
     gamma_2_2 = lg_g[5]
-    cse3_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1)
-    cse4_ = cse3_*gamma_2_1
-    cse7_ = cse3_*gamma_1_1
-    cse8_ = cse3_*gamma_1_2
-    lg_s0 = cse3_*gamma_2_2
-    return (c1, cse4_, cse7_, cse8_, lg_s0)
+    cse1_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1)
+    return (c1, cse1_, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2)
 
 
 def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
@@ -307,23 +303,24 @@ def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
     cse0_ = x1*x1
     alpha1_ = -a_hat1*cse0_ - x1*c1
     z2_ = x2 - alpha1_
-    cse1_ = a - a_hat1
-    cse2_ = b - b_hat1
-    cse3_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1)
-    cse4_ = cse3_*gamma_2_1
-    cse5_ = a - a_hat2
-    cse6_ = b - b_hat2
-    cse7_ = cse3_*gamma_1_1
-    cse8_ = cse3_*gamma_1_2
-    return cse0_/2.0 + z2_*z2_/2.0 + cse1_*(-cse2_*cse4_ + cse1_*cse3_*gamma_2_2)/2.0 + cse2_*(cse2_*cse7_ - cse1_*cse8_)/2.0 + cse5_*(-cse4_*cse6_ + cse3_*cse5_*gamma_2_2)/2.0 + cse6_*(cse6_*cse7_ - cse5_*cse8_)/2.0
+    cse2_ = a - a_hat2
+    cse1_ = 1.0/(gamma_1_1*gamma_2_2 - gamma_1_2*gamma_2_1)
+    cse3_ = cse1_*cse2_
+    cse4_ = b - b_hat2
+    cse5_ = cse1_*cse4_
+    cse6_ = a - a_hat1
+    cse7_ = cse1_*cse6_
+    cse8_ = b - b_hat1
+    cse9_ = cse1_*cse8_
+    return cse0_/2.0 + z2_*z2_/2.0 + cse2_*(cse3_*gamma_2_2 - cse5_*gamma_2_1)/2.0 + cse4_*(cse5_*gamma_1_1 - cse3_*gamma_1_2)/2.0 + cse6_*(cse7_*gamma_2_2 - cse9_*gamma_2_1)/2.0 + cse8_*(cse9_*gamma_1_1 - cse7_*gamma_1_2)/2.0
 
 
 def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 38 operations on 5 work rows."""
+    """One chunk: 42 operations on 7 work rows."""
     x1, x2, a_hat1, b_hat1, a_hat2, b_hat2, a, b = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6 = lg_w
     lg_o0, = lg_o
-    c1, cse4_, cse7_, cse8_, lg_s0 = lg_s
+    c1, cse1_, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2 = lg_s
     lg_multiply(x1, x1, lg_w0)
     lg_multiply(lg_w0, 0.5, lg_w1)
     lg_multiply(a_hat1, lg_w0, lg_w0)
@@ -334,32 +331,36 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w0, lg_w0, lg_w0)
     lg_multiply(lg_w0, 0.5, lg_w0)
     lg_add(lg_w1, lg_w0, lg_w1)
-    lg_subtract(a, a_hat1, lg_w0)
-    lg_multiply(lg_w0, lg_s0, lg_w2)
-    lg_subtract(b, b_hat1, lg_w3)
-    lg_multiply(lg_w3, cse4_, lg_w4)
-    lg_subtract(lg_w2, lg_w4, lg_w2)
-    lg_multiply(lg_w0, lg_w2, lg_w2)
-    lg_multiply(lg_w2, 0.5, lg_w2)
-    lg_add(lg_w1, lg_w2, lg_w1)
-    lg_multiply(lg_w3, cse7_, lg_w2)
-    lg_multiply(lg_w0, cse8_, lg_w0)
-    lg_subtract(lg_w2, lg_w0, lg_w2)
-    lg_multiply(lg_w3, lg_w2, lg_w3)
-    lg_multiply(lg_w3, 0.5, lg_w3)
-    lg_add(lg_w1, lg_w3, lg_w1)
-    lg_subtract(a, a_hat2, lg_w3)
-    lg_multiply(lg_w3, lg_s0, lg_w2)
-    lg_subtract(b, b_hat2, lg_w0)
-    lg_multiply(lg_w0, cse4_, lg_w4)
-    lg_subtract(lg_w2, lg_w4, lg_w2)
-    lg_multiply(lg_w3, lg_w2, lg_w2)
-    lg_multiply(lg_w2, 0.5, lg_w2)
-    lg_add(lg_w1, lg_w2, lg_w1)
-    lg_multiply(lg_w0, cse7_, lg_w2)
-    lg_multiply(lg_w3, cse8_, lg_w3)
-    lg_subtract(lg_w2, lg_w3, lg_w2)
-    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_subtract(a, a_hat2, lg_w0)
+    lg_multiply(lg_w0, cse1_, lg_w2)
+    lg_multiply(lg_w2, gamma_2_2, lg_w3)
+    lg_subtract(b, b_hat2, lg_w4)
+    lg_multiply(lg_w4, cse1_, lg_w5)
+    lg_multiply(lg_w5, gamma_2_1, lg_w6)
+    lg_subtract(lg_w3, lg_w6, lg_w3)
+    lg_multiply(lg_w0, lg_w3, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(lg_w5, gamma_1_1, lg_w5)
+    lg_multiply(lg_w2, gamma_1_2, lg_w2)
+    lg_subtract(lg_w5, lg_w2, lg_w5)
+    lg_multiply(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w4, 0.5, lg_w4)
+    lg_add(lg_w1, lg_w4, lg_w1)
+    lg_subtract(a, a_hat1, lg_w4)
+    lg_multiply(lg_w4, cse1_, lg_w5)
+    lg_multiply(lg_w5, gamma_2_2, lg_w2)
+    lg_subtract(b, b_hat1, lg_w0)
+    lg_multiply(lg_w0, cse1_, lg_w3)
+    lg_multiply(lg_w3, gamma_2_1, lg_w6)
+    lg_subtract(lg_w2, lg_w6, lg_w2)
+    lg_multiply(lg_w4, lg_w2, lg_w4)
+    lg_multiply(lg_w4, 0.5, lg_w4)
+    lg_add(lg_w1, lg_w4, lg_w1)
+    lg_multiply(lg_w3, gamma_1_1, lg_w3)
+    lg_multiply(lg_w5, gamma_1_2, lg_w5)
+    lg_subtract(lg_w3, lg_w5, lg_w3)
+    lg_multiply(lg_w0, lg_w3, lg_w0)
     lg_multiply(lg_w0, 0.5, lg_w0)
     lg_add(lg_w1, lg_w0, lg_o0)
 

@@ -42,15 +42,15 @@ LG_ROW void arm2_control_row(double q1, double q2, double q1_dot, double q2_dot,
     const double cse0_ = cos(q1);
     const double cse1_ = 981.0*cse0_/100.0;
     const double Y1_1_ = cse1_ + qr1_d2_;
-    const double cse2_ = cos(q2);
+    const double cse2_ = sin(q2);
     const double cse3_ = 4.0*cse2_/5.0;
-    const double cse4_ = sin(q2);
-    const double cse5_ = 4.0*cse4_/5.0;
-    const double cse6_ = cse5_*qr2_d1_;
-    const double cse7_ = cse5_*qr1_d1_;
-    const double cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0;
-    const double Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0;
-    const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot;
+    const double cse4_ = cse3_*q2_dot;
+    const double cse5_ = cse3_*q1_dot;
+    const double cse6_ = cos(q2);
+    const double cse7_ = 4.0*cse6_/5.0;
+    const double cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse2_*sin(q1)/125.0 + 981.0*cse0_*cse6_/125.0;
+    const double Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse7_*qr2_d2_ - cse4_*qr1_d1_ - cse4_*qr2_d1_ - cse5_*qr2_d1_ + 8.0*cse6_*qr1_d2_/5.0;
+    const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse5_*qr1_d1_ + cse7_*qr1_d2_;
     const double u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1;
     const double u2_ = Y2_2_*m2_hat - s2_*K2;
     *lg_o0 = u1_;
@@ -109,15 +109,15 @@ void arm2_xi_dot(const double *lg_x, const double *lg_xi, const double *lg_r,
     const double cse0_ = cos(q1);
     const double cse1_ = 981.0*cse0_/100.0;
     const double Y1_1_ = cse1_ + qr1_d2_;
-    const double cse2_ = cos(q2);
+    const double cse2_ = sin(q2);
     const double cse3_ = 4.0*cse2_/5.0;
-    const double cse4_ = sin(q2);
-    const double cse5_ = 4.0*cse4_/5.0;
-    const double cse6_ = cse5_*qr2_d1_;
-    const double cse7_ = cse5_*qr1_d1_;
-    const double cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0;
-    const double Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0;
-    const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot;
+    const double cse4_ = cse3_*q2_dot;
+    const double cse5_ = cse3_*q1_dot;
+    const double cse6_ = cos(q2);
+    const double cse7_ = 4.0*cse6_/5.0;
+    const double cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse2_*sin(q1)/125.0 + 981.0*cse0_*cse6_/125.0;
+    const double Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse7_*qr2_d2_ - cse4_*qr1_d1_ - cse4_*qr2_d1_ - cse5_*qr2_d1_ + 8.0*cse6_*qr1_d2_/5.0;
+    const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse5_*qr1_d1_ + cse7_*qr1_d2_;
     const double cse9_ = s1_*gamma;
     lg_xi_dot[0] = -Y1_1_*cse9_;
     lg_xi_dot[1] = -Y1_2_*cse9_ - Y2_2_*s2_*gamma;
@@ -153,8 +153,8 @@ double arm2_lyapunov(const double *lg_x, const double *lg_xi, const double *lg_r
     const double cse1_ = 16.0*m2/25.0;
     const double D12_ = cse1_ + 4.0*cse0_/5.0;
     const double cse2_ = 1.0/(2.0*gamma);
-    const double lyapunov_b0_ = m1 - m1_hat;
-    const double lyapunov_b1_ = m2 - m2_hat;
+    const double lyapunov_b0_ = m2 - m2_hat;
+    const double lyapunov_b1_ = m1 - m1_hat;
     return cse2_*lyapunov_b0_*lyapunov_b0_ + cse2_*lyapunov_b1_*lyapunov_b1_ + s1_*(D11_*s1_ + D12_*s2_)/2.0 + s2_*(D12_*s1_ + cse1_*s2_)/2.0;
 }
 

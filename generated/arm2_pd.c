@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design arm2_pd.yaml`.
  */
 /* arm2_pd: robot_pd controller. Claim (proven by lyapgen verify): V' = -q'ᵀ K_D q' ≤ 0
- * Total ops: 59 (control 28, xi_dot 0, lyapunov 31)
+ * Total ops: 55 (control 24, xi_dot 0, lyapunov 31)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -33,12 +33,10 @@ LG_ROW void arm2_pd_control_row(double q1, double q2, double q1_dot, double q2_d
     const double e1_ = q1 - q1_d;
     const double e2_ = q2 - q2_d;
     const double cse0_ = cos(q1);
-    const double cse1_ = 157.0*sin(q1)*sin(q2)/20.0;
-    const double cse2_ = cos(q2);
-    const double G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0;
-    const double G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0;
+    const double cse1_ = -157.0*sin(q1)*sin(q2)/20.0 + 157.0*cse0_*cos(q2)/20.0;
+    const double G1_ = cse1_ + 108.0*cse0_/5.0;
     const double u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1;
-    const double u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2;
+    const double u2_ = cse1_ - e2_*Kp2 - q2_dot*Kd2;
     *lg_o0 = u1_;
     *lg_o1 = u2_;
 }

@@ -31,7 +31,7 @@ xi (..., 0), r (..., 2), theta (..., 0).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
 
-Total ops: 59 (control 28, xi_dot 0, lyapunov 31)
+Total ops: 55 (control 24, xi_dot 0, lyapunov 31)
 """
 import math
 
@@ -122,7 +122,7 @@ def control(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
-                                 5, 2, _control_point, lg_g)
+                                 4, 2, _control_point, lg_g)
     return lg_out.reshape(lg_shape + (2,))
 
 
@@ -146,45 +146,40 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     e1_ = q1 - q1_d
     e2_ = q2 - q2_d
     cse0_ = math.cos(q1)
-    cse1_ = 157.0*math.sin(q1)*math.sin(q2)/20.0
-    cse2_ = math.cos(q2)
-    G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0
-    G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0
+    cse1_ = -157.0*math.sin(q1)*math.sin(q2)/20.0 + 157.0*cse0_*math.cos(q2)/20.0
+    G1_ = cse1_ + 108.0*cse0_/5.0
     u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1
-    u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2
+    u2_ = cse1_ - e2_*Kp2 - q2_dot*Kd2
     return [u1_, u2_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 24 operations on 5 work rows."""
+    """One chunk: 21 operations on 4 work rows."""
     q1, q2, q1_dot, q2_dot, q1_d, q2_d = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
     lg_o0, lg_o1 = lg_o
     Kd1, Kd2, Kp1, Kp2 = lg_s
     lg_cos(q1, lg_w0)
-    lg_multiply(lg_w0, 21.6, lg_w1)
-    lg_cos(q2, lg_w2)
-    lg_multiply(lg_w0, lg_w2, lg_w3)
-    lg_multiply(lg_w3, 7.85, lg_w3)
-    lg_add(lg_w1, lg_w3, lg_w1)
-    lg_sin(q1, lg_w3)
-    lg_sin(q2, lg_w4)
-    lg_multiply(lg_w3, lg_w4, lg_w3)
-    lg_multiply(lg_w3, 7.85, lg_w3)
-    lg_subtract(lg_w1, lg_w3, lg_w1)
-    lg_subtract(q1, q1_d, lg_w4)
-    lg_multiply(lg_w4, Kp1, lg_w4)
-    lg_subtract(lg_w1, lg_w4, lg_w1)
-    lg_multiply(q1_dot, Kd1, lg_w4)
-    lg_subtract(lg_w1, lg_w4, lg_o0)
-    lg_multiply(lg_w0, lg_w2, lg_w0)
-    lg_multiply(lg_w0, 7.85, lg_w0)
-    lg_subtract(lg_w0, lg_w3, lg_w0)
-    lg_subtract(q2, q2_d, lg_w3)
-    lg_multiply(lg_w3, Kp2, lg_w3)
-    lg_subtract(lg_w0, lg_w3, lg_w0)
-    lg_multiply(q2_dot, Kd2, lg_w3)
-    lg_subtract(lg_w0, lg_w3, lg_o1)
+    lg_cos(q2, lg_w1)
+    lg_multiply(lg_w0, lg_w1, lg_w1)
+    lg_multiply(lg_w1, 7.85, lg_w1)
+    lg_sin(q1, lg_w2)
+    lg_sin(q2, lg_w3)
+    lg_multiply(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w2, 7.85, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w0, 21.6, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w0)
+    lg_subtract(q1, q1_d, lg_w2)
+    lg_multiply(lg_w2, Kp1, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_w0)
+    lg_multiply(q1_dot, Kd1, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_o0)
+    lg_subtract(q2, q2_d, lg_w2)
+    lg_multiply(lg_w2, Kp2, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_multiply(q2_dot, Kd2, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_o1)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -310,7 +305,7 @@ def plant_rhs(x, u, theta):
             pass  # outside the model's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_plant_rhs_kernel, _plant_rhs_scalars(lg_g),
                                  (lg_x, lg_u, lg_theta), _PLANT_RHS_COLUMNS,
-                                 12, 4, _plant_rhs_point, lg_g)
+                                 11, 4, _plant_rhs_point, lg_g)
     return lg_out.reshape(lg_shape + (4,))
 
 
@@ -326,26 +321,25 @@ def _plant_rhs_point(lg_x, lg_u, lg_theta, lg_g):
     """One state, in Python floats."""
     q1, q2, q1_dot, q2_dot = lg_x.tolist()
     tau1, tau2 = lg_u.tolist()
-    cse0_ = math.cos(q1)
-    cse1_ = math.cos(q2)
-    cse2_ = -0.64 - 4.0*cse1_/5.0
-    cse4_ = math.sin(q2)
-    cse6_ = cse0_*cse1_
-    cse3_ = math.sin(q1)
-    cse5_ = 4.0*cse4_/5.0
-    cse7_ = 157.0*cse6_/20.0
-    cse8_ = tau2 - cse7_ - cse5_*q1_dot*q1_dot + 157.0*cse3_*cse4_/20.0
-    cse9_ = cse5_*q1_dot
-    cse10_ = q2_dot*(-cse9_ - cse5_*q2_dot)
-    cse11_ = cse3_*cse4_
-    cse12_ = 625.0/(16.0*(49.0 - 25.0*cse1_*cse1_))
-    return [q1_dot, q2_dot, cse12_*(-1728.0*cse0_/125.0 - 628.0*cse6_/125.0 - 16.0*cse10_/25.0 + 16.0*tau1/25.0 + 628.0*cse11_/125.0 + cse2_*cse8_ + 64.0*cse4_*q1_dot*q2_dot/125.0), cse12_*(cse2_*(tau1 - cse10_ - cse7_ - 108.0*cse0_/5.0 + 157.0*cse11_/20.0 + cse9_*q2_dot) + cse8_*(2.6 + 8.0*cse1_/5.0))]
+    cse0_ = math.sin(q2)
+    cse1_ = 4.0*cse0_/5.0
+    cse2_ = cse1_*q1_dot
+    cse3_ = q2_dot*(-cse2_ - cse1_*q2_dot)
+    cse5_ = math.cos(q1)
+    cse4_ = math.cos(q2)
+    cse6_ = cse4_*cse5_
+    cse7_ = cse0_*math.sin(q1)
+    cse8_ = -0.64 - 4.0*cse4_/5.0
+    cse9_ = -157.0*cse6_/20.0 + 157.0*cse7_/20.0
+    cse10_ = cse9_ + tau2 - cse1_*q1_dot*q1_dot
+    cse11_ = 625.0/(16.0*(49.0 - 25.0*cse4_*cse4_))
+    return [q1_dot, q2_dot, cse11_*(-1728.0*cse5_/125.0 - 628.0*cse6_/125.0 - 16.0*cse3_/25.0 + 16.0*tau1/25.0 + 628.0*cse7_/125.0 + cse10_*cse8_ + 64.0*cse0_*q1_dot*q2_dot/125.0), cse11_*(cse10_*(2.6 + 8.0*cse4_/5.0) + cse8_*(cse9_ + tau1 - cse3_ - 108.0*cse5_/5.0 + cse2_*q2_dot))]
 
 
 def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 58 operations on 12 work rows."""
+    """One chunk: 55 operations on 11 work rows."""
     q1, q2, q1_dot, q2_dot, tau1, tau2 = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10 = lg_w
     lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
     lg_cos(q2, lg_w0)
     lg_multiply(lg_w0, lg_w0, lg_w1)
@@ -353,56 +347,53 @@ def _plant_rhs_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_
     lg_subtract(49.0, lg_w1, lg_w1)
     lg_divide(39.0625, lg_w1, lg_w1)
     lg_multiply(tau1, 0.64, lg_w2)
-    lg_sin(q1, lg_w3)
-    lg_sin(q2, lg_w4)
-    lg_multiply(lg_w3, lg_w4, lg_w5)
-    lg_multiply(lg_w5, 5.024, lg_w6)
-    lg_add(lg_w2, lg_w6, lg_w2)
-    lg_multiply(lg_w0, 0.8, lg_w6)
-    lg_subtract(-0.64, lg_w6, lg_w6)
-    lg_multiply(lg_w3, lg_w4, lg_w3)
-    lg_multiply(lg_w3, 7.85, lg_w3)
-    lg_add(tau2, lg_w3, lg_w3)
-    lg_cos(q1, lg_w7)
-    lg_multiply(lg_w7, lg_w0, lg_w8)
-    lg_multiply(lg_w8, 7.85, lg_w9)
-    lg_subtract(lg_w3, lg_w9, lg_w3)
-    lg_multiply(lg_w4, 0.8, lg_w10)
-    lg_multiply(q1_dot, q1_dot, lg_w11)
-    lg_multiply(lg_w10, lg_w11, lg_w11)
-    lg_subtract(lg_w3, lg_w11, lg_w3)
-    lg_multiply(lg_w6, lg_w3, lg_w11)
-    lg_add(lg_w2, lg_w11, lg_w2)
-    lg_multiply(lg_w4, q1_dot, lg_w4)
-    lg_multiply(lg_w4, q2_dot, lg_w4)
-    lg_multiply(lg_w4, 0.512, lg_w4)
-    lg_add(lg_w2, lg_w4, lg_w2)
-    lg_multiply(lg_w7, 13.824, lg_w4)
-    lg_subtract(lg_w2, lg_w4, lg_w2)
-    lg_multiply(lg_w8, 5.024, lg_w8)
-    lg_subtract(lg_w2, lg_w8, lg_w2)
-    lg_multiply(lg_w10, q1_dot, lg_w8)
-    lg_multiply(lg_w10, q2_dot, lg_w10)
-    lg_add(lg_w8, lg_w10, lg_w10)
-    lg_negative(lg_w10, lg_w10)
-    lg_multiply(q2_dot, lg_w10, lg_w10)
-    lg_multiply(lg_w10, 0.64, lg_w4)
-    lg_subtract(lg_w2, lg_w4, lg_w2)
-    lg_multiply(lg_w1, lg_w2, lg_o2)
-    lg_multiply(lg_w5, 7.85, lg_w5)
-    lg_add(tau1, lg_w5, lg_w5)
+    lg_sin(q2, lg_w3)
+    lg_sin(q1, lg_w4)
+    lg_multiply(lg_w3, lg_w4, lg_w4)
+    lg_multiply(lg_w4, 5.024, lg_w5)
+    lg_add(lg_w2, lg_w5, lg_w2)
+    lg_multiply(lg_w4, 7.85, lg_w4)
+    lg_cos(q1, lg_w5)
+    lg_multiply(lg_w0, lg_w5, lg_w6)
+    lg_multiply(lg_w6, 7.85, lg_w7)
+    lg_subtract(lg_w4, lg_w7, lg_w4)
+    lg_add(lg_w4, tau2, lg_w7)
+    lg_multiply(lg_w3, 0.8, lg_w8)
+    lg_multiply(q1_dot, q1_dot, lg_w9)
+    lg_multiply(lg_w8, lg_w9, lg_w9)
+    lg_subtract(lg_w7, lg_w9, lg_w7)
+    lg_multiply(lg_w0, 0.8, lg_w9)
+    lg_subtract(-0.64, lg_w9, lg_w9)
+    lg_multiply(lg_w7, lg_w9, lg_w10)
+    lg_add(lg_w2, lg_w10, lg_w2)
+    lg_multiply(lg_w3, q1_dot, lg_w3)
+    lg_multiply(lg_w3, q2_dot, lg_w3)
+    lg_multiply(lg_w3, 0.512, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w5, 13.824, lg_w3)
+    lg_subtract(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w6, 5.024, lg_w6)
+    lg_subtract(lg_w2, lg_w6, lg_w2)
+    lg_multiply(lg_w8, q1_dot, lg_w6)
     lg_multiply(lg_w8, q2_dot, lg_w8)
-    lg_add(lg_w5, lg_w8, lg_w5)
-    lg_subtract(lg_w5, lg_w10, lg_w5)
-    lg_subtract(lg_w5, lg_w9, lg_w5)
-    lg_multiply(lg_w7, 21.6, lg_w7)
-    lg_subtract(lg_w5, lg_w7, lg_w5)
-    lg_multiply(lg_w6, lg_w5, lg_w6)
+    lg_add(lg_w6, lg_w8, lg_w8)
+    lg_negative(lg_w8, lg_w8)
+    lg_multiply(q2_dot, lg_w8, lg_w8)
+    lg_multiply(lg_w8, 0.64, lg_w3)
+    lg_subtract(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_o2)
     lg_multiply(lg_w0, 1.6, lg_w0)
     lg_add(lg_w0, 2.6, lg_w0)
-    lg_multiply(lg_w3, lg_w0, lg_w3)
-    lg_add(lg_w6, lg_w3, lg_w6)
-    lg_multiply(lg_w1, lg_w6, lg_o3)
+    lg_multiply(lg_w7, lg_w0, lg_w7)
+    lg_add(lg_w4, tau1, lg_w4)
+    lg_multiply(lg_w6, q2_dot, lg_w6)
+    lg_add(lg_w4, lg_w6, lg_w4)
+    lg_subtract(lg_w4, lg_w8, lg_w4)
+    lg_multiply(lg_w5, 21.6, lg_w5)
+    lg_subtract(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w9, lg_w4, lg_w9)
+    lg_add(lg_w7, lg_w9, lg_w7)
+    lg_multiply(lg_w1, lg_w7, lg_o3)
     np.copyto(lg_o0, q1_dot)
     np.copyto(lg_o1, q2_dot)
 

@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design backstepping3.yaml`.
  */
 /* backstepping3: backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_i z_i²
- * Total ops: 151 (control 108, xi_dot 0, lyapunov 43)
+ * Total ops: 149 (control 106, xi_dot 0, lyapunov 43)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -41,33 +41,31 @@ LG_ROW void backstepping3_control_row(double x1, double x2, double x3, double yr
     const double cse3_ = 1.0/g1_;
     const double cse4_ = yr_d1 - cse1_ - z1_*c1;
     const double alpha1_ = cse3_*cse4_;
-    const double cse5_ = -x2;
-    const double z2_ = -alpha1_ - cse5_;
+    const double z2_ = x2 - alpha1_;
     const double df1_dx1_ = cse2_/2.0;
     const double dg1_dx1_ = -cse0_;
-    const double cse6_ = cse3_*c1;
-    const double cse7_ = 1.0/(g1_*g1_);
-    const double cse8_ = cse7_*dg1_dx1_;
-    const double dalpha1_dx1_ = -cse6_ - cse3_*df1_dx1_ - cse4_*cse8_;
-    const double cse9_ = cse1_ + g1_*x2;
-    const double alpha2_ = -f2_ + cse3_*yr_d2 + cse6_*yr_d1 + cse9_*dalpha1_dx1_ - g1_*z1_ - z2_*c2;
+    const double cse5_ = cse3_*c1;
+    const double cse6_ = 1.0/(g1_*g1_);
+    const double cse7_ = cse6_*dg1_dx1_;
+    const double dalpha1_dx1_ = -cse5_ - cse3_*df1_dx1_ - cse4_*cse7_;
+    const double cse8_ = cse1_ + g1_*x2;
+    const double alpha2_ = -f2_ + cse3_*yr_d2 + cse5_*yr_d1 + cse8_*dalpha1_dx1_ - g1_*z1_ - z2_*c2;
     const double z3_ = x3 - alpha2_;
     const double df1_dx1_dx1_ = -cse1_;
     const double dg1_dx1_dx1_ = -cse2_;
-    const double cse10_ = cse7_*df1_dx1_;
-    const double cse11_ = cse7_*c1;
-    const double cse12_ = cse11_*dg1_dx1_;
-    const double dalpha1_dx1_dx1_ = cse12_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse11_ + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse7_*dg1_dx1_dx1_;
-    const double dalpha1_dx1_dyr_ = -cse12_;
-    const double dalpha1_dx1_dyr_d1_ = -cse8_;
+    const double cse9_ = cse7_*c1;
+    const double cse10_ = cse6_*df1_dx1_;
+    const double dalpha1_dx1_dx1_ = cse9_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse6_*c1 + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse6_*dg1_dx1_dx1_;
+    const double dalpha1_dx1_dyr_ = -cse9_;
+    const double dalpha1_dx1_dyr_d1_ = -cse7_;
     const double dz2_dx1_ = -dalpha1_dx1_;
-    const double dalpha2_dx1_ = cse5_ - g1_ + cse9_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2;
+    const double dalpha2_dx1_ = -g1_ - x2 + cse8_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2;
     const double dalpha2_dx2_ = -x1 - c2 + dalpha1_dx1_*g1_;
-    const double dz2_dyr_ = -cse6_;
-    const double dalpha2_dyr_ = g1_ + cse9_*dalpha1_dx1_dyr_ - dz2_dyr_*c2;
+    const double dz2_dyr_ = -cse5_;
+    const double dalpha2_dyr_ = g1_ + cse8_*dalpha1_dx1_dyr_ - dz2_dyr_*c2;
     const double dz2_dyr_d1_ = -cse3_;
-    const double dalpha2_dyr_d1_ = cse6_ + cse9_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2;
-    const double alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse9_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_;
+    const double dalpha2_dyr_d1_ = cse5_ + cse8_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2;
+    const double alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse8_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_;
     *lg_o0 = alpha3_;
 }
 

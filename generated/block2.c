@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design block2.yaml`.
  */
 /* block2: backstepping controller. Claim (proven by lyapgen verify): V' = -Σ c_k z_k²  (vector z_i, V = ½Σ|z_i|²)
- * Total ops: 193 (control 151, xi_dot 0, lyapunov 42)
+ * Total ops: 189 (control 147, xi_dot 0, lyapunov 42)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -49,11 +49,11 @@ LG_ROW void block2_control_row(double x1, double x2, double x3, double x4, doubl
     const double v1_ = yr1_d1 - f1_ - z1_*c1;
     const double v2_ = yr2_d1 - cse0_ - z2_*c2;
     const double detG1_ = G1_11_*G1_22_ - G1_12_*G1_21_;
-    const double cse4_ = 1.0/detG1_;
-    const double cse5_ = G1_22_*v1_ - G1_12_*v2_;
+    const double cse4_ = G1_22_*v1_ - G1_12_*v2_;
+    const double cse5_ = 1.0/detG1_;
     const double alpha1_ = cse4_*cse5_;
     const double cse6_ = G1_11_*v2_ - G1_21_*v1_;
-    const double alpha2_ = cse4_*cse6_;
+    const double alpha2_ = cse5_*cse6_;
     const double z3_ = x3 - alpha1_;
     const double z4_ = x4 - alpha2_;
     const double dG1_11_dx1_ = -cse0_;
@@ -62,35 +62,37 @@ LG_ROW void block2_control_row(double x1, double x2, double x3, double x4, doubl
     const double df1_dx1_ = 2.0*x1;
     const double dv1_dx1_ = -df1_dx1_ - c1;
     const double dv2_dx1_ = -cse1_;
-    const double cse7_ = G1_12_*cse4_;
-    const double cse8_ = 1.0/(detG1_*detG1_);
-    const double cse9_ = cse5_*cse8_;
-    const double dalpha1_dx1_ = -cse7_*dv2_dx1_ - cse9_*ddetG1_dx1_ + G1_22_*cse4_*dv1_dx1_;
+    const double cse7_ = G1_12_*cse5_;
+    const double cse8_ = G1_22_*cse5_;
+    const double cse9_ = 1.0/(detG1_*detG1_);
+    const double cse10_ = cse4_*cse9_;
+    const double dalpha1_dx1_ = cse8_*dv1_dx1_ - cse10_*ddetG1_dx1_ - cse7_*dv2_dx1_;
     const double dG1_12_dx2_ = cse3_/2.0;
     const double dG1_22_dx2_ = -cse2_;
     const double ddetG1_dx2_ = G1_11_*dG1_22_dx2_ - G1_21_*dG1_12_dx2_;
     const double dv2_dx2_ = -c2;
-    const double dalpha1_dx2_ = -cse7_*dv2_dx2_ - cse9_*ddetG1_dx2_ + cse4_*dG1_22_dx2_*v1_ - cse4_*dG1_12_dx2_*v2_;
-    const double cse10_ = G1_22_*cse4_;
-    const double dalpha1_dyr1_ = cse10_*c1;
+    const double cse11_ = cse5_*v1_;
+    const double cse12_ = cse5_*v2_;
+    const double dalpha1_dx2_ = cse11_*dG1_22_dx2_ - cse10_*ddetG1_dx2_ - cse12_*dG1_12_dx2_ - cse7_*dv2_dx2_;
+    const double dalpha1_dyr1_ = cse8_*c1;
     const double dalpha1_dyr2_ = -cse7_*c2;
     const double dalpha1_dyr2_d1_ = -cse7_;
-    const double cse11_ = f1_ + G1_11_*x3 + G1_12_*x4;
-    const double cse12_ = cse0_ + G1_21_*x3 + G1_22_*x4;
-    const double v3_ = -f3_ + cse10_*yr1_d2 + cse11_*dalpha1_dx1_ + cse12_*dalpha1_dx2_ + dalpha1_dyr1_*yr1_d1 + dalpha1_dyr2_*yr2_d1 + dalpha1_dyr2_d1_*yr2_d2 - G1_11_*z1_ - G1_21_*z2_ - z3_*c3;
-    const double cse13_ = G1_21_*cse4_;
-    const double cse14_ = cse6_*cse8_;
-    const double dalpha2_dx1_ = -cse13_*dv1_dx1_ - cse14_*ddetG1_dx1_ + G1_11_*cse4_*dv2_dx1_ + cse4_*dG1_11_dx1_*v2_ - cse4_*dG1_21_dx1_*v1_;
-    const double cse15_ = G1_11_*cse4_;
-    const double dalpha2_dx2_ = cse15_*dv2_dx2_ - cse14_*ddetG1_dx2_;
-    const double dalpha2_dyr1_ = -cse13_*c1;
-    const double dalpha2_dyr1_d1_ = -cse13_;
+    const double cse13_ = cse0_ + G1_21_*x3 + G1_22_*x4;
+    const double cse14_ = f1_ + G1_11_*x3 + G1_12_*x4;
+    const double v3_ = -f3_ + cse13_*dalpha1_dx2_ + cse14_*dalpha1_dx1_ + cse8_*yr1_d2 + dalpha1_dyr1_*yr1_d1 + dalpha1_dyr2_*yr2_d1 + dalpha1_dyr2_d1_*yr2_d2 - G1_11_*z1_ - G1_21_*z2_ - z3_*c3;
+    const double cse15_ = G1_11_*cse5_;
+    const double cse16_ = G1_21_*cse5_;
+    const double cse17_ = cse6_*cse9_;
+    const double dalpha2_dx1_ = cse12_*dG1_11_dx1_ + cse15_*dv2_dx1_ - cse11_*dG1_21_dx1_ - cse16_*dv1_dx1_ - cse17_*ddetG1_dx1_;
+    const double dalpha2_dx2_ = cse15_*dv2_dx2_ - cse17_*ddetG1_dx2_;
+    const double dalpha2_dyr1_ = -cse16_*c1;
+    const double dalpha2_dyr1_d1_ = -cse16_;
     const double dalpha2_dyr2_ = cse15_*c2;
-    const double v4_ = -f4_ + cse11_*dalpha2_dx1_ + cse12_*dalpha2_dx2_ + cse15_*yr2_d2 + dalpha2_dyr1_*yr1_d1 + dalpha2_dyr1_d1_*yr1_d2 + dalpha2_dyr2_*yr2_d1 - G1_12_*z1_ - G1_22_*z2_ - z4_*c4;
+    const double v4_ = -f4_ + cse13_*dalpha2_dx2_ + cse14_*dalpha2_dx1_ + cse15_*yr2_d2 + dalpha2_dyr1_*yr1_d1 + dalpha2_dyr1_d1_*yr1_d2 + dalpha2_dyr2_*yr2_d1 - G1_12_*z1_ - G1_22_*z2_ - z4_*c4;
     const double detG2_ = 1.0 + G2_11_*G2_22_;
-    const double cse16_ = 1.0/detG2_;
-    const double alpha3_ = cse16_*(-v4_ + G2_22_*v3_);
-    const double alpha4_ = cse16_*(v3_ + G2_11_*v4_);
+    const double cse18_ = 1.0/detG2_;
+    const double alpha3_ = cse18_*(-v4_ + G2_22_*v3_);
+    const double alpha4_ = cse18_*(v3_ + G2_11_*v4_);
     *lg_o0 = alpha3_;
     *lg_o1 = alpha4_;
 }

@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design integral_chain2.yaml`.
  */
 /* integral_chain2: integral_adaptive controller. Claim (proven by lyapgen verify): V' = -k s² ≤ 0 (s the filtered tracking error)
- * Total ops: 99 (control 33, xi_dot 29, lyapunov 37)
+ * Total ops: 95 (control 31, xi_dot 27, lyapunov 37)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -31,15 +31,14 @@ LG_ROW void integral_chain2_control_row(double x1, double x2, double theta1_hat,
                                         double k, double Lambda, double *lg_o0)
 {
     const double cse0_ = x1 - yr;
-    const double cse1_ = -yr_d1;
-    const double cse2_ = cse1_ + x2;
-    const double s_ = cse2_ + cse0_*Lambda;
-    const double nu_dot_ = yr_d2 - cse2_*Lambda;
-    const double cse3_ = cse0_*Lambda;
-    const double cse4_ = -cse1_ - cse3_;
-    const double cse5_ = cse2_ + cse3_;
-    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_;
-    const double K_x1_theta2_ = cse5_*x1;
+    const double cse1_ = x2 - yr_d1;
+    const double s_ = cse1_ + cse0_*Lambda;
+    const double nu_dot_ = yr_d2 - cse1_*Lambda;
+    const double cse2_ = cse0_*Lambda;
+    const double cse3_ = cse1_ + cse2_;
+    const double cse4_ = yr_d1 - cse2_;
+    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse3_*cse3_/3.0 + cse3_*cse4_;
+    const double K_x1_theta2_ = cse3_*x1;
     const double omega_theta1_ = -nu_dot_;
     const double omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_;
     const double omega_theta3_ = x1*x2;
@@ -77,22 +76,21 @@ void integral_chain2_xi_dot(const double *lg_x, const double *lg_xi, const doubl
     const double Lambda = lg_g[1];
     const double gamma = lg_g[2];
     const double cse0_ = x1 - yr;
-    const double cse1_ = -yr_d1;
-    const double cse2_ = cse1_ + x2;
-    const double s_ = cse2_ + cse0_*Lambda;
-    const double nu_dot_ = yr_d2 - cse2_*Lambda;
-    const double cse3_ = cse0_*Lambda;
-    const double cse4_ = -cse1_ - cse3_;
-    const double cse5_ = cse2_ + cse3_;
-    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_;
-    const double K_x1_theta2_ = cse5_*x1;
+    const double cse1_ = x2 - yr_d1;
+    const double s_ = cse1_ + cse0_*Lambda;
+    const double nu_dot_ = yr_d2 - cse1_*Lambda;
+    const double cse2_ = cse0_*Lambda;
+    const double cse3_ = cse1_ + cse2_;
+    const double cse4_ = yr_d1 - cse2_;
+    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse3_*cse3_/3.0 + cse3_*cse4_;
+    const double K_x1_theta2_ = cse3_*x1;
     const double omega_theta1_ = -nu_dot_;
     const double omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_;
     const double omega_theta3_ = x1*x2;
-    const double cse8_ = s_*gamma;
-    lg_xi_dot[0] = cse8_*omega_theta1_;
-    lg_xi_dot[1] = cse8_*omega_theta2_;
-    lg_xi_dot[2] = cse8_*omega_theta3_;
+    const double cse7_ = s_*gamma;
+    lg_xi_dot[0] = cse7_*omega_theta1_;
+    lg_xi_dot[1] = cse7_*omega_theta2_;
+    lg_xi_dot[2] = cse7_*omega_theta3_;
 }
 
 double integral_chain2_lyapunov(const double *lg_x, const double *lg_xi, const double *lg_r,
@@ -111,10 +109,10 @@ double integral_chain2_lyapunov(const double *lg_x, const double *lg_xi, const d
     const double theta3 = lg_theta[2];
     const double Lambda = lg_g[1];
     const double gamma = lg_g[2];
-    const double cse0_ = -yr_d1 + Lambda*(x1 - yr);
-    const double cse1_ = cse0_ + x2;
+    const double cse0_ = Lambda*(x1 - yr);
+    const double cse1_ = cse0_ + x2 - yr_d1;
     const double cse2_ = cse1_*cse1_/2.0;
-    const double cse3_ = -cse0_;
+    const double cse3_ = yr_d1 - cse0_;
     const double V0_ = cse2_*theta1 + theta2*(cse1_*cse1_*cse1_*cse1_/4.0 + cse2_*cse3_*cse3_ + cse2_*x1*x1 + 2.0*cse3_*cse1_*cse1_*cse1_/3.0);
     const double cse4_ = 1.0/(2.0*gamma);
     const double lyapunov_b0_ = theta3 - theta3_hat;

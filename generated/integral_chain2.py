@@ -31,7 +31,7 @@ xi (..., 3), r (..., 3), theta (..., 3).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
 
-Total ops: 99 (control 33, xi_dot 29, lyapunov 37)
+Total ops: 95 (control 31, xi_dot 27, lyapunov 37)
 """
 import math
 
@@ -143,15 +143,14 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     yr, yr_d1, yr_d2 = lg_r.tolist()
     k, Lambda, _ = lg_g.tolist()
     cse0_ = x1 - yr
-    cse1_ = -yr_d1
-    cse2_ = cse1_ + x2
-    s_ = cse2_ + cse0_*Lambda
-    nu_dot_ = yr_d2 - cse2_*Lambda
-    cse3_ = cse0_*Lambda
-    cse4_ = -cse1_ - cse3_
-    cse5_ = cse2_ + cse3_
-    J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_
-    K_x1_theta2_ = cse5_*x1
+    cse1_ = x2 - yr_d1
+    s_ = cse1_ + cse0_*Lambda
+    nu_dot_ = yr_d2 - cse1_*Lambda
+    cse2_ = cse0_*Lambda
+    cse3_ = cse1_ + cse2_
+    cse4_ = yr_d1 - cse2_
+    J_theta2_ = cse4_*cse4_ + x1*x1 + cse3_*cse3_/3.0 + cse3_*cse4_
+    K_x1_theta2_ = cse3_*x1
     omega_theta1_ = -nu_dot_
     omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_
     omega_theta3_ = x1*x2
@@ -160,44 +159,42 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 33 operations on 9 work rows."""
+    """One chunk: 31 operations on 9 work rows."""
     x1, x2, theta1_hat, theta2_hat, theta3_hat, yr, yr_d1, yr_d2 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
     lg_o0, = lg_o
     Lambda, k = lg_s
-    lg_negative(yr_d1, lg_w0)
-    lg_add(lg_w0, x2, lg_w1)
-    lg_multiply(lg_w1, Lambda, lg_w2)
-    lg_subtract(yr_d2, lg_w2, lg_w2)
-    lg_negative(lg_w2, lg_w3)
-    lg_multiply(lg_w3, theta1_hat, lg_w3)
-    lg_subtract(x1, yr, lg_w4)
-    lg_multiply(lg_w4, Lambda, lg_w5)
-    lg_add(lg_w1, lg_w5, lg_w6)
-    lg_multiply(lg_w6, x1, lg_w7)
-    lg_multiply(lg_w7, x2, lg_w7)
-    lg_add(lg_w0, lg_w5, lg_w0)
-    lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w0, lg_w0, lg_w5)
+    lg_subtract(x2, yr_d1, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w1)
+    lg_subtract(yr_d2, lg_w1, lg_w1)
+    lg_negative(lg_w1, lg_w2)
+    lg_multiply(lg_w2, theta1_hat, lg_w2)
+    lg_subtract(x1, yr, lg_w3)
+    lg_multiply(lg_w3, Lambda, lg_w4)
+    lg_add(lg_w0, lg_w4, lg_w5)
+    lg_multiply(lg_w5, x1, lg_w6)
+    lg_multiply(lg_w6, x2, lg_w6)
+    lg_subtract(yr_d1, lg_w4, lg_w4)
+    lg_multiply(lg_w4, lg_w4, lg_w7)
     lg_multiply(x1, x1, lg_w8)
-    lg_add(lg_w5, lg_w8, lg_w5)
-    lg_multiply(lg_w6, lg_w6, lg_w8)
+    lg_add(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w5, lg_w5, lg_w8)
     lg_multiply(lg_w8, 0.3333333333333333, lg_w8)
-    lg_add(lg_w5, lg_w8, lg_w5)
-    lg_multiply(lg_w0, lg_w6, lg_w0)
-    lg_add(lg_w5, lg_w0, lg_w5)
-    lg_multiply(lg_w5, lg_w2, lg_w5)
-    lg_subtract(lg_w7, lg_w5, lg_w7)
-    lg_multiply(lg_w7, theta2_hat, lg_w7)
-    lg_add(lg_w3, lg_w7, lg_w3)
-    lg_multiply(x1, x2, lg_w7)
-    lg_multiply(lg_w7, theta3_hat, lg_w7)
-    lg_add(lg_w3, lg_w7, lg_w3)
-    lg_multiply(lg_w4, Lambda, lg_w4)
-    lg_add(lg_w1, lg_w4, lg_w1)
-    lg_multiply(lg_w1, k, lg_w1)
-    lg_add(lg_w3, lg_w1, lg_w3)
-    lg_negative(lg_w3, lg_o0)
+    lg_add(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w5, lg_w4, lg_w5)
+    lg_add(lg_w7, lg_w5, lg_w7)
+    lg_multiply(lg_w7, lg_w1, lg_w7)
+    lg_subtract(lg_w6, lg_w7, lg_w6)
+    lg_multiply(lg_w6, theta2_hat, lg_w6)
+    lg_add(lg_w2, lg_w6, lg_w2)
+    lg_multiply(x1, x2, lg_w6)
+    lg_multiply(lg_w6, theta3_hat, lg_w6)
+    lg_add(lg_w2, lg_w6, lg_w2)
+    lg_multiply(lg_w3, Lambda, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w0)
+    lg_multiply(lg_w0, k, lg_w0)
+    lg_add(lg_w2, lg_w0, lg_w2)
+    lg_negative(lg_w2, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -233,57 +230,54 @@ def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
     yr, yr_d1, yr_d2 = lg_r.tolist()
     _, Lambda, gamma = lg_g.tolist()
     cse0_ = x1 - yr
-    cse1_ = -yr_d1
-    cse2_ = cse1_ + x2
-    s_ = cse2_ + cse0_*Lambda
-    nu_dot_ = yr_d2 - cse2_*Lambda
-    cse3_ = cse0_*Lambda
-    cse4_ = -cse1_ - cse3_
-    cse5_ = cse2_ + cse3_
-    J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_
-    K_x1_theta2_ = cse5_*x1
+    cse1_ = x2 - yr_d1
+    s_ = cse1_ + cse0_*Lambda
+    nu_dot_ = yr_d2 - cse1_*Lambda
+    cse2_ = cse0_*Lambda
+    cse3_ = cse1_ + cse2_
+    cse4_ = yr_d1 - cse2_
+    J_theta2_ = cse4_*cse4_ + x1*x1 + cse3_*cse3_/3.0 + cse3_*cse4_
+    K_x1_theta2_ = cse3_*x1
     omega_theta1_ = -nu_dot_
     omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_
     omega_theta3_ = x1*x2
-    cse8_ = s_*gamma
-    return [cse8_*omega_theta1_, cse8_*omega_theta2_, cse8_*omega_theta3_]
+    cse7_ = s_*gamma
+    return [cse7_*omega_theta1_, cse7_*omega_theta2_, cse7_*omega_theta3_]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 29 operations on 7 work rows."""
+    """One chunk: 27 operations on 7 work rows."""
     x1, x2, yr, yr_d1, yr_d2 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6 = lg_w
     lg_o0, lg_o1, lg_o2 = lg_o
     Lambda, gamma = lg_s
-    lg_negative(yr_d1, lg_w0)
-    lg_add(lg_w0, x2, lg_w1)
-    lg_subtract(x1, yr, lg_w2)
-    lg_multiply(lg_w2, Lambda, lg_w3)
-    lg_add(lg_w1, lg_w3, lg_w3)
-    lg_multiply(lg_w3, gamma, lg_w3)
-    lg_multiply(lg_w1, Lambda, lg_w4)
-    lg_subtract(yr_d2, lg_w4, lg_w4)
-    lg_negative(lg_w4, lg_w5)
-    lg_multiply(lg_w3, lg_w5, lg_o0)
-    lg_multiply(lg_w2, Lambda, lg_w2)
-    lg_add(lg_w1, lg_w2, lg_w1)
-    lg_multiply(lg_w1, x1, lg_w5)
-    lg_multiply(lg_w5, x2, lg_w5)
-    lg_add(lg_w0, lg_w2, lg_w0)
-    lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w0, lg_w0, lg_w2)
+    lg_subtract(x2, yr_d1, lg_w0)
+    lg_subtract(x1, yr, lg_w1)
+    lg_multiply(lg_w1, Lambda, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w2)
+    lg_multiply(lg_w2, gamma, lg_w2)
+    lg_multiply(lg_w0, Lambda, lg_w3)
+    lg_subtract(yr_d2, lg_w3, lg_w3)
+    lg_negative(lg_w3, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_o0)
+    lg_multiply(lg_w1, Lambda, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_w0, x1, lg_w4)
+    lg_multiply(lg_w4, x2, lg_w4)
+    lg_subtract(yr_d1, lg_w1, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w5)
     lg_multiply(x1, x1, lg_w6)
-    lg_add(lg_w2, lg_w6, lg_w2)
-    lg_multiply(lg_w1, lg_w1, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w5)
+    lg_multiply(lg_w0, lg_w0, lg_w6)
     lg_multiply(lg_w6, 0.3333333333333333, lg_w6)
-    lg_add(lg_w2, lg_w6, lg_w2)
+    lg_add(lg_w5, lg_w6, lg_w5)
     lg_multiply(lg_w0, lg_w1, lg_w0)
-    lg_add(lg_w2, lg_w0, lg_w2)
-    lg_multiply(lg_w2, lg_w4, lg_w2)
-    lg_subtract(lg_w5, lg_w2, lg_w5)
-    lg_multiply(lg_w3, lg_w5, lg_o1)
-    lg_multiply(x1, x2, lg_w5)
-    lg_multiply(lg_w3, lg_w5, lg_o2)
+    lg_add(lg_w5, lg_w0, lg_w5)
+    lg_multiply(lg_w5, lg_w3, lg_w5)
+    lg_subtract(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_o1)
+    lg_multiply(x1, x2, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_o2)
 
 
 def lyapunov(x, xi, r, theta, gains=None):
@@ -322,10 +316,10 @@ def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
     yr, yr_d1, _ = lg_r.tolist()
     theta1, theta2, theta3 = lg_theta.tolist()
     _, Lambda, gamma = lg_g.tolist()
-    cse0_ = -yr_d1 + Lambda*(x1 - yr)
-    cse1_ = cse0_ + x2
+    cse0_ = Lambda*(x1 - yr)
+    cse1_ = cse0_ + x2 - yr_d1
     cse2_ = cse1_*cse1_/2.0
-    cse3_ = -cse0_
+    cse3_ = yr_d1 - cse0_
     V0_ = cse2_*theta1 + theta2*(cse1_*cse1_*cse1_*cse1_/4.0 + cse2_*cse3_*cse3_ + cse2_*x1*x1 + 2.0*cse3_*cse1_*cse1_*cse1_/3.0)
     cse4_ = 1.0/(2.0*gamma)
     lyapunov_b0_ = theta3 - theta3_hat
@@ -334,7 +328,7 @@ def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
     return V0_ + cse4_*lyapunov_b0_*lyapunov_b0_ + cse4_*lyapunov_b1_*lyapunov_b1_ + cse4_*lyapunov_b2_*lyapunov_b2_
 
 
-def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):
     """One chunk: 36 operations on 6 work rows."""
     x1, x2, theta1_hat, theta2_hat, theta3_hat, yr, yr_d1, theta1, theta2, theta3 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5 = lg_w
@@ -342,15 +336,15 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     Lambda, cse4_ = lg_s
     lg_subtract(x1, yr, lg_w0)
     lg_multiply(lg_w0, Lambda, lg_w0)
-    lg_subtract(lg_w0, yr_d1, lg_w0)
     lg_add(lg_w0, x2, lg_w1)
+    lg_subtract(lg_w1, yr_d1, lg_w1)
     lg_multiply(lg_w1, lg_w1, lg_w2)
     lg_multiply(lg_w2, 0.5, lg_w2)
     lg_multiply(lg_w2, theta1, lg_w3)
     lg_multiply(lg_w1, lg_w1, lg_w4)
     lg_multiply(lg_w4, lg_w4, lg_w4)
     lg_multiply(lg_w4, 0.25, lg_w4)
-    lg_negative(lg_w0, lg_w0)
+    lg_subtract(yr_d1, lg_w0, lg_w0)
     lg_multiply(lg_w0, lg_w0, lg_w5)
     lg_multiply(lg_w2, lg_w5, lg_w5)
     lg_add(lg_w4, lg_w5, lg_w4)

@@ -143,42 +143,42 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     yr, yr_d1 = lg_r.tolist()
     k, _ = lg_g.tolist()
     e_ = x - yr
-    control_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
+    control_b0_ = 0.43738329574426554*x + 0.5626167042557345*yr
     cse0_ = control_b0_*control_b0_
-    cse1_ = 0.08003916427167321/(1.0 + cse0_)
-    control_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
+    cse1_ = 0.12457352290670134/(1.0 + cse0_)
+    control_b1_ = 0.4373832957442656*yr + 0.5626167042557344*x
     cse2_ = control_b1_*control_b1_
-    cse3_ = 0.08003916427167321/(1.0 + cse2_)
-    control_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
+    cse3_ = 0.12457352290670134/(1.0 + cse2_)
+    control_b2_ = 0.9907803171233596*yr + 0.009219682876640378*x
     cse4_ = control_b2_*control_b2_
-    cse5_ = 0.05346966299765953/(1.0 + cse4_)
-    control_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
+    cse5_ = 0.023587668193255706/(1.0 + cse4_)
+    control_b3_ = 0.20634102285669131*yr + 0.7936589771433087*x
     cse6_ = control_b3_*control_b3_
-    cse7_ = 0.05346966299765953/(1.0 + cse6_)
-    control_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
+    cse7_ = 0.10158371336153287/(1.0 + cse6_)
+    control_b4_ = 0.31608425050090994*x + 0.6839157494990901*yr
     cse8_ = control_b4_*control_b4_
     cse9_ = 0.1167462682691773/(1.0 + cse8_)
-    control_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
+    control_b5_ = 0.009219682876640406*yr + 0.9907803171233596*x
     cse10_ = control_b5_*control_b5_
-    cse11_ = 0.1167462682691773/(1.0 + cse10_)
-    control_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
+    cse11_ = 0.023587668193255706/(1.0 + cse10_)
+    control_b6_ = 0.7936589771433087*yr + 0.20634102285669126*x
     cse12_ = control_b6_*control_b6_
     cse13_ = 0.10158371336153287/(1.0 + cse12_)
-    control_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
+    control_b7_ = 0.0479413718147625*yr + 0.9520586281852375*x
     cse14_ = control_b7_*control_b7_
-    cse15_ = 0.10158371336153287/(1.0 + cse14_)
-    control_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
+    cse15_ = 0.05346966299765953/(1.0 + cse14_)
+    control_b8_ = 0.3160842505009099*yr + 0.6839157494990901*x
     cse16_ = control_b8_*control_b8_
-    cse17_ = 0.12457352290670134/(1.0 + cse16_)
-    control_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
+    cse17_ = 0.1167462682691773/(1.0 + cse16_)
+    control_b9_ = 0.8849513370971523*yr + 0.11504866290284765*x
     cse18_ = control_b9_*control_b9_
-    cse19_ = 0.12457352290670134/(1.0 + cse18_)
-    control_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
+    cse19_ = 0.08003916427167321/(1.0 + cse18_)
+    control_b10_ = 0.0479413718147626*x + 0.9520586281852375*yr
     cse20_ = control_b10_*control_b10_
-    cse21_ = 0.023587668193255706/(1.0 + cse20_)
-    control_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
+    cse21_ = 0.05346966299765953/(1.0 + cse20_)
+    control_b11_ = 0.8849513370971523*x + 0.1150486629028477*yr
     cse22_ = control_b11_*control_b11_
-    cse23_ = 0.023587668193255706/(1.0 + cse22_)
+    cse23_ = 0.08003916427167321/(1.0 + cse22_)
     J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
     J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
     cse24_ = x*x
@@ -199,84 +199,84 @@ def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide,
     k, = lg_s
     lg_multiply(x, x, lg_w0)
     lg_multiply(lg_w0, theta3_hat, lg_w1)
-    lg_multiply(x, 0.31608425050090994, lg_w2)
-    lg_multiply(yr, 0.6839157494990901, lg_w3)
+    lg_multiply(yr, 0.009219682876640406, lg_w2)
+    lg_multiply(x, 0.9907803171233596, lg_w3)
     lg_add(lg_w2, lg_w3, lg_w2)
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_add(lg_w2, 1.0, lg_w3)
-    lg_divide(0.1167462682691773, lg_w3, lg_w3)
-    lg_multiply(yr, 0.20634102285669131, lg_w4)
-    lg_multiply(x, 0.7936589771433087, lg_w5)
+    lg_divide(0.023587668193255706, lg_w3, lg_w3)
+    lg_multiply(yr, 0.7936589771433087, lg_w4)
+    lg_multiply(x, 0.20634102285669126, lg_w5)
     lg_add(lg_w4, lg_w5, lg_w4)
     lg_multiply(lg_w4, lg_w4, lg_w4)
     lg_add(lg_w4, 1.0, lg_w5)
     lg_divide(0.10158371336153287, lg_w5, lg_w5)
     lg_add(lg_w3, lg_w5, lg_w6)
-    lg_multiply(yr, 0.7936589771433087, lg_w7)
-    lg_multiply(x, 0.20634102285669126, lg_w8)
+    lg_multiply(yr, 0.0479413718147625, lg_w7)
+    lg_multiply(x, 0.9520586281852375, lg_w8)
     lg_add(lg_w7, lg_w8, lg_w7)
     lg_multiply(lg_w7, lg_w7, lg_w7)
     lg_add(lg_w7, 1.0, lg_w8)
-    lg_divide(0.10158371336153287, lg_w8, lg_w8)
+    lg_divide(0.05346966299765953, lg_w8, lg_w8)
     lg_add(lg_w6, lg_w8, lg_w6)
-    lg_multiply(yr, 0.4373832957442656, lg_w9)
-    lg_multiply(x, 0.5626167042557344, lg_w10)
+    lg_multiply(yr, 0.3160842505009099, lg_w9)
+    lg_multiply(x, 0.6839157494990901, lg_w10)
     lg_add(lg_w9, lg_w10, lg_w9)
     lg_multiply(lg_w9, lg_w9, lg_w9)
     lg_add(lg_w9, 1.0, lg_w10)
-    lg_divide(0.12457352290670134, lg_w10, lg_w10)
+    lg_divide(0.1167462682691773, lg_w10, lg_w10)
     lg_add(lg_w6, lg_w10, lg_w6)
-    lg_multiply(x, 0.43738329574426554, lg_w11)
-    lg_multiply(yr, 0.5626167042557345, lg_w12)
+    lg_multiply(yr, 0.8849513370971523, lg_w11)
+    lg_multiply(x, 0.11504866290284765, lg_w12)
     lg_add(lg_w11, lg_w12, lg_w11)
     lg_multiply(lg_w11, lg_w11, lg_w11)
     lg_add(lg_w11, 1.0, lg_w12)
-    lg_divide(0.12457352290670134, lg_w12, lg_w12)
+    lg_divide(0.08003916427167321, lg_w12, lg_w12)
     lg_add(lg_w6, lg_w12, lg_w6)
-    lg_multiply(yr, 0.1150486629028477, lg_w13)
-    lg_multiply(x, 0.8849513370971523, lg_w14)
+    lg_multiply(x, 0.43738329574426554, lg_w13)
+    lg_multiply(yr, 0.5626167042557345, lg_w14)
     lg_add(lg_w13, lg_w14, lg_w13)
     lg_multiply(lg_w13, lg_w13, lg_w13)
     lg_add(lg_w13, 1.0, lg_w14)
-    lg_divide(0.08003916427167321, lg_w14, lg_w14)
+    lg_divide(0.12457352290670134, lg_w14, lg_w14)
     lg_add(lg_w6, lg_w14, lg_w6)
-    lg_multiply(yr, 0.009219682876640406, lg_w15)
-    lg_multiply(x, 0.9907803171233596, lg_w16)
+    lg_multiply(x, 0.0479413718147626, lg_w15)
+    lg_multiply(yr, 0.9520586281852375, lg_w16)
     lg_add(lg_w15, lg_w16, lg_w15)
     lg_multiply(lg_w15, lg_w15, lg_w15)
     lg_add(lg_w15, 1.0, lg_w16)
-    lg_divide(0.023587668193255706, lg_w16, lg_w16)
+    lg_divide(0.05346966299765953, lg_w16, lg_w16)
     lg_add(lg_w6, lg_w16, lg_w6)
-    lg_multiply(yr, 0.9907803171233596, lg_w17)
-    lg_multiply(x, 0.009219682876640378, lg_w18)
+    lg_multiply(x, 0.8849513370971523, lg_w17)
+    lg_multiply(yr, 0.1150486629028477, lg_w18)
     lg_add(lg_w17, lg_w18, lg_w17)
     lg_multiply(lg_w17, lg_w17, lg_w17)
     lg_add(lg_w17, 1.0, lg_w18)
-    lg_divide(0.023587668193255706, lg_w18, lg_w18)
+    lg_divide(0.08003916427167321, lg_w18, lg_w18)
     lg_add(lg_w6, lg_w18, lg_w6)
-    lg_multiply(yr, 0.8849513370971523, lg_w19)
-    lg_multiply(x, 0.11504866290284765, lg_w20)
+    lg_multiply(yr, 0.4373832957442656, lg_w19)
+    lg_multiply(x, 0.5626167042557344, lg_w20)
     lg_add(lg_w19, lg_w20, lg_w19)
     lg_multiply(lg_w19, lg_w19, lg_w19)
     lg_add(lg_w19, 1.0, lg_w20)
-    lg_divide(0.08003916427167321, lg_w20, lg_w20)
+    lg_divide(0.12457352290670134, lg_w20, lg_w20)
     lg_add(lg_w6, lg_w20, lg_w6)
-    lg_multiply(x, 0.0479413718147626, lg_w21)
-    lg_multiply(yr, 0.9520586281852375, lg_w22)
+    lg_multiply(yr, 0.9907803171233596, lg_w21)
+    lg_multiply(x, 0.009219682876640378, lg_w22)
     lg_add(lg_w21, lg_w22, lg_w21)
     lg_multiply(lg_w21, lg_w21, lg_w21)
     lg_add(lg_w21, 1.0, lg_w22)
-    lg_divide(0.05346966299765953, lg_w22, lg_w22)
+    lg_divide(0.023587668193255706, lg_w22, lg_w22)
     lg_add(lg_w6, lg_w22, lg_w6)
-    lg_multiply(yr, 0.047941371814762504, lg_w23)
-    lg_multiply(x, 0.9520586281852375, lg_w24)
+    lg_multiply(yr, 0.20634102285669131, lg_w23)
+    lg_multiply(x, 0.7936589771433087, lg_w24)
     lg_add(lg_w23, lg_w24, lg_w23)
     lg_multiply(lg_w23, lg_w23, lg_w23)
     lg_add(lg_w23, 1.0, lg_w24)
-    lg_divide(0.05346966299765953, lg_w24, lg_w24)
+    lg_divide(0.10158371336153287, lg_w24, lg_w24)
     lg_add(lg_w6, lg_w24, lg_w6)
-    lg_multiply(yr, 0.3160842505009099, lg_w25)
-    lg_multiply(x, 0.6839157494990901, lg_w26)
+    lg_multiply(x, 0.31608425050090994, lg_w25)
+    lg_multiply(yr, 0.6839157494990901, lg_w26)
     lg_add(lg_w25, lg_w26, lg_w25)
     lg_multiply(lg_w25, lg_w25, lg_w25)
     lg_add(lg_w25, 1.0, lg_w26)
@@ -357,42 +357,42 @@ def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
     yr, yr_d1 = lg_r.tolist()
     _, gamma = lg_g.tolist()
     e_ = x - yr
-    xi_dot_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
+    xi_dot_b0_ = 0.43738329574426554*x + 0.5626167042557345*yr
     cse0_ = xi_dot_b0_*xi_dot_b0_
-    cse1_ = 0.08003916427167321/(1.0 + cse0_)
-    xi_dot_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
+    cse1_ = 0.12457352290670134/(1.0 + cse0_)
+    xi_dot_b1_ = 0.4373832957442656*yr + 0.5626167042557344*x
     cse2_ = xi_dot_b1_*xi_dot_b1_
-    cse3_ = 0.08003916427167321/(1.0 + cse2_)
-    xi_dot_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
+    cse3_ = 0.12457352290670134/(1.0 + cse2_)
+    xi_dot_b2_ = 0.9907803171233596*yr + 0.009219682876640378*x
     cse4_ = xi_dot_b2_*xi_dot_b2_
-    cse5_ = 0.05346966299765953/(1.0 + cse4_)
-    xi_dot_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
+    cse5_ = 0.023587668193255706/(1.0 + cse4_)
+    xi_dot_b3_ = 0.20634102285669131*yr + 0.7936589771433087*x
     cse6_ = xi_dot_b3_*xi_dot_b3_
-    cse7_ = 0.05346966299765953/(1.0 + cse6_)
-    xi_dot_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
+    cse7_ = 0.10158371336153287/(1.0 + cse6_)
+    xi_dot_b4_ = 0.31608425050090994*x + 0.6839157494990901*yr
     cse8_ = xi_dot_b4_*xi_dot_b4_
     cse9_ = 0.1167462682691773/(1.0 + cse8_)
-    xi_dot_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
+    xi_dot_b5_ = 0.009219682876640406*yr + 0.9907803171233596*x
     cse10_ = xi_dot_b5_*xi_dot_b5_
-    cse11_ = 0.1167462682691773/(1.0 + cse10_)
-    xi_dot_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
+    cse11_ = 0.023587668193255706/(1.0 + cse10_)
+    xi_dot_b6_ = 0.7936589771433087*yr + 0.20634102285669126*x
     cse12_ = xi_dot_b6_*xi_dot_b6_
     cse13_ = 0.10158371336153287/(1.0 + cse12_)
-    xi_dot_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
+    xi_dot_b7_ = 0.0479413718147625*yr + 0.9520586281852375*x
     cse14_ = xi_dot_b7_*xi_dot_b7_
-    cse15_ = 0.10158371336153287/(1.0 + cse14_)
-    xi_dot_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
+    cse15_ = 0.05346966299765953/(1.0 + cse14_)
+    xi_dot_b8_ = 0.3160842505009099*yr + 0.6839157494990901*x
     cse16_ = xi_dot_b8_*xi_dot_b8_
-    cse17_ = 0.12457352290670134/(1.0 + cse16_)
-    xi_dot_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
+    cse17_ = 0.1167462682691773/(1.0 + cse16_)
+    xi_dot_b9_ = 0.8849513370971523*yr + 0.11504866290284765*x
     cse18_ = xi_dot_b9_*xi_dot_b9_
-    cse19_ = 0.12457352290670134/(1.0 + cse18_)
-    xi_dot_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
+    cse19_ = 0.08003916427167321/(1.0 + cse18_)
+    xi_dot_b10_ = 0.0479413718147626*x + 0.9520586281852375*yr
     cse20_ = xi_dot_b10_*xi_dot_b10_
-    cse21_ = 0.023587668193255706/(1.0 + cse20_)
-    xi_dot_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
+    cse21_ = 0.05346966299765953/(1.0 + cse20_)
+    xi_dot_b11_ = 0.8849513370971523*x + 0.1150486629028477*yr
     cse22_ = xi_dot_b11_*xi_dot_b11_
-    cse23_ = 0.023587668193255706/(1.0 + cse22_)
+    cse23_ = 0.08003916427167321/(1.0 + cse22_)
     J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
     J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
     cse24_ = x*x
@@ -417,84 +417,84 @@ def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, 
     lg_subtract(x, yr, lg_w2)
     lg_multiply(lg_w1, lg_w2, lg_w2)
     lg_multiply(lg_w2, gamma, lg_w2)
-    lg_multiply(x, 0.31608425050090994, lg_w3)
-    lg_multiply(yr, 0.6839157494990901, lg_w4)
+    lg_multiply(yr, 0.009219682876640406, lg_w3)
+    lg_multiply(x, 0.9907803171233596, lg_w4)
     lg_add(lg_w3, lg_w4, lg_w3)
     lg_multiply(lg_w3, lg_w3, lg_w3)
     lg_add(lg_w3, 1.0, lg_w4)
-    lg_divide(0.1167462682691773, lg_w4, lg_w4)
-    lg_multiply(yr, 0.20634102285669131, lg_w5)
-    lg_multiply(x, 0.7936589771433087, lg_w6)
+    lg_divide(0.023587668193255706, lg_w4, lg_w4)
+    lg_multiply(yr, 0.7936589771433087, lg_w5)
+    lg_multiply(x, 0.20634102285669126, lg_w6)
     lg_add(lg_w5, lg_w6, lg_w5)
     lg_multiply(lg_w5, lg_w5, lg_w5)
     lg_add(lg_w5, 1.0, lg_w6)
     lg_divide(0.10158371336153287, lg_w6, lg_w6)
     lg_add(lg_w4, lg_w6, lg_w7)
-    lg_multiply(yr, 0.7936589771433087, lg_w8)
-    lg_multiply(x, 0.20634102285669126, lg_w9)
+    lg_multiply(yr, 0.0479413718147625, lg_w8)
+    lg_multiply(x, 0.9520586281852375, lg_w9)
     lg_add(lg_w8, lg_w9, lg_w8)
     lg_multiply(lg_w8, lg_w8, lg_w8)
     lg_add(lg_w8, 1.0, lg_w9)
-    lg_divide(0.10158371336153287, lg_w9, lg_w9)
+    lg_divide(0.05346966299765953, lg_w9, lg_w9)
     lg_add(lg_w7, lg_w9, lg_w7)
-    lg_multiply(yr, 0.4373832957442656, lg_w10)
-    lg_multiply(x, 0.5626167042557344, lg_w11)
+    lg_multiply(yr, 0.3160842505009099, lg_w10)
+    lg_multiply(x, 0.6839157494990901, lg_w11)
     lg_add(lg_w10, lg_w11, lg_w10)
     lg_multiply(lg_w10, lg_w10, lg_w10)
     lg_add(lg_w10, 1.0, lg_w11)
-    lg_divide(0.12457352290670134, lg_w11, lg_w11)
+    lg_divide(0.1167462682691773, lg_w11, lg_w11)
     lg_add(lg_w7, lg_w11, lg_w7)
-    lg_multiply(x, 0.43738329574426554, lg_w12)
-    lg_multiply(yr, 0.5626167042557345, lg_w13)
+    lg_multiply(yr, 0.8849513370971523, lg_w12)
+    lg_multiply(x, 0.11504866290284765, lg_w13)
     lg_add(lg_w12, lg_w13, lg_w12)
     lg_multiply(lg_w12, lg_w12, lg_w12)
     lg_add(lg_w12, 1.0, lg_w13)
-    lg_divide(0.12457352290670134, lg_w13, lg_w13)
+    lg_divide(0.08003916427167321, lg_w13, lg_w13)
     lg_add(lg_w7, lg_w13, lg_w7)
-    lg_multiply(yr, 0.1150486629028477, lg_w14)
-    lg_multiply(x, 0.8849513370971523, lg_w15)
+    lg_multiply(x, 0.43738329574426554, lg_w14)
+    lg_multiply(yr, 0.5626167042557345, lg_w15)
     lg_add(lg_w14, lg_w15, lg_w14)
     lg_multiply(lg_w14, lg_w14, lg_w14)
     lg_add(lg_w14, 1.0, lg_w15)
-    lg_divide(0.08003916427167321, lg_w15, lg_w15)
+    lg_divide(0.12457352290670134, lg_w15, lg_w15)
     lg_add(lg_w7, lg_w15, lg_w7)
-    lg_multiply(yr, 0.009219682876640406, lg_w16)
-    lg_multiply(x, 0.9907803171233596, lg_w17)
+    lg_multiply(x, 0.0479413718147626, lg_w16)
+    lg_multiply(yr, 0.9520586281852375, lg_w17)
     lg_add(lg_w16, lg_w17, lg_w16)
     lg_multiply(lg_w16, lg_w16, lg_w16)
     lg_add(lg_w16, 1.0, lg_w17)
-    lg_divide(0.023587668193255706, lg_w17, lg_w17)
+    lg_divide(0.05346966299765953, lg_w17, lg_w17)
     lg_add(lg_w7, lg_w17, lg_w7)
-    lg_multiply(yr, 0.9907803171233596, lg_w18)
-    lg_multiply(x, 0.009219682876640378, lg_w19)
+    lg_multiply(x, 0.8849513370971523, lg_w18)
+    lg_multiply(yr, 0.1150486629028477, lg_w19)
     lg_add(lg_w18, lg_w19, lg_w18)
     lg_multiply(lg_w18, lg_w18, lg_w18)
     lg_add(lg_w18, 1.0, lg_w19)
-    lg_divide(0.023587668193255706, lg_w19, lg_w19)
+    lg_divide(0.08003916427167321, lg_w19, lg_w19)
     lg_add(lg_w7, lg_w19, lg_w7)
-    lg_multiply(yr, 0.8849513370971523, lg_w20)
-    lg_multiply(x, 0.11504866290284765, lg_w21)
+    lg_multiply(yr, 0.4373832957442656, lg_w20)
+    lg_multiply(x, 0.5626167042557344, lg_w21)
     lg_add(lg_w20, lg_w21, lg_w20)
     lg_multiply(lg_w20, lg_w20, lg_w20)
     lg_add(lg_w20, 1.0, lg_w21)
-    lg_divide(0.08003916427167321, lg_w21, lg_w21)
+    lg_divide(0.12457352290670134, lg_w21, lg_w21)
     lg_add(lg_w7, lg_w21, lg_w7)
-    lg_multiply(x, 0.0479413718147626, lg_w22)
-    lg_multiply(yr, 0.9520586281852375, lg_w23)
+    lg_multiply(yr, 0.9907803171233596, lg_w22)
+    lg_multiply(x, 0.009219682876640378, lg_w23)
     lg_add(lg_w22, lg_w23, lg_w22)
     lg_multiply(lg_w22, lg_w22, lg_w22)
     lg_add(lg_w22, 1.0, lg_w23)
-    lg_divide(0.05346966299765953, lg_w23, lg_w23)
+    lg_divide(0.023587668193255706, lg_w23, lg_w23)
     lg_add(lg_w7, lg_w23, lg_w7)
-    lg_multiply(yr, 0.047941371814762504, lg_w24)
-    lg_multiply(x, 0.9520586281852375, lg_w25)
+    lg_multiply(yr, 0.20634102285669131, lg_w24)
+    lg_multiply(x, 0.7936589771433087, lg_w25)
     lg_add(lg_w24, lg_w25, lg_w24)
     lg_multiply(lg_w24, lg_w24, lg_w24)
     lg_add(lg_w24, 1.0, lg_w25)
-    lg_divide(0.05346966299765953, lg_w25, lg_w25)
+    lg_divide(0.10158371336153287, lg_w25, lg_w25)
     lg_add(lg_w7, lg_w25, lg_w7)
-    lg_multiply(yr, 0.3160842505009099, lg_w26)
-    lg_multiply(x, 0.6839157494990901, lg_w27)
+    lg_multiply(x, 0.31608425050090994, lg_w26)
+    lg_multiply(yr, 0.6839157494990901, lg_w27)
     lg_add(lg_w26, lg_w27, lg_w26)
     lg_multiply(lg_w26, lg_w26, lg_w26)
     lg_add(lg_w26, 1.0, lg_w27)
@@ -574,9 +574,9 @@ def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
     cse3_ = math.log(cse0_)/2.0 - math.log(cse0_ + cse2_ + 2.0*cse1_*yr)/2.0 + yr*math.atan(x) - yr*math.atan(yr)
     V0_ = theta2*(cse3_ + cse2_/2.0) - cse3_*theta1
     cse4_ = 1.0/(2.0*gamma)
-    lyapunov_b0_ = theta3 - theta3_hat
+    lyapunov_b0_ = theta2 - theta2_hat
     lyapunov_b1_ = theta1 - theta1_hat
-    lyapunov_b2_ = theta2 - theta2_hat
+    lyapunov_b2_ = theta3 - theta3_hat
     return V0_ + cse4_*lyapunov_b0_*lyapunov_b0_ + cse4_*lyapunov_b1_*lyapunov_b1_ + cse4_*lyapunov_b2_*lyapunov_b2_
 
 
@@ -610,7 +610,7 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_arctan=np.arctan
     lg_multiply(theta2, lg_w3, lg_w3)
     lg_multiply(lg_w1, theta1, lg_w1)
     lg_subtract(lg_w3, lg_w1, lg_w3)
-    lg_subtract(theta3, theta3_hat, lg_w1)
+    lg_subtract(theta2, theta2_hat, lg_w1)
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, cse4_, lg_w1)
     lg_add(lg_w3, lg_w1, lg_w3)
@@ -618,7 +618,7 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_arctan=np.arctan
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, cse4_, lg_w1)
     lg_add(lg_w3, lg_w1, lg_w3)
-    lg_subtract(theta2, theta2_hat, lg_w1)
+    lg_subtract(theta3, theta3_hat, lg_w1)
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, cse4_, lg_w1)
     lg_add(lg_w3, lg_w1, lg_o0)

@@ -86,8 +86,8 @@ double mrac_second_order_lyapunov(const double *lg_x, const double *lg_xi, const
     const double e2_ = x2 - x2_m;
     const double cse0_ = 1.0/gamma;
     const double cse1_ = 1.0/g;
-    const double lyapunov_b0_ = -k1_hat + cse1_*(-6.0 + a1);
-    const double lyapunov_b1_ = -k2_hat + cse1_*(-5.0 + a2);
+    const double lyapunov_b0_ = -k2_hat + cse1_*(-5.0 + a2);
+    const double lyapunov_b1_ = -k1_hat + cse1_*(-6.0 + a1);
     const double lyapunov_b2_ = -kr_hat + 6.0*cse1_;
     return 2.3333333333333*e2_*e2_ + 22.333333333333*e1_*e1_ + g*(cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) + 3.3333333333334*e1_*e2_;
 }

@@ -255,8 +255,8 @@ def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
     e2_ = x2 - x2_m
     cse0_ = 1.0/gamma
     cse1_ = 1.0/g
-    lyapunov_b0_ = -k1_hat + cse1_*(-6.0 + a1)
-    lyapunov_b1_ = -k2_hat + cse1_*(-5.0 + a2)
+    lyapunov_b0_ = -k2_hat + cse1_*(-5.0 + a2)
+    lyapunov_b1_ = -k1_hat + cse1_*(-6.0 + a1)
     lyapunov_b2_ = -kr_hat + 6.0*cse1_
     return 2.3333333333333*e2_*e2_ + 22.333333333333*e1_*e1_ + g*(cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) + 3.3333333333334*e1_*e2_
 
@@ -275,14 +275,14 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide
     lg_multiply(lg_w3, 22.333333333333, lg_w3)
     lg_add(lg_w1, lg_w3, lg_w1)
     lg_divide(1.0, g, lg_w3)
-    lg_add(a1, -6.0, lg_w4)
+    lg_add(a2, -5.0, lg_w4)
     lg_multiply(lg_w3, lg_w4, lg_w4)
-    lg_subtract(lg_w4, k1_hat, lg_w4)
+    lg_subtract(lg_w4, k2_hat, lg_w4)
     lg_multiply(lg_w4, lg_w4, lg_w4)
     lg_multiply(lg_w4, cse0_, lg_w4)
-    lg_add(a2, -5.0, lg_w5)
+    lg_add(a1, -6.0, lg_w5)
     lg_multiply(lg_w3, lg_w5, lg_w5)
-    lg_subtract(lg_w5, k2_hat, lg_w5)
+    lg_subtract(lg_w5, k1_hat, lg_w5)
     lg_multiply(lg_w5, lg_w5, lg_w5)
     lg_multiply(lg_w5, cse0_, lg_w5)
     lg_add(lg_w4, lg_w5, lg_w4)

@@ -108,14 +108,14 @@ double mrac_two_inputs_lyapunov(const double *lg_x, const double *lg_xi, const d
     const double e1_ = x1 - x1_m;
     const double e2_ = x2 - x2_m;
     const double cse0_ = 1.0/gamma;
-    const double cse1_ = 1.0/l1;
-    const double cse2_ = 1.0/l2;
-    const double lyapunov_b0_ = -k1_1_hat + cse1_*(-2.0 - a1);
-    const double lyapunov_b1_ = -k1_2_hat - cse1_/2.0;
-    const double lyapunov_b2_ = -kr1_1_hat + 2.0*cse1_;
-    const double lyapunov_b3_ = -cse2_ - k2_1_hat;
-    const double lyapunov_b4_ = -k2_2_hat + cse2_*(-3.0 + a2);
-    const double lyapunov_b5_ = -kr2_2_hat + 3.0*cse2_;
+    const double cse1_ = 1.0/l2;
+    const double cse2_ = 1.0/l1;
+    const double lyapunov_b0_ = -k1_1_hat + cse2_*(-2.0 - a1);
+    const double lyapunov_b1_ = -k1_2_hat - cse2_/2.0;
+    const double lyapunov_b2_ = -kr1_1_hat + 2.0*cse2_;
+    const double lyapunov_b3_ = -cse1_ - k2_1_hat;
+    const double lyapunov_b4_ = -k2_2_hat + cse1_*(-3.0 + a2);
+    const double lyapunov_b5_ = -kr2_2_hat + 3.0*cse1_;
     return 2.5*e1_*e1_ + 1.6666666666667*e2_*e2_ + l1*(cse0_*kr1_2_hat*kr1_2_hat + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) - l2*(cse0_*kr2_1_hat*kr2_1_hat + cse0_*lyapunov_b3_*lyapunov_b3_ + cse0_*lyapunov_b4_*lyapunov_b4_ + cse0_*lyapunov_b5_*lyapunov_b5_);
 }
 

@@ -272,14 +272,14 @@ def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
     e1_ = x1 - x1_m
     e2_ = x2 - x2_m
     cse0_ = 1.0/gamma
-    cse1_ = 1.0/l1
-    cse2_ = 1.0/l2
-    lyapunov_b0_ = -k1_1_hat + cse1_*(-2.0 - a1)
-    lyapunov_b1_ = -k1_2_hat - cse1_/2.0
-    lyapunov_b2_ = -kr1_1_hat + 2.0*cse1_
-    lyapunov_b3_ = -cse2_ - k2_1_hat
-    lyapunov_b4_ = -k2_2_hat + cse2_*(-3.0 + a2)
-    lyapunov_b5_ = -kr2_2_hat + 3.0*cse2_
+    cse1_ = 1.0/l2
+    cse2_ = 1.0/l1
+    lyapunov_b0_ = -k1_1_hat + cse2_*(-2.0 - a1)
+    lyapunov_b1_ = -k1_2_hat - cse2_/2.0
+    lyapunov_b2_ = -kr1_1_hat + 2.0*cse2_
+    lyapunov_b3_ = -cse1_ - k2_1_hat
+    lyapunov_b4_ = -k2_2_hat + cse1_*(-3.0 + a2)
+    lyapunov_b5_ = -kr2_2_hat + 3.0*cse1_
     return 2.5*e1_*e1_ + 1.6666666666667*e2_*e2_ + l1*(cse0_*kr1_2_hat*kr1_2_hat + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) - l2*(cse0_*kr2_1_hat*kr2_1_hat + cse0_*lyapunov_b3_*lyapunov_b3_ + cse0_*lyapunov_b4_*lyapunov_b4_ + cse0_*lyapunov_b5_*lyapunov_b5_)
 
 

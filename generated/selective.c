@@ -28,9 +28,9 @@ static const double selective_default_gains[1] = SELECTIVE_DEFAULT_GAINS;
 /* The control law for one row, inputs by value: selective_control and the batch's loop use it. */
 LG_ROW void selective_control_row(double x, double c1, double *lg_o0)
 {
-    const double cse0_ = x*x*x;
-    const double f1_ = -cse0_ + 2.0*cos(x);
-    const double alpha1_ = -cse0_ - f1_ - x*c1;
+    const double cse0_ = -x*x*x;
+    const double f1_ = cse0_ + 2.0*cos(x);
+    const double alpha1_ = cse0_ - f1_ - x*c1;
     *lg_o0 = alpha1_;
 }
 

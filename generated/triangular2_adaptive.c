@@ -49,8 +49,8 @@ LG_ROW void triangular2_adaptive_control_row(double x1, double x2, double x3, do
     const double z4_ = x4 - alpha3_;
     const double dalpha3_dx3_ = -b_hat3 - c3;
     const double w4_b_ = -dalpha3_dx3_*x3;
-    const double dalpha3_db_hat3_ = -x3;
-    const double alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma;
+    const double cse1_ = -x3;
+    const double alpha4_ = cse1_ - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*cse1_*gamma;
     const double u2_ = alpha4_/beta4_;
     *lg_o0 = u1_;
     *lg_o1 = u2_;
@@ -141,8 +141,8 @@ double triangular2_adaptive_lyapunov(const double *lg_x, const double *lg_xi, co
     const double cse0_ = 1.0/(2.0*gamma);
     const double lyapunov_b0_ = a - a_hat1;
     const double lyapunov_b1_ = a - a_hat2;
-    const double lyapunov_b2_ = b - b_hat3;
-    const double lyapunov_b3_ = b - b_hat4;
+    const double lyapunov_b2_ = b - b_hat4;
+    const double lyapunov_b3_ = b - b_hat3;
     return x3*x3/2.0 + z1_*z1_/2.0 + z2_*z2_/2.0 + z4_*z4_/2.0 + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_ + cse0_*lyapunov_b3_*lyapunov_b3_;
 }
 

@@ -160,8 +160,8 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     z4_ = x4 - alpha3_
     dalpha3_dx3_ = -b_hat3 - c3
     w4_b_ = -dalpha3_dx3_*x3
-    dalpha3_db_hat3_ = -x3
-    alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma
+    cse1_ = -x3
+    alpha4_ = cse1_ - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*cse1_*gamma
     u2_ = alpha4_/beta4_
     return [u1_, u2_]
 
@@ -199,32 +199,32 @@ def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide,
     lg_multiply(lg_w2, c2, lg_w2)
     lg_subtract(lg_w1, lg_w2, lg_w1)
     lg_add(lg_w1, yr_d2, lg_o0)
-    lg_subtract(lg_s1, b_hat3, lg_w1)
-    lg_multiply(x2, 0.5, lg_w2)
-    lg_add(lg_w2, x4, lg_w4)
-    lg_multiply(lg_w1, lg_w4, lg_w4)
-    lg_multiply(x3, x3, lg_w0)
-    lg_negative(x3, lg_w3)
-    lg_multiply(lg_w0, lg_w3, lg_w3)
-    lg_multiply(lg_w3, gamma, lg_w3)
-    lg_add(lg_w4, lg_w3, lg_w4)
-    lg_subtract(lg_w4, x3, lg_w4)
-    lg_multiply(lg_o0, 1.5, lg_w3)
-    lg_subtract(lg_w4, lg_w3, lg_w4)
-    lg_multiply(lg_w1, x3, lg_w1)
-    lg_negative(lg_w1, lg_w1)
-    lg_multiply(b_hat4, lg_w1, lg_w1)
-    lg_subtract(lg_w4, lg_w1, lg_w4)
-    lg_multiply(b_hat3, x3, lg_w1)
-    lg_add(lg_w2, lg_w1, lg_w2)
-    lg_multiply(x3, c3, lg_w1)
-    lg_add(lg_w2, lg_w1, lg_w2)
+    lg_negative(x3, lg_w1)
+    lg_subtract(lg_s1, b_hat3, lg_w2)
+    lg_multiply(x2, 0.5, lg_w4)
+    lg_add(lg_w4, x4, lg_w0)
+    lg_multiply(lg_w2, lg_w0, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w0)
+    lg_multiply(x3, x3, lg_w3)
+    lg_multiply(lg_w3, lg_w1, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_o0, 1.5, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_w2, x3, lg_w2)
     lg_negative(lg_w2, lg_w2)
-    lg_subtract(x4, lg_w2, lg_w2)
-    lg_multiply(lg_w2, c4, lg_w2)
-    lg_subtract(lg_w4, lg_w2, lg_w4)
-    lg_add(lg_w0, 1.0, lg_w0)
-    lg_divide(lg_w4, lg_w0, lg_o1)
+    lg_multiply(b_hat4, lg_w2, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_w0)
+    lg_multiply(b_hat3, x3, lg_w2)
+    lg_add(lg_w4, lg_w2, lg_w4)
+    lg_multiply(x3, c3, lg_w2)
+    lg_add(lg_w4, lg_w2, lg_w4)
+    lg_negative(lg_w4, lg_w4)
+    lg_subtract(x4, lg_w4, lg_w4)
+    lg_multiply(lg_w4, c4, lg_w4)
+    lg_subtract(lg_w0, lg_w4, lg_w0)
+    lg_add(lg_w3, 1.0, lg_w3)
+    lg_divide(lg_w0, lg_w3, lg_o1)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -364,8 +364,8 @@ def _lyapunov_point(lg_x, lg_xi, lg_r, lg_theta, lg_g):
     cse0_ = 1.0/(2.0*gamma)
     lyapunov_b0_ = a - a_hat1
     lyapunov_b1_ = a - a_hat2
-    lyapunov_b2_ = b - b_hat3
-    lyapunov_b3_ = b - b_hat4
+    lyapunov_b2_ = b - b_hat4
+    lyapunov_b3_ = b - b_hat3
     return x3*x3/2.0 + z1_*z1_/2.0 + z2_*z2_/2.0 + z4_*z4_/2.0 + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_ + cse0_*lyapunov_b3_*lyapunov_b3_
 
 
@@ -409,11 +409,11 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_multiply(lg_w2, cse0_, lg_w2)
     lg_add(lg_w0, lg_w2, lg_w0)
-    lg_subtract(b, b_hat3, lg_w2)
+    lg_subtract(b, b_hat4, lg_w2)
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_multiply(lg_w2, cse0_, lg_w2)
     lg_add(lg_w0, lg_w2, lg_w0)
-    lg_subtract(b, b_hat4, lg_w2)
+    lg_subtract(b, b_hat3, lg_w2)
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_multiply(lg_w2, cse0_, lg_w2)
     lg_add(lg_w0, lg_w2, lg_o0)

@@ -27,7 +27,7 @@ xi (..., 2), r (..., 6), theta (..., 2).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 3);
 reference(t) gives r from the plant file's reference, t of shape (...).
 
-Total ops: 296 (control 128, xi_dot 118, lyapunov 50)
+Total ops: 281 (control 119, xi_dot 112, lyapunov 50)
 """
 import math
 
@@ -134,12 +134,11 @@ def _control_scalars(lg_g):
     c5 = lg_g[4]
     c6 = lg_g[5]
     gamma = lg_g[6]
-    lg_s0 = -c1
-    lg_s1 = -c3
-    dz2_dyr1_ = -c1
-    lg_s2 = -c5
+    cse1_ = -c1
+    lg_s0 = -c3
+    lg_s1 = -c5
     dalpha5_dx5_ = -c5
-    return (c1, c2, c3, c4, c6, dalpha5_dx5_, dz2_dyr1_, gamma, lg_s0, lg_s1, lg_s2)
+    return (c1, c2, c3, c4, c6, cse1_, dalpha5_dx5_, gamma, lg_s0, lg_s1)
 
 
 def _control_point(lg_x, lg_xi, lg_r, lg_g):
@@ -158,173 +157,167 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     alpha1_ = -a_hat*phi1_a_ - z1_*c1
     z2_ = x2 - alpha1_ - yr1_d1
     dphi1_a_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - a_hat*dphi1_a_dx1_
+    cse1_ = -c1
+    dalpha1_dx1_ = cse1_ - a_hat*dphi1_a_dx1_
     w2_a_ = -dalpha1_dx1_*phi1_a_
     tau2_a_ = tau1_a_ + w2_a_*z2_
     dalpha1_da_hat_ = -phi1_a_
-    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr1_d1*c1 - a_hat*w2_a_ - b_hat*phi2_b_ - z2_*c2 + dalpha1_da_hat_*tau2_a_*gamma
+    cse2_ = dalpha1_da_hat_*gamma
+    alpha2_ = -z1_ + cse2_*tau2_a_ + dalpha1_dx1_*x2 + yr1_d1*c1 - a_hat*w2_a_ - b_hat*phi2_b_ - z2_*c2
     u1_ = alpha2_ + yr1_d2
     z3_ = x3 - yr2
     tau3_a_ = tau2_a_ + phi3_a_*z3_
-    alpha3_ = -a_hat*phi3_a_ - z3_*c3 + dalpha1_da_hat_*phi3_a_*z2_*gamma
+    cse3_ = cse2_*z2_
+    alpha3_ = cse3_*phi3_a_ - a_hat*phi3_a_ - z3_*c3
     z4_ = x4 - alpha3_ - yr2_d1
     f40_ = u1_*x1
     phi4_b_ = x4*x4
     dalpha1_dx1_da_hat_ = -dphi1_a_dx1_
     dz2_dx1_ = -dalpha1_dx1_
-    cse1_ = dalpha1_da_hat_*gamma
-    cse2_ = cse1_*phi3_a_
-    dalpha3_dx1_ = cse2_*dz2_dx1_ + dalpha1_dx1_da_hat_*phi3_a_*z2_*gamma
-    dalpha3_dx3_ = -c3 + cse0_*(-a_hat + dalpha1_da_hat_*z2_*gamma)
+    cse4_ = cse2_*phi3_a_
+    dalpha3_dx1_ = cse4_*dz2_dx1_ + dalpha1_dx1_da_hat_*phi3_a_*z2_*gamma
+    dalpha3_dx3_ = -c3 + cse0_*(cse3_ - a_hat)
     w4_a_ = -dalpha3_dx1_*phi1_a_ - dalpha3_dx3_*phi3_a_
-    w4_b_ = phi4_b_ - cse2_*phi2_b_
-    dz2_dyr1_ = -c1
-    dalpha3_dyr1_ = cse2_*dz2_dyr1_
-    dalpha3_dyr1_d1_ = -cse2_
+    w4_b_ = phi4_b_ - cse4_*phi2_b_
+    dalpha3_dyr1_ = cse1_*cse4_
+    dalpha3_dyr1_d1_ = -cse4_
     tau4_a_ = tau3_a_ + w4_a_*z4_
     dz2_da_hat_ = -dalpha1_da_hat_
-    dalpha3_da_hat_ = -phi3_a_ + cse2_*dz2_da_hat_
-    alpha4_ = -f40_ - z3_ + cse2_*u1_ + dalpha3_dx1_*x2 + dalpha3_dx3_*x4 + dalpha3_dyr1_*yr1_d1 + dalpha3_dyr1_d1_*yr1_d2 + yr2_d1*c3 - a_hat*w4_a_ - b_hat*w4_b_ - z4_*c4 + cse1_*w4_a_*z2_ + dalpha3_da_hat_*tau4_a_*gamma
+    dalpha3_da_hat_ = -phi3_a_ + cse4_*dz2_da_hat_
+    cse5_ = dalpha3_da_hat_*gamma
+    alpha4_ = -f40_ - z3_ + cse3_*w4_a_ + cse4_*u1_ + cse5_*tau4_a_ + dalpha3_dx1_*x2 + dalpha3_dx3_*x4 + dalpha3_dyr1_*yr1_d1 + dalpha3_dyr1_d1_*yr1_d2 + yr2_d1*c3 - a_hat*w4_a_ - b_hat*w4_b_ - z4_*c4
     u2_ = (alpha4_ + yr2_d2)/beta4_
     alpha5_ = -x5*c5
     z6_ = x6 - alpha5_
     f60_ = u1_*u2_
     phi6_a_ = x1*x5
     dalpha5_dx5_ = -c5
-    alpha6_ = -f60_ - x5 + dalpha5_dx5_*x6 - a_hat*phi6_a_ - b_hat*u2_ - z6_*c6 + dalpha1_da_hat_*phi6_a_*z2_*gamma + dalpha3_da_hat_*phi6_a_*z4_*gamma
+    alpha6_ = -f60_ - x5 + cse3_*phi6_a_ + dalpha5_dx5_*x6 - a_hat*phi6_a_ - b_hat*u2_ - z6_*c6 + cse5_*phi6_a_*z4_
     return [u1_, u2_, alpha6_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 124 operations on 13 work rows."""
+    """One chunk: 116 operations on 13 work rows."""
     x1, x2, x3, x4, x5, x6, a_hat, b_hat, yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12 = lg_w
     lg_o0, lg_o1, lg_o2 = lg_o
-    c1, c2, c3, c4, c6, dalpha5_dx5_, dz2_dyr1_, gamma, lg_s0, lg_s1, lg_s2 = lg_s
-    lg_multiply(x1, 2.0, lg_w0)
-    lg_multiply(a_hat, lg_w0, lg_w1)
-    lg_subtract(lg_s0, lg_w1, lg_w1)
-    lg_multiply(lg_w1, x2, lg_w2)
-    lg_multiply(yr1_d1, c1, lg_w3)
-    lg_add(lg_w2, lg_w3, lg_w2)
-    lg_multiply(x1, x1, lg_w3)
-    lg_negative(lg_w3, lg_w4)
-    lg_subtract(x1, yr1, lg_w5)
-    lg_multiply(lg_w3, lg_w5, lg_w6)
-    lg_multiply(lg_w1, lg_w3, lg_w7)
+    c1, c2, c3, c4, c6, cse1_, dalpha5_dx5_, gamma, lg_s0, lg_s1 = lg_s
+    lg_multiply(x1, x1, lg_w0)
+    lg_negative(lg_w0, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w2)
+    lg_subtract(x1, yr1, lg_w3)
+    lg_multiply(lg_w0, lg_w3, lg_w4)
+    lg_multiply(x1, 2.0, lg_w5)
+    lg_multiply(a_hat, lg_w5, lg_w6)
+    lg_subtract(cse1_, lg_w6, lg_w6)
+    lg_multiply(lg_w6, lg_w0, lg_w7)
     lg_negative(lg_w7, lg_w7)
-    lg_multiply(a_hat, lg_w3, lg_w8)
-    lg_multiply(lg_w5, c1, lg_w9)
+    lg_multiply(a_hat, lg_w0, lg_w8)
+    lg_multiply(lg_w3, c1, lg_w9)
     lg_add(lg_w8, lg_w9, lg_w8)
     lg_negative(lg_w8, lg_w8)
     lg_subtract(x2, lg_w8, lg_w8)
     lg_subtract(lg_w8, yr1_d1, lg_w8)
     lg_multiply(lg_w7, lg_w8, lg_w9)
-    lg_add(lg_w6, lg_w9, lg_w6)
-    lg_multiply(lg_w4, lg_w6, lg_w9)
-    lg_multiply(lg_w9, gamma, lg_w9)
-    lg_add(lg_w2, lg_w9, lg_w2)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
+    lg_add(lg_w4, lg_w9, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_w9)
+    lg_multiply(lg_w6, x2, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(yr1_d1, c1, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_subtract(lg_w9, lg_w3, lg_w9)
     lg_multiply(a_hat, lg_w7, lg_w7)
-    lg_subtract(lg_w2, lg_w7, lg_w2)
+    lg_subtract(lg_w9, lg_w7, lg_w9)
     lg_multiply(x1, x2, lg_w7)
-    lg_multiply(b_hat, lg_w7, lg_w5)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
-    lg_multiply(lg_w8, c2, lg_w5)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
-    lg_add(lg_w2, yr1_d2, lg_o0)
-    lg_multiply(lg_w4, gamma, lg_w2)
-    lg_sin(x3, lg_w5)
-    lg_multiply(lg_w2, lg_w5, lg_w9)
-    lg_multiply(lg_w9, lg_o0, lg_w10)
-    lg_negative(lg_w1, lg_w1)
-    lg_multiply(lg_w9, lg_w1, lg_w1)
-    lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w0, lg_w5, lg_w0)
-    lg_multiply(lg_w0, lg_w8, lg_w0)
-    lg_multiply(lg_w0, gamma, lg_w0)
-    lg_add(lg_w1, lg_w0, lg_w1)
-    lg_multiply(lg_w1, x2, lg_w0)
-    lg_add(lg_w10, lg_w0, lg_w10)
-    lg_cos(x3, lg_w0)
-    lg_multiply(lg_w4, lg_w8, lg_w11)
-    lg_multiply(lg_w11, gamma, lg_w11)
-    lg_subtract(lg_w11, a_hat, lg_w11)
-    lg_multiply(lg_w0, lg_w11, lg_w11)
-    lg_add(lg_w11, lg_s1, lg_w11)
-    lg_multiply(lg_w11, x4, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_multiply(lg_w9, dz2_dyr1_, lg_w12)
-    lg_multiply(lg_w12, yr1_d1, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_negative(lg_w9, lg_w12)
-    lg_multiply(lg_w12, yr1_d2, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_multiply(yr2_d1, c3, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_multiply(lg_w1, lg_w3, lg_w1)
-    lg_multiply(lg_w11, lg_w5, lg_w11)
-    lg_add(lg_w1, lg_w11, lg_w1)
-    lg_negative(lg_w1, lg_w1)
-    lg_multiply(lg_w2, lg_w1, lg_w2)
-    lg_multiply(lg_w2, lg_w8, lg_w2)
-    lg_add(lg_w10, lg_w2, lg_w10)
-    lg_negative(lg_w4, lg_w2)
-    lg_multiply(lg_w9, lg_w2, lg_w2)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
-    lg_subtract(x3, yr2, lg_w11)
-    lg_multiply(lg_w5, lg_w11, lg_w3)
-    lg_add(lg_w6, lg_w3, lg_w6)
-    lg_multiply(lg_w4, lg_w5, lg_w3)
-    lg_multiply(lg_w3, lg_w8, lg_w3)
-    lg_multiply(lg_w3, gamma, lg_w3)
-    lg_multiply(a_hat, lg_w5, lg_w5)
-    lg_subtract(lg_w3, lg_w5, lg_w3)
-    lg_multiply(lg_w11, c3, lg_w5)
-    lg_subtract(lg_w3, lg_w5, lg_w3)
-    lg_subtract(x4, lg_w3, lg_w3)
-    lg_subtract(lg_w3, yr2_d1, lg_w3)
-    lg_multiply(lg_w1, lg_w3, lg_w5)
-    lg_add(lg_w6, lg_w5, lg_w6)
-    lg_multiply(lg_w2, lg_w6, lg_w6)
-    lg_multiply(lg_w6, gamma, lg_w6)
-    lg_add(lg_w10, lg_w6, lg_w10)
-    lg_multiply(lg_o0, x1, lg_w6)
-    lg_subtract(lg_w10, lg_w6, lg_w10)
-    lg_subtract(lg_w10, lg_w11, lg_w10)
-    lg_multiply(a_hat, lg_w1, lg_w1)
-    lg_subtract(lg_w10, lg_w1, lg_w10)
-    lg_multiply(x4, x4, lg_w1)
-    lg_multiply(lg_w9, lg_w7, lg_w9)
-    lg_subtract(lg_w1, lg_w9, lg_w1)
-    lg_multiply(b_hat, lg_w1, lg_w1)
-    lg_subtract(lg_w10, lg_w1, lg_w10)
-    lg_multiply(lg_w3, c4, lg_w1)
-    lg_subtract(lg_w10, lg_w1, lg_w10)
-    lg_add(lg_w10, yr2_d2, lg_w10)
-    lg_add(lg_w0, 2.0, lg_w0)
-    lg_divide(lg_w10, lg_w0, lg_o1)
-    lg_multiply(x6, dalpha5_dx5_, lg_w0)
-    lg_multiply(x1, x5, lg_w10)
-    lg_multiply(lg_w4, lg_w10, lg_w4)
-    lg_multiply(lg_w4, lg_w8, lg_w4)
-    lg_multiply(lg_w4, gamma, lg_w4)
-    lg_add(lg_w0, lg_w4, lg_w0)
-    lg_multiply(lg_w2, lg_w10, lg_w2)
+    lg_multiply(b_hat, lg_w7, lg_w3)
+    lg_subtract(lg_w9, lg_w3, lg_w9)
+    lg_multiply(lg_w8, c2, lg_w3)
+    lg_subtract(lg_w9, lg_w3, lg_w9)
+    lg_add(lg_w9, yr1_d2, lg_o0)
+    lg_multiply(lg_w2, lg_w8, lg_w9)
+    lg_sin(x3, lg_w3)
     lg_multiply(lg_w2, lg_w3, lg_w2)
-    lg_multiply(lg_w2, gamma, lg_w2)
-    lg_add(lg_w0, lg_w2, lg_w0)
-    lg_multiply(lg_o0, lg_o1, lg_w2)
+    lg_negative(lg_w6, lg_w6)
+    lg_multiply(lg_w2, lg_w6, lg_w6)
+    lg_negative(lg_w5, lg_w5)
+    lg_multiply(lg_w5, lg_w3, lg_w5)
+    lg_multiply(lg_w5, lg_w8, lg_w5)
+    lg_multiply(lg_w5, gamma, lg_w5)
+    lg_add(lg_w6, lg_w5, lg_w6)
+    lg_multiply(lg_w6, lg_w0, lg_w0)
+    lg_cos(x3, lg_w5)
+    lg_subtract(lg_w9, a_hat, lg_w8)
+    lg_multiply(lg_w5, lg_w8, lg_w8)
+    lg_add(lg_w8, lg_s0, lg_w8)
+    lg_multiply(lg_w8, lg_w3, lg_w10)
+    lg_add(lg_w0, lg_w10, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(lg_w9, lg_w0, lg_w10)
+    lg_multiply(lg_w2, lg_o0, lg_w11)
+    lg_add(lg_w10, lg_w11, lg_w10)
+    lg_negative(lg_w1, lg_w1)
+    lg_multiply(lg_w2, lg_w1, lg_w1)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w1)
+    lg_subtract(x3, yr2, lg_w11)
+    lg_multiply(lg_w3, lg_w11, lg_w12)
+    lg_add(lg_w4, lg_w12, lg_w4)
+    lg_multiply(lg_w9, lg_w3, lg_w12)
+    lg_multiply(a_hat, lg_w3, lg_w3)
+    lg_subtract(lg_w12, lg_w3, lg_w12)
+    lg_multiply(lg_w11, c3, lg_w3)
+    lg_subtract(lg_w12, lg_w3, lg_w12)
+    lg_subtract(x4, lg_w12, lg_w12)
+    lg_subtract(lg_w12, yr2_d1, lg_w12)
+    lg_multiply(lg_w0, lg_w12, lg_w3)
+    lg_add(lg_w4, lg_w3, lg_w4)
+    lg_multiply(lg_w1, lg_w4, lg_w4)
+    lg_add(lg_w10, lg_w4, lg_w10)
+    lg_multiply(lg_w6, x2, lg_w6)
+    lg_add(lg_w10, lg_w6, lg_w10)
+    lg_multiply(lg_w8, x4, lg_w8)
+    lg_add(lg_w10, lg_w8, lg_w10)
+    lg_multiply(lg_w2, cse1_, lg_w8)
+    lg_multiply(lg_w8, yr1_d1, lg_w8)
+    lg_add(lg_w10, lg_w8, lg_w10)
+    lg_negative(lg_w2, lg_w8)
+    lg_multiply(lg_w8, yr1_d2, lg_w8)
+    lg_add(lg_w10, lg_w8, lg_w10)
+    lg_multiply(yr2_d1, c3, lg_w8)
+    lg_add(lg_w10, lg_w8, lg_w10)
+    lg_multiply(lg_o0, x1, lg_w8)
+    lg_subtract(lg_w10, lg_w8, lg_w10)
+    lg_subtract(lg_w10, lg_w11, lg_w10)
+    lg_multiply(a_hat, lg_w0, lg_w0)
+    lg_subtract(lg_w10, lg_w0, lg_w10)
+    lg_multiply(x4, x4, lg_w0)
+    lg_multiply(lg_w2, lg_w7, lg_w2)
     lg_subtract(lg_w0, lg_w2, lg_w0)
-    lg_subtract(lg_w0, x5, lg_w0)
-    lg_multiply(a_hat, lg_w10, lg_w10)
-    lg_subtract(lg_w0, lg_w10, lg_w0)
-    lg_multiply(b_hat, lg_o1, lg_w10)
-    lg_subtract(lg_w0, lg_w10, lg_w0)
-    lg_multiply(x5, lg_s2, lg_w10)
-    lg_subtract(x6, lg_w10, lg_w10)
-    lg_multiply(lg_w10, c6, lg_w10)
-    lg_subtract(lg_w0, lg_w10, lg_o2)
+    lg_multiply(b_hat, lg_w0, lg_w0)
+    lg_subtract(lg_w10, lg_w0, lg_w10)
+    lg_multiply(lg_w12, c4, lg_w0)
+    lg_subtract(lg_w10, lg_w0, lg_w10)
+    lg_add(lg_w10, yr2_d2, lg_w10)
+    lg_add(lg_w5, 2.0, lg_w5)
+    lg_divide(lg_w10, lg_w5, lg_o1)
+    lg_multiply(x1, x5, lg_w5)
+    lg_multiply(lg_w9, lg_w5, lg_w9)
+    lg_multiply(x6, dalpha5_dx5_, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w1, lg_w12, lg_w1)
+    lg_add(lg_w9, lg_w1, lg_w9)
+    lg_multiply(lg_o0, lg_o1, lg_w1)
+    lg_subtract(lg_w9, lg_w1, lg_w9)
+    lg_subtract(lg_w9, x5, lg_w9)
+    lg_multiply(a_hat, lg_w5, lg_w5)
+    lg_subtract(lg_w9, lg_w5, lg_w9)
+    lg_multiply(b_hat, lg_o1, lg_w5)
+    lg_subtract(lg_w9, lg_w5, lg_w9)
+    lg_multiply(x5, lg_s1, lg_w5)
+    lg_subtract(x6, lg_w5, lg_w5)
+    lg_multiply(lg_w5, c6, lg_w5)
+    lg_subtract(lg_w9, lg_w5, lg_o2)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -340,7 +333,7 @@ def xi_dot(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
-                                 21, 2, _xi_dot_point, lg_g)
+                                 22, 2, _xi_dot_point, lg_g)
     return lg_out.reshape(lg_shape + (2,))
 
 
@@ -355,11 +348,10 @@ def _xi_dot_scalars(lg_g):
     c4 = lg_g[3]
     c5 = lg_g[4]
     gamma = lg_g[6]
-    lg_s0 = -c1
-    lg_s1 = -c3
-    dz2_dyr1_ = -c1
-    lg_s2 = -c5
-    return (c1, c2, c3, c4, dz2_dyr1_, gamma, lg_s0, lg_s1, lg_s2)
+    cse1_ = -c1
+    lg_s0 = -c3
+    lg_s1 = -c5
+    return (c1, c2, c3, c4, cse1_, gamma, lg_s0, lg_s1)
 
 
 def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
@@ -378,35 +370,36 @@ def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
     alpha1_ = -a_hat*phi1_a_ - z1_*c1
     z2_ = x2 - alpha1_ - yr1_d1
     dphi1_a_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - a_hat*dphi1_a_dx1_
+    cse1_ = -c1
+    dalpha1_dx1_ = cse1_ - a_hat*dphi1_a_dx1_
     w2_a_ = -dalpha1_dx1_*phi1_a_
     tau2_a_ = tau1_a_ + w2_a_*z2_
     tau2_b_ = phi2_b_*z2_
     dalpha1_da_hat_ = -phi1_a_
-    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr1_d1*c1 - a_hat*w2_a_ - b_hat*phi2_b_ - z2_*c2 + dalpha1_da_hat_*tau2_a_*gamma
+    cse2_ = dalpha1_da_hat_*gamma
+    alpha2_ = -z1_ + cse2_*tau2_a_ + dalpha1_dx1_*x2 + yr1_d1*c1 - a_hat*w2_a_ - b_hat*phi2_b_ - z2_*c2
     u1_ = alpha2_ + yr1_d2
     z3_ = x3 - yr2
     tau3_a_ = tau2_a_ + phi3_a_*z3_
-    alpha3_ = -a_hat*phi3_a_ - z3_*c3 + dalpha1_da_hat_*phi3_a_*z2_*gamma
+    cse3_ = cse2_*z2_
+    alpha3_ = cse3_*phi3_a_ - a_hat*phi3_a_ - z3_*c3
     z4_ = x4 - alpha3_ - yr2_d1
     f40_ = u1_*x1
     phi4_b_ = x4*x4
     dalpha1_dx1_da_hat_ = -dphi1_a_dx1_
     dz2_dx1_ = -dalpha1_dx1_
-    cse1_ = dalpha1_da_hat_*gamma
-    cse2_ = cse1_*phi3_a_
-    dalpha3_dx1_ = cse2_*dz2_dx1_ + dalpha1_dx1_da_hat_*phi3_a_*z2_*gamma
-    dalpha3_dx3_ = -c3 + cse0_*(-a_hat + dalpha1_da_hat_*z2_*gamma)
+    cse4_ = cse2_*phi3_a_
+    dalpha3_dx1_ = cse4_*dz2_dx1_ + dalpha1_dx1_da_hat_*phi3_a_*z2_*gamma
+    dalpha3_dx3_ = -c3 + cse0_*(cse3_ - a_hat)
     w4_a_ = -dalpha3_dx1_*phi1_a_ - dalpha3_dx3_*phi3_a_
-    w4_b_ = phi4_b_ - cse2_*phi2_b_
-    dz2_dyr1_ = -c1
-    dalpha3_dyr1_ = cse2_*dz2_dyr1_
-    dalpha3_dyr1_d1_ = -cse2_
+    w4_b_ = phi4_b_ - cse4_*phi2_b_
+    dalpha3_dyr1_ = cse1_*cse4_
+    dalpha3_dyr1_d1_ = -cse4_
     tau4_a_ = tau3_a_ + w4_a_*z4_
     tau4_b_ = tau2_b_ + w4_b_*z4_
     dz2_da_hat_ = -dalpha1_da_hat_
-    dalpha3_da_hat_ = -phi3_a_ + cse2_*dz2_da_hat_
-    alpha4_ = -f40_ - z3_ + cse2_*u1_ + dalpha3_dx1_*x2 + dalpha3_dx3_*x4 + dalpha3_dyr1_*yr1_d1 + dalpha3_dyr1_d1_*yr1_d2 + yr2_d1*c3 - a_hat*w4_a_ - b_hat*w4_b_ - z4_*c4 + cse1_*w4_a_*z2_ + dalpha3_da_hat_*tau4_a_*gamma
+    dalpha3_da_hat_ = -phi3_a_ + cse4_*dz2_da_hat_
+    alpha4_ = -f40_ - z3_ + cse3_*w4_a_ + cse4_*u1_ + dalpha3_dx1_*x2 + dalpha3_dx3_*x4 + dalpha3_dyr1_*yr1_d1 + dalpha3_dyr1_d1_*yr1_d2 + yr2_d1*c3 - a_hat*w4_a_ - b_hat*w4_b_ - z4_*c4 + dalpha3_da_hat_*tau4_a_*gamma
     u2_ = (alpha4_ + yr2_d2)/beta4_
     alpha5_ = -x5*c5
     z6_ = x6 - alpha5_
@@ -417,17 +410,17 @@ def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 115 operations on 21 work rows."""
+    """One chunk: 110 operations on 22 work rows."""
     x1, x2, x3, x4, x5, x6, a_hat, b_hat, yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2 = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21 = lg_w
     lg_o0, lg_o1 = lg_o
-    c1, c2, c3, c4, dz2_dyr1_, gamma, lg_s0, lg_s1, lg_s2 = lg_s
+    c1, c2, c3, c4, cse1_, gamma, lg_s0, lg_s1 = lg_s
     lg_multiply(x1, x1, lg_w0)
     lg_subtract(x1, yr1, lg_w1)
     lg_multiply(lg_w0, lg_w1, lg_w2)
     lg_multiply(x1, 2.0, lg_w3)
     lg_multiply(a_hat, lg_w3, lg_w4)
-    lg_subtract(lg_s0, lg_w4, lg_w4)
+    lg_subtract(cse1_, lg_w4, lg_w4)
     lg_multiply(lg_w4, lg_w0, lg_w5)
     lg_negative(lg_w5, lg_w5)
     lg_multiply(a_hat, lg_w0, lg_w6)
@@ -454,89 +447,84 @@ def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_div
     lg_add(lg_w13, lg_w3, lg_w13)
     lg_multiply(lg_w13, lg_w0, lg_w0)
     lg_cos(x3, lg_w3)
-    lg_multiply(lg_w10, lg_w6, lg_w14)
-    lg_multiply(lg_w14, gamma, lg_w14)
-    lg_subtract(lg_w14, a_hat, lg_w14)
-    lg_multiply(lg_w3, lg_w14, lg_w14)
-    lg_add(lg_w14, lg_s1, lg_w14)
-    lg_multiply(lg_w14, lg_w7, lg_w15)
-    lg_add(lg_w0, lg_w15, lg_w0)
+    lg_multiply(lg_w11, lg_w6, lg_w14)
+    lg_subtract(lg_w14, a_hat, lg_w15)
+    lg_multiply(lg_w3, lg_w15, lg_w15)
+    lg_add(lg_w15, lg_s0, lg_w15)
+    lg_multiply(lg_w15, lg_w7, lg_w16)
+    lg_add(lg_w0, lg_w16, lg_w0)
     lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w10, lg_w7, lg_w15)
-    lg_multiply(lg_w15, lg_w6, lg_w15)
-    lg_multiply(lg_w15, gamma, lg_w15)
-    lg_multiply(a_hat, lg_w7, lg_w16)
-    lg_subtract(lg_w15, lg_w16, lg_w15)
-    lg_multiply(lg_w8, c3, lg_w16)
-    lg_subtract(lg_w15, lg_w16, lg_w15)
-    lg_subtract(x4, lg_w15, lg_w15)
-    lg_subtract(lg_w15, yr2_d1, lg_w15)
-    lg_multiply(lg_w0, lg_w15, lg_w16)
-    lg_add(lg_w9, lg_w16, lg_w9)
-    lg_multiply(x1, x5, lg_w16)
-    lg_multiply(x5, lg_s2, lg_w17)
-    lg_subtract(x6, lg_w17, lg_w17)
-    lg_multiply(lg_w16, lg_w17, lg_w16)
-    lg_add(lg_w9, lg_w16, lg_w16)
-    lg_multiply(lg_w16, gamma, lg_o0)
-    lg_multiply(x1, x2, lg_w16)
-    lg_multiply(lg_w16, lg_w6, lg_w18)
-    lg_multiply(x4, x4, lg_w19)
-    lg_multiply(lg_w12, lg_w16, lg_w20)
-    lg_subtract(lg_w19, lg_w20, lg_w19)
-    lg_multiply(lg_w19, lg_w15, lg_w20)
-    lg_add(lg_w18, lg_w20, lg_w18)
+    lg_multiply(lg_w14, lg_w7, lg_w16)
+    lg_multiply(a_hat, lg_w7, lg_w17)
+    lg_subtract(lg_w16, lg_w17, lg_w16)
+    lg_multiply(lg_w8, c3, lg_w17)
+    lg_subtract(lg_w16, lg_w17, lg_w16)
+    lg_subtract(x4, lg_w16, lg_w16)
+    lg_subtract(lg_w16, yr2_d1, lg_w16)
+    lg_multiply(lg_w0, lg_w16, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w9)
+    lg_multiply(x1, x5, lg_w17)
+    lg_multiply(x5, lg_s1, lg_w18)
+    lg_subtract(x6, lg_w18, lg_w18)
+    lg_multiply(lg_w17, lg_w18, lg_w17)
+    lg_add(lg_w9, lg_w17, lg_w17)
+    lg_multiply(lg_w17, gamma, lg_o0)
+    lg_multiply(x1, x2, lg_w17)
+    lg_multiply(lg_w17, lg_w6, lg_w19)
+    lg_multiply(x4, x4, lg_w20)
+    lg_multiply(lg_w12, lg_w17, lg_w21)
+    lg_subtract(lg_w20, lg_w21, lg_w20)
+    lg_multiply(lg_w20, lg_w16, lg_w21)
+    lg_add(lg_w19, lg_w21, lg_w19)
+    lg_multiply(lg_w14, lg_w0, lg_w14)
+    lg_multiply(lg_w11, lg_w2, lg_w11)
     lg_multiply(lg_w4, x2, lg_w4)
-    lg_multiply(yr1_d1, c1, lg_w20)
-    lg_add(lg_w4, lg_w20, lg_w4)
-    lg_multiply(lg_w10, lg_w2, lg_w2)
-    lg_multiply(lg_w2, gamma, lg_w2)
-    lg_add(lg_w4, lg_w2, lg_w4)
-    lg_subtract(lg_w4, lg_w1, lg_w4)
+    lg_add(lg_w11, lg_w4, lg_w11)
+    lg_multiply(yr1_d1, c1, lg_w4)
+    lg_add(lg_w11, lg_w4, lg_w11)
+    lg_subtract(lg_w11, lg_w1, lg_w11)
     lg_multiply(a_hat, lg_w5, lg_w5)
-    lg_subtract(lg_w4, lg_w5, lg_w4)
-    lg_multiply(b_hat, lg_w16, lg_w16)
-    lg_subtract(lg_w4, lg_w16, lg_w4)
-    lg_multiply(lg_w6, c2, lg_w16)
-    lg_subtract(lg_w4, lg_w16, lg_w4)
-    lg_add(lg_w4, yr1_d2, lg_w4)
-    lg_multiply(lg_w12, lg_w4, lg_w16)
+    lg_subtract(lg_w11, lg_w5, lg_w11)
+    lg_multiply(b_hat, lg_w17, lg_w17)
+    lg_subtract(lg_w11, lg_w17, lg_w11)
+    lg_multiply(lg_w6, c2, lg_w6)
+    lg_subtract(lg_w11, lg_w6, lg_w11)
+    lg_add(lg_w11, yr1_d2, lg_w11)
+    lg_multiply(lg_w12, lg_w11, lg_w6)
+    lg_add(lg_w14, lg_w6, lg_w14)
     lg_multiply(lg_w13, x2, lg_w13)
-    lg_add(lg_w16, lg_w13, lg_w16)
-    lg_multiply(lg_w14, x4, lg_w14)
-    lg_add(lg_w16, lg_w14, lg_w16)
-    lg_multiply(lg_w12, dz2_dyr1_, lg_w14)
-    lg_multiply(lg_w14, yr1_d1, lg_w14)
-    lg_add(lg_w16, lg_w14, lg_w16)
-    lg_negative(lg_w12, lg_w14)
-    lg_multiply(lg_w14, yr1_d2, lg_w14)
-    lg_add(lg_w16, lg_w14, lg_w16)
-    lg_multiply(yr2_d1, c3, lg_w14)
-    lg_add(lg_w16, lg_w14, lg_w16)
-    lg_multiply(lg_w11, lg_w0, lg_w11)
-    lg_multiply(lg_w11, lg_w6, lg_w11)
-    lg_add(lg_w16, lg_w11, lg_w16)
+    lg_add(lg_w14, lg_w13, lg_w14)
+    lg_multiply(lg_w15, x4, lg_w15)
+    lg_add(lg_w14, lg_w15, lg_w14)
+    lg_multiply(lg_w12, cse1_, lg_w15)
+    lg_multiply(lg_w15, yr1_d1, lg_w15)
+    lg_add(lg_w14, lg_w15, lg_w14)
+    lg_negative(lg_w12, lg_w15)
+    lg_multiply(lg_w15, yr1_d2, lg_w15)
+    lg_add(lg_w14, lg_w15, lg_w14)
+    lg_multiply(yr2_d1, c3, lg_w15)
+    lg_add(lg_w14, lg_w15, lg_w14)
     lg_negative(lg_w10, lg_w10)
     lg_multiply(lg_w12, lg_w10, lg_w12)
     lg_subtract(lg_w12, lg_w7, lg_w12)
     lg_multiply(lg_w12, lg_w9, lg_w12)
     lg_multiply(lg_w12, gamma, lg_w12)
-    lg_add(lg_w16, lg_w12, lg_w16)
-    lg_multiply(lg_w4, x1, lg_w4)
-    lg_subtract(lg_w16, lg_w4, lg_w16)
-    lg_subtract(lg_w16, lg_w8, lg_w16)
+    lg_add(lg_w14, lg_w12, lg_w14)
+    lg_multiply(lg_w11, x1, lg_w11)
+    lg_subtract(lg_w14, lg_w11, lg_w14)
+    lg_subtract(lg_w14, lg_w8, lg_w14)
     lg_multiply(a_hat, lg_w0, lg_w0)
-    lg_subtract(lg_w16, lg_w0, lg_w16)
-    lg_multiply(b_hat, lg_w19, lg_w19)
-    lg_subtract(lg_w16, lg_w19, lg_w16)
-    lg_multiply(lg_w15, c4, lg_w15)
-    lg_subtract(lg_w16, lg_w15, lg_w16)
-    lg_add(lg_w16, yr2_d2, lg_w16)
+    lg_subtract(lg_w14, lg_w0, lg_w14)
+    lg_multiply(b_hat, lg_w20, lg_w20)
+    lg_subtract(lg_w14, lg_w20, lg_w14)
+    lg_multiply(lg_w16, c4, lg_w16)
+    lg_subtract(lg_w14, lg_w16, lg_w14)
+    lg_add(lg_w14, yr2_d2, lg_w14)
     lg_add(lg_w3, 2.0, lg_w3)
-    lg_divide(lg_w16, lg_w3, lg_w16)
-    lg_multiply(lg_w16, lg_w17, lg_w16)
-    lg_add(lg_w18, lg_w16, lg_w18)
-    lg_multiply(lg_w18, gamma, lg_o1)
+    lg_divide(lg_w14, lg_w3, lg_w14)
+    lg_multiply(lg_w14, lg_w18, lg_w14)
+    lg_add(lg_w19, lg_w14, lg_w19)
+    lg_multiply(lg_w19, gamma, lg_o1)
 
 
 def lyapunov(x, xi, r, theta, gains=None):

@@ -10,7 +10,10 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 
+import symengine as se
 import sympy as sp
+from sympy.core.function import _coeff_isneg
+from sympy.core.operations import LatticeOp
 
 from .. import __version__
 from ..design.result import Design
@@ -75,106 +78,231 @@ class ControllerIR:
 
 
 def _ops(exprs) -> int:
-    return int(sum(sp.count_ops(e, visual=False) for e in exprs))
+    """Operations of ``exprs``, each assignment's own (its symbols are not looked into)."""
+    memo: dict = {}
+    return sum(_count(sp.sympify(e), memo) if isinstance(e, sp.Expr) and not e.is_Relational
+               else int(sp.count_ops(e, visual=False)) for e in exprs)
 
 
-def _split_power_bases(assigns, outputs, prefix):
-    """Give non-atomic bases of integer powers their own name (printed as products)."""
-    counter = [0]
-    new_assigns = []
-    cache = {}
+def _count(a, memo) -> int:
+    """``sympy.count_ops(a, visual=False)`` of an expression, memoised per node.
 
-    def visit(e):
-        def repl(node):
-            if node.is_Pow and node.exp.is_Integer and abs(int(node.exp)) >= 2 \
-                    and not node.base.is_Atom:
-                base = cache.get(node.base)
-                if base is None:
-                    base = sp.Symbol(f"{prefix}{counter[0]}_", real=True)
-                    counter[0] += 1
-                    cache[node.base] = base
-                    new_assigns.append(Assignment(base.name, node.base))
-                return base ** node.exp
-            return None
-        return e.replace(lambda n: repl(n) is not None, repl) if e.has(sp.Pow) else e
+    The same rules as SymPy's (a negation is NEG, ``-x + y`` one SUB, ``x/y`` one DIV,
+    ``x**2`` one POW, a function one call), without building the visual sum; a node
+    shared within one expression is counted at each occurrence, as SymPy does.
+    """
+    hit = memo.get(a)
+    if hit is not None:
+        return hit
+    if a.is_Rational:
+        if a is sp.S.One:
+            out = 0
+        else:
+            out = int(a.p < 0) + int(a.q != 1)
+    elif a.is_Mul:
+        out = 0
+        b = a
+        if _coeff_isneg(b):
+            out += 1
+            b = b.as_two_terms()[1] if b.args[0] is sp.S.NegativeOne else -b
+        n, d = _fraction(b)
+        if n.is_Integer:
+            out += 1 + int(bool(n < 0)) + _count(d, memo)
+        elif d is not sp.S.One:
+            out += 1 + (0 if d.is_Integer else _count(d, memo)) + _count(n, memo)
+        else:
+            out += _count_rest(b, memo)
+    elif a.is_Add:
+        out = 0
+        negs = 0
+        for i, ai in enumerate(a.args):
+            if _coeff_isneg(ai):
+                negs += 1
+                out += _count(-ai, memo) + (1 if i else 0)
+            else:
+                out += _count(ai, memo) + (1 if i else 0)
+        if negs == len(a.args):
+            out += 1
+    else:
+        out = _count_rest(a, memo)
+    memo[a] = out
+    return out
 
-    out_assigns = []
-    for a in assigns:
-        expr = visit(a.expr)
-        out_assigns.extend(new_assigns)
-        new_assigns.clear()
-        out_assigns.append(Assignment(a.name, expr))
-    outs = []
-    for e in outputs:
-        ee = visit(e)
-        out_assigns.extend(new_assigns)
-        new_assigns.clear()
-        outs.append(ee)
-    return out_assigns, outs
+
+def _fraction(b):
+    """``sympy.fraction(b)``, without SymPy's general case where it is plain."""
+    numer, denom = [], []
+    for f in sp.Mul.make_args(b):
+        if f.is_Pow and f.exp.is_Rational and f.base is not sp.S.Exp1:
+            if f.exp.is_negative:
+                denom.append(f.base if f.exp is sp.S.NegativeOne else sp.Pow(f.base, -f.exp))
+            else:
+                numer.append(f)
+        elif f.is_Rational and not f.is_Integer:
+            if f.p != 1:
+                numer.append(sp.Integer(f.p))
+            denom.append(sp.Integer(f.q))
+        elif f.is_Number or f.is_Symbol or f.is_Add or (f.is_Function and f.is_commutative
+                                                         and not isinstance(f, sp.exp)):
+            numer.append(f)
+        else:
+            return sp.fraction(b)
+    if any(f.is_Number for f in numer) and len(numer) == 2 or len(denom) > 1:
+        return sp.Mul(*numer), sp.Mul(*denom)      # SymPy may distribute or combine
+    n = numer[0] if len(numer) == 1 else sp.Mul._from_args(numer) if numer else sp.S.One
+    d = denom[0] if denom else sp.S.One
+    return n, d
 
 
-def _propagate_copies(assigns, outputs):
-    """Drop assignments that only rename a symbol or hold a number; substitute them."""
-    subs = {}
-    kept = []
-    for a in assigns:
-        e = a.expr.xreplace(subs) if subs else a.expr
-        if e.is_Symbol or e.is_Number:
-            subs[sp.Symbol(a.name, real=True)] = e
-            continue
-        kept.append(Assignment(a.name, e))
-    if not subs:
-        return assigns, outputs
-    # symbols in the graph may carry other assumptions: match by name
-    by_name = {k.name: v for k, v in subs.items()}
+def _count_rest(a, memo) -> int:
+    """The rules of ``count_ops`` past its Rational, Mul and Add cases."""
+    if a.is_Pow and a.exp is sp.S.NegativeOne:
+        return 1 + _count(a.base, memo)
+    if a == sp.S.Exp1:
+        return 1
+    if a.is_Pow and a.base == sp.S.Exp1:
+        return 1 + _count(a.exp, memo)
+    out = 0
+    if a.is_Mul or isinstance(a, LatticeOp):
+        out += len(a.args) - 1
+    elif a.args and (a.is_Pow or a.is_Function or isinstance(a, (sp.Derivative, sp.Integral,
+                                                                  sp.Sum))):
+        out += 1
+    if not a.is_Symbol:
+        for b in a.args:
+            out += _count(b, memo) if isinstance(b, sp.Basic) else 0
+    return out
 
-    def fix(e):
-        rep = {s: by_name[s.name] for s in e.free_symbols if s.name in by_name}
-        return e.xreplace(rep) if rep else e
-    return [Assignment(a.name, fix(a.expr)) for a in kept], [fix(sp.sympify(e)) for e in outputs]
+
+class _ToSymPy:
+    """SymEngine -> SymPy, each node once, every symbol by name from ``table`` (a name
+    missing from it becomes a plain real symbol)."""
+
+    def __init__(self, table: dict):
+        self.table = table
+        self.cache: dict = {}
+
+    def symbol(self, name):
+        s = self.table.get(name)
+        if s is None:
+            s = self.table[name] = sp.Symbol(name, real=True)
+        return s
+
+    def __call__(self, e):
+        hit = self.cache.get(e)
+        if hit is not None:
+            return hit
+        if e.is_Symbol:
+            out = self.symbol(str(e))
+        elif e.is_Add:
+            out = sp.Add(*[self(a) for a in e.args])
+        elif e.is_Mul:
+            out = sp.Mul(*[self(a) for a in e.args])
+        elif e.is_Pow:
+            base, ex = e.args
+            out = sp.Pow(self(base), self(ex))
+        elif e.is_Number:
+            out = sp.sympify(e)
+        else:
+            # functions, Piecewise and the rest: SymPy's own conversion, then every
+            # symbol by name (SymEngine's temporaries included)
+            raw = sp.sympify(e)
+            rename = {x: self.symbol(x.name) for x in raw.free_symbols}
+            rename = {k: v for k, v in rename.items() if k != v}
+            out = raw.xreplace(rename) if rename else raw
+        self.cache[e] = out
+        return out
+
+
+def _se_rebuild(e, fn, memo):
+    """``e`` with ``fn`` applied bottom-up to every non-atomic SymEngine node (memoised)."""
+    hit = memo.get(e)
+    if hit is not None:
+        return hit
+    args = e.args
+    if not args:
+        out = e
+    else:
+        new = [_se_rebuild(a, fn, memo) for a in args]
+        out = e if all(x is y or x == y for x, y in zip(new, args)) else e.func(*new)
+        out = fn(out)
+    memo[e] = out
+    return out
+
+
+def _is_atom(e) -> bool:
+    return not e.args
+
+
+class _Namer:
+    """Fresh temporary names ``<prefix><k>_`` that clash with no symbol of the design."""
+
+    def __init__(self, prefix, taken):
+        self.prefix, self.taken, self.k = prefix, taken, 0
+
+    def __call__(self):
+        while True:
+            name = f"{self.prefix}{self.k}_"
+            self.k += 1
+            if name not in self.taken:
+                self.taken.add(name)
+                return name
+
+
+def _free_names(e) -> set:
+    return {str(s) for s in e.free_symbols}
+
+
+# Below this many operations a function is small enough that SymPy's cse, which also
+# shares partial sums and products between expressions, is tried beside SymEngine's and
+# the shorter result kept.
+SYMPY_CSE_OPS = 600
 
 
 def build_function(design: Design, name: str, outputs, arrays: dict,
                    cse: bool = True) -> FunctionIR:
+    """The FunctionIR of ``outputs`` over the design graph.
+
+    The graph's assignments that the outputs need are taken in their order, in
+    SymEngine: the graph already shares every named intermediate, and
+    ``symengine.cse`` (with ``cse``) names what still repeats between and within them
+    (``cse<k>_``, each emitted right before its first use). Renamings and numbers are
+    substituted, the non-atomic bases of integer powers named (``<name>_b<k>_``, printed
+    as products), anything no output needs dropped; only then is each assignment
+    converted to SymPy for the printers, and the operations counted per assignment
+    (each assignment's own, so a shared quantity counts once). A function of fewer than
+    :data:`SYMPY_CSE_OPS` operations is also lowered with ``sympy.cse`` in place of
+    SymEngine's, and the version with fewer operations emitted (SymEngine's on a tie).
+    """
     G = design.graph
     outputs = [sp.sympify(e) for e in outputs]
-    pairs = G.assignments(outputs)
-    syms = [s for s, _ in pairs]
-    exprs = [e for _, e in pairs]
-    if cse and (exprs or outputs):
-        gen = sp.numbered_symbols("cse", cls=lambda n: sp.Symbol(n + "_", real=True))
-        repl, reduced = sp.cse(exprs + outputs, symbols=gen, order="none")
-        # interleave: each CSE temp must come before its first use
-        all_assigns = []
-        done = set()
-        deps = {s: e for s, e in repl}
-        order = {s: i for i, (s, _) in enumerate(repl)}
-
-        def emit_temps(expr):
-            need = sorted((s for s in expr.free_symbols if s in deps and s not in done),
-                          key=lambda s: order[s])
-            for s in need:
-                emit_temps(deps[s])
-                if s not in done:
-                    done.add(s)
-                    all_assigns.append(Assignment(s.name, deps[s]))
-        for s, e in zip(syms, reduced[: len(exprs)]):
-            emit_temps(e)
-            all_assigns.append(Assignment(s.name, e))
-        outs = list(reduced[len(exprs):])
-        for e in outs:
-            emit_temps(e)
+    pairs = G.assignments_se(outputs)
+    out_se = [se.sympify(e) for e in outputs]
+    taken = {str(s) for s, _ in pairs}
+    for e in out_se:
+        taken |= _free_names(e)
+    for _, e in pairs:
+        taken |= _free_names(e)
+    assigns = [(str(s), e) for s, e in pairs]
+    # the graph's symbols keep their assumptions in SymPy, new temporaries are real
+    table = G.symbol_table()
+    for e in outputs:
+        for s in e.free_symbols:
+            table.setdefault(s.name, s)
+    for symbols in arrays.values():
+        for s in symbols:
+            table.setdefault(s.name, s)
+    if not cse or not (assigns or out_se):
+        best = _lower(assigns, out_se, None, name, taken, table)
     else:
-        all_assigns = [Assignment(s.name, e) for s, e in zip(syms, exprs)]
-        outs = outputs
-    all_assigns, outs = _propagate_copies(all_assigns, outs)
-    all_assigns, outs = _split_power_bases(all_assigns, outs, f"{name}_b")
-    used = set()
-    for a in all_assigns:
-        used |= {s.name for s in a.expr.free_symbols}
-    for e in outs:
-        used |= {s.name for s in sp.sympify(e).free_symbols}
-    assigned = {a.name for a in all_assigns}
+        best = _lower(assigns, out_se, se.cse([e for _, e in assigns] + out_se), name,
+                      set(taken), table)
+        if best[3] < SYMPY_CSE_OPS:
+            alt = _lower(assigns, out_se, _sympy_cse(assigns, out_se, table, taken), name,
+                         set(taken), table)
+            if alt[3] < best[3]:
+                best = alt
+    all_assigns, outs, assigned, ops, used = best
     reads = {}
     for arr, symbols in arrays.items():
         reads[arr] = [(i, s.name) for i, s in enumerate(symbols) if s.name in used]
@@ -183,8 +311,128 @@ def build_function(design: Design, name: str, outputs, arrays: dict,
     missing = sorted(used - known)
     if missing:
         raise ValueError(f"{name}: the law uses symbols that are not inputs: {', '.join(missing)}")
-    return FunctionIR(name, reads, gains, all_assigns, outs,
-                      _ops([a.expr for a in all_assigns] + outs))
+    return FunctionIR(name, reads, gains, all_assigns, outs, ops)
+
+
+def _sympy_cse(assigns, out_se, table, taken):
+    """``sympy.cse`` of the expressions, as SymEngine (replacements, reduced)."""
+    conv = _ToSymPy(dict(table))
+    namer = _Namer("lgcse", set(taken))
+    gen = iter(lambda: sp.Symbol(namer(), real=True), None)
+    repl, reduced = sp.cse([conv(e) for _, e in assigns] + [conv(e) for e in out_se],
+                           symbols=gen, order="none")
+    return ([(se.Symbol(t.name), se.sympify(e)) for t, e in repl],
+            [se.sympify(e) for e in reduced])
+
+
+def _lower(assigns, out_se, cse, name, taken, table):
+    """(assignments, outputs, assigned names, operations, names read) in SymPy, the
+    temporaries of ``cse`` (replacements, reduced; or None) interleaved."""
+    final = {}          # internal name of a temporary -> emitted name
+    if cse is not None:
+        repl, reduced = cse
+        namer = _Namer("cse", taken)
+        temps, order = {}, {}
+        for i, (t, e) in enumerate(repl):
+            n = str(t)
+            final[n] = namer()
+            temps[n], order[n] = e, i
+        # interleave: each temporary right before the first assignment that reads it
+        done, seq = set(), []
+
+        def emit_temps(expr):
+            need = sorted((n for n in _free_names(expr) if n in temps and n not in done),
+                          key=order.__getitem__)
+            for n in need:
+                if n not in done:
+                    emit_temps(temps[n])
+                    done.add(n)
+                    seq.append((n, temps[n]))
+        for (n, _), e in zip(assigns, reduced[: len(assigns)]):
+            emit_temps(e)
+            seq.append((n, e))
+        out_se = list(reduced[len(assigns):])
+        for e in out_se:
+            emit_temps(e)
+        assigns = seq
+    assigns, out_se = _propagate_copies(assigns, out_se)
+    assigns, out_se = _split_power_bases(assigns, out_se, _Namer(f"{name}_b", taken))
+    assigns = _live(assigns, out_se)
+    table = dict(table)
+    for n, _ in assigns:
+        table[n] = sp.Symbol(final.get(n, n), real=True)
+    conv = _ToSymPy(table)
+    all_assigns = [Assignment(final.get(n, n), conv(e)) for n, e in assigns]
+    outs = [conv(e) for e in out_se]
+    used = set()
+    for _, e in assigns:
+        used |= _free_names(e)
+    for e in out_se:
+        used |= _free_names(e)
+    # names of the temporaries as emitted
+    used = {final.get(n, n) for n in used}
+    assigned = {a.name for a in all_assigns}
+    return all_assigns, outs, assigned, _ops([a.expr for a in all_assigns] + outs), used
+
+
+def _propagate_copies(assigns, outputs):
+    """Drop assignments that only rename a symbol or hold a number; substitute them."""
+    subs = {}
+    kept = []
+    for n, e in assigns:
+        e = e.xreplace(subs) if subs else e
+        if _is_atom(e):
+            subs[se.Symbol(n)] = e
+            continue
+        kept.append((n, e))
+    if not subs:
+        return assigns, outputs
+    return kept, [e.xreplace(subs) for e in outputs]
+
+
+def _split_power_bases(assigns, outputs, namer):
+    """Give non-atomic bases of integer powers their own name (printed as products)."""
+    names = {}
+    new = []
+
+    def fn(node):
+        if node.is_Pow:
+            base, ex = node.args
+            if ex.is_Integer and abs(int(ex)) >= 2 and not _is_atom(base):
+                sym = names.get(base)
+                if sym is None:
+                    sym = names[base] = se.Symbol(namer())
+                    new.append((str(sym), base))
+                return se.Pow(sym, ex)
+        return node
+    memo: dict = {}
+    out_assigns = []
+    for n, e in assigns:
+        e = _se_rebuild(e, fn, memo)
+        out_assigns.extend(new)
+        new.clear()
+        out_assigns.append((n, e))
+    outs = []
+    for e in outputs:
+        e = _se_rebuild(e, fn, memo)
+        out_assigns.extend(new)
+        new.clear()
+        outs.append(e)
+    return out_assigns, outs
+
+
+def _live(assigns, outputs):
+    """The assignments the outputs need (all of them, unless a substitution left one dead)."""
+    need = set()
+    for e in outputs:
+        need |= _free_names(e)
+    kept = []
+    for n, e in reversed(assigns):
+        if n in need:
+            need |= _free_names(e)
+            kept.append((n, e))
+    kept.reverse()
+    return kept
 
 
 def build_ir(design: Design) -> ControllerIR:

@@ -301,3 +301,13 @@ class Graph:
             if (only is None or s in only) and not (keep is not None and keep(s)):
                 values[s] = e.xreplace(values)
         return [e.xreplace(values) for e in exprs]
+
+    # -- read-only access for the code generator -------------------------------
+    def assignments_se(self, outputs: Iterable) -> list:
+        """As :meth:`assignments`, the expressions in SymEngine (nothing converted to SymPy)."""
+        need = self._needed(list(outputs))
+        return [(s, self._se_of(d)) for s, d in self._defs.items() if s in need]
+
+    def symbol_table(self) -> dict:
+        """Every symbol name the graph has seen -> its SymPy symbol (a copy)."""
+        return dict(self._symbols)

@@ -91,7 +91,7 @@ def test_check_flag_reports_changes(tmp_path):
     assert again == first, "unchanged files must not be rewritten"
 
 
-@pytest.mark.parametrize("name", ["chain3", "adaptive2"])
+@pytest.mark.parametrize("name", ["chain3", "adaptive2", "integral_survey", "robust_projection"])
 def test_hash_seed_independence(tmp_path, name):
     outs = []
     for seed in ("0", "12345"):
