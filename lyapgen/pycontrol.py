@@ -130,7 +130,8 @@ def to_control(design, *, reference: str = "internal", controller: str = "numpy"
 
     ctl_inputs = states + (list(mod.REFERENCE) if refs is None else [])
     controller_sys = ct.nlsys(ctl_update if m else None, ctl_output, inputs=ctl_inputs,
-                              outputs=inputs, states=list(mod.CONTROLLER_STATES),
+                              outputs=inputs,
+                              states=list(mod.CONTROLLER_STATES) if m else None,
                               params=gains, name=f"{name}_controller")
     controller_sys.lyapgen_controller = ctl     # keeps a loaded C library alive
     return plant_sys, controller_sys

@@ -24,14 +24,15 @@ def _closed_loop(d, run):
     return resp.outputs[:n].T, resp.outputs[n:].T, resp.states[n:].T
 
 
-@pytest.mark.parametrize("example", ["chain3", "arm2"])
+@pytest.mark.parametrize("example", ["chain3", "arm2", "arm2_motors", "arm2_pd"])
 def test_python_control_loop_equals_simulate(example):
     d = lyapgen.design(ROOT / "examples" / f"{example}.yaml")
     run = lyapgen.simulate(d, samples=401)
     x, u, xi = _closed_loop(d, run)
     scale = max(1.0, float(np.abs(run.x).max()))
     assert np.abs(x - run.x).max() < 1e-5 * scale
-    assert np.abs(xi - run.xi).max() < 1e-5 * max(1.0, float(np.abs(run.xi).max()))
+    assert np.abs(xi - run.xi).max(initial=0.0) < \
+        1e-5 * max(1.0, float(np.abs(run.xi).max(initial=0.0)))     # () for a static law
     assert np.abs(u - run.u).max() < 1e-4 * max(1.0, float(np.abs(run.u).max()))
 
 

@@ -172,3 +172,20 @@ def test_generated_module_interface(arm, tmp_path):
     vals.update(arm.gain_defaults)
     law = [float(e.xreplace(vals)) for e in G.inline(list(arm.control))]
     assert np.allclose(u[0, 0], law, rtol=1e-10, atol=1e-10)
+
+
+def test_robot_tracking_without_motors_is_slotine_li_with_the_known_model():
+    text = (ROOT / "examples" / "arm2_motors.yaml").read_text()
+    head, rest = text.split("actuators:")
+    text = head.replace("inputs: [v1, v2]", "inputs: [tau1, tau2]") + "design:" + \
+        rest.split("design:")[1].replace("    Kz: [5, 5]\n", "").replace(
+            "x0: [0.3, -0.2, 0, 0, 0, 0]", "x0: [0.3, -0.2, 0, 0]")
+    d = design(plant_from_text(text))
+    assert [s.name for s in d.states] == ["q1", "q2", "q1_dot", "q2_dot"]
+    assert [r.name for r in d.reference][-2:] == ["q1_d_d2", "q2_d_d2"]   # no q_d''' needed
+    assert verify(d).passed
+    gain = {g.name: g.symbol for g in d.gains}
+    s = d.quantities["s"]
+    assert sp.expand(d.claim.V_dot + gain["K1"] * s[0] ** 2 + gain["K2"] * s[1] ** 2) == 0
+    bad = dataclasses.replace(d, control=(d.control[0] + s[1], d.control[1]))
+    assert not symbolic_identity(bad).passed and not randomized_identity(bad).passed

@@ -49,6 +49,9 @@ CASES = {
                             "potential_energy", "cannot depend on the motor currents"),
     "x0_without_currents": (_swap("x0: [0.3, -0.2, 0, 0, 0, 0]", "x0: [0.3, -0.2, 0, 0]"),
                             "simulation.x0", "x0 needs 6 values"),
+    "tracking_with_unknowns": (_swap("  g1: 21.6", "  g1: {unknown: true, nominal: 20}"),
+                               "parameters", "robot_tracking uses the model D, C, G, so every "
+                                             "parameter must be known; g1 is declared unknown"),
     "adaptive_inertial": (ADAPTIVE_D, "actuators", "enter the inertia matrix D"),
     "adaptive_gravity_only": (ADAPTIVE, "actuators", "robot_adaptive with actuators is not "
                                                      "available"),
