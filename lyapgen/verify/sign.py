@@ -3,21 +3,30 @@
 A slack term (:class:`~lyapgen.design.result.Slack`) is proven ≤ 0 in four steps:
 
 1. **Opaque atoms.** Intermediates are inlined, except those an argument of sign() or
-   |·| is made of (a product of them is inlined: ``w = L·Δ`` becomes ``L·Δ``) and the
-   right-hand sides Δ of the bounds in use. Each stays a real symbol.
+   |·| is made of (a product of them is inlined: ``w = L·Δ`` becomes ``L·Δ``), the
+   right-hand sides Δ of the bounds in use, and Euclidean norms: an intermediate
+   n = sqrt(a_1² + … + a_k²) of symbols a_j stays a nonnegative symbol with its a_j,
+   and n² = Σ a_j² is used in step 4. Each stays a real symbol.
 2. **Bounds.** For an assumption ``|δ| ≤ Δ`` (``Assumption.bound``) the term must be
    affine in δ; it is replaced by its worst case ``term(δ = 0) + |∂term/∂δ|·Δ`` and Δ
-   (≥ 0, as it bounds |δ|) by a nonnegative symbol. This step is taken only when the
-   term is not ≤ 0 without it; the result then holds *given* the assumption.
-3. **Cases.** Every symbol inside a sign() or |·| argument is split into the cases
-   > 0, = 0, < 0 (a positive symbol p, 0, −p), so that sign() and |·| evaluate.
+   (≥ 0, as it bounds |δ|) by a nonnegative symbol. For a vector δ = (δ_1, …, δ_m)
+   with ``bound = ((δ_1, …, δ_m), Δ)`` (the Euclidean norm |δ| ≤ Δ) the step is
+   Cauchy–Schwarz: with c = ∂term/∂δ, cᵀδ ≤ |c||δ| ≤ |c|Δ, so the worst case is
+   ``term(δ = 0) + sqrt(Σ c_j²)·Δ``. This step is taken only when the term is not ≤ 0
+   without it; the result then holds *given* the assumption.
+3. **Cases.** Every symbol inside a sign() or |·| argument or a Piecewise condition is
+   split into the cases > 0, = 0, < 0 (a positive symbol p, 0, −p; a nonnegative one
+   into p and 0), so that sign(), |·| and Piecewise evaluate; a two-argument max/min
+   whose arguments differ by an affine function of one symbol is split where they meet.
 4. **Sign sets.** Each case is put over a common denominator; the set of signs
    {−1, 0, 1} an expression can take is computed bottom-up — numbers, symbols with
    their assumptions (gains are positive), even powers (≥ 0), products, and sums all
    of whose terms share a sign — trying the expression as given, expanded and
    factored; a sum that is a quadratic form xᵀQx with rational Q is decided by the
-   signs of all principal minors of Q (semidefiniteness, exactly). The term is proven
-   when every case's set lies in {−1, 0}.
+   signs of all principal minors of Q (semidefiniteness, exactly). Failing that, the
+   numerator and denominator are reduced modulo each norm's n² − Σ a_j² (a_k² is
+   replaced by n² − Σ_{j<k} a_j², an identity on the real domain) and tried again.
+   The term is proven when every case's set lies in {−1, 0}.
 
 This is sufficient, not complete: a term it cannot prove is reported as not proven.
 """
@@ -55,8 +64,12 @@ def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
     bounds = [(a, a.bound) for a in given if getattr(a, "bound", None) is not None]
     keep = set()
     for _, (_, Delta) in bounds:
-        if graph is not None and graph.is_intermediate(Delta):
+        if graph is not None and not isinstance(Delta, tuple) and graph.is_intermediate(Delta):
             keep.add(Delta)
+    named = _norm_intermediates(term, graph)
+    for n, args in named.items():
+        keep.add(n)
+        keep.update(a for a in args if graph.is_intermediate(a))
     if graph is not None and any(graph.is_intermediate(v) for v in term.free_symbols):
         # first with every intermediate an opaque real symbol: ≤ 0 for all their values
         # proves it for the actual ones, and avoids inlining large laws
@@ -64,7 +77,8 @@ def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
         if ok:
             return SignResult(True, (), how + " (intermediates as free real symbols)")
     e = _inline(term, graph, keep)
-    ok, how = _nonpositive(e)
+    e, norms = _norm_atoms(e, named)
+    ok, how = _nonpositive(e, norms=norms)
     if ok:
         return SignResult(True, (), how)
     used = []
@@ -74,14 +88,22 @@ def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
         res = _interval_worst_case(e, intervals)
         if res is not None:
             return res
+    steps = []
     for a, (delta, Delta) in bounds:
-        if not e.has(delta):
+        ds = tuple(delta) if isinstance(delta, (tuple, list)) else (delta,)
+        if not e.has(*ds):
             continue
-        coeff = sp.diff(e, delta)
-        if coeff.has(delta):
-            return SignResult(False, (), f"not affine in {delta}, so the bound {a.text} "
-                                         "cannot be applied")
-        e = e.xreplace({delta: 0}) + sp.Abs(coeff) * Delta
+        coeffs = [sp.diff(e, d) for d in ds]
+        if any(c.has(*ds) for c in coeffs):
+            return SignResult(False, (), f"not affine in {', '.join(map(str, ds))}, so the "
+                                         f"bound {a.text} cannot be applied")
+        e0 = e.xreplace({d: sp.Integer(0) for d in ds})
+        if len(ds) == 1:
+            e = e0 + sp.Abs(coeffs[0]) * Delta
+        else:
+            # Cauchy–Schwarz: cᵀδ ≤ |c||δ| ≤ |c|Δ (Euclidean norms)
+            e = e0 + sp.sqrt(sp.Add(*[c ** 2 for c in coeffs])) * Delta
+            steps.append(f"Cauchy–Schwarz cᵀδ ≤ |c||δ| ≤ |c|Δ over ({', '.join(map(str, ds))})")
         used.append(a)
     if not used:
         return SignResult(False, (), how)
@@ -97,11 +119,61 @@ def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
         else:
             nonneg[Delta] = sp.Dummy("Delta", nonnegative=True)
     e = e.xreplace(nonneg)
-    ok, how = _nonpositive(e)
+    e, norms = _norm_atoms(e, dict(norms))
+    ok, how = _nonpositive(e, norms=norms)
     names = ", ".join(a.text for a in used)
+    step = "; ".join(steps) + "; " if steps else ""
     if ok:
-        return SignResult(True, tuple(used), f"worst case over {names}: {how}")
-    return SignResult(False, (), f"not ≤ 0 even in the worst case over {names}: {how}")
+        return SignResult(True, tuple(used), f"worst case over {names}: {step}{how}")
+    return SignResult(False, (), f"not ≤ 0 even in the worst case over {names}: {step}{how}")
+
+
+def _norm_args(d):
+    """(a_1, …, a_k) if ``d`` is sqrt(a_1² + … + a_k²) with symbols a_j (k ≥ 2), else None."""
+    if not (d.is_Pow and d.exp == sp.Rational(1, 2) and d.base.is_Add):
+        return None
+    args = []
+    for t in d.base.args:
+        if not (t.is_Pow and t.exp == 2 and t.base.is_Symbol):
+            return None
+        args.append(t.base)
+    return tuple(args) if len(args) >= 2 else None
+
+
+def _norm_intermediates(term, graph) -> dict:
+    """{n: (a_1, …)} for the intermediates the term needs that are Euclidean norms."""
+    if graph is None:
+        return {}
+    out = {}
+    for s, d in graph.assignments([term]):
+        args = _norm_args(sp.sympify(d))
+        if args is not None:
+            out[s] = args
+    return out
+
+
+def _norm_atoms(e, named):
+    """Replace every Euclidean norm in ``e`` — a named one (an intermediate n, or its
+    definition sqrt(Σ a_j²)) or any other sqrt(Σ a_j²) of symbols — by a nonnegative
+    symbol. Returns (e, norms) with norms a tuple of (symbol, (a_1, …)): n² = Σ a_j²."""
+    by_args, sub = {}, {}
+    for n, args in named.items():
+        if isinstance(n, sp.Dummy) and n.is_nonnegative:
+            by_args[args] = n
+            continue
+        dn = sp.Dummy(n.name, nonnegative=True)
+        by_args[args] = dn
+        sub[n] = dn
+    e = e.xreplace(sub) if sub else e
+    for f in sorted(e.atoms(sp.Pow), key=sp.default_sort_key):
+        args = _norm_args(f)
+        if args is None:
+            continue
+        if args not in by_args:
+            by_args[args] = sp.Dummy("norm", nonnegative=True)
+        sub[f] = by_args[args]
+        e = e.xreplace({f: by_args[args]})
+    return e, tuple((n, args) for args, n in by_args.items())
 
 
 def _interval_worst_case(e, intervals):
@@ -129,14 +201,20 @@ def _interval_worst_case(e, intervals):
                                          f"{names} ({len(ends)} ends): {hows[0]}")
 
 
-def _ramp_cases(e):
+def _ramp_cases(e, general=False):
     """Substitutions splitting max(0, u) / min(0, u) with u = a(s − s0) affine in one real
     symbol s into u ≤ 0 and u > 0 (s = s0 ∓ p/a with p ≥ 0 or p > 0), so that each case
-    evaluates the ramp and keeps the relation of s to s0 in every other factor."""
+    evaluates the ramp and keeps the relation of s to s0 in every other factor. With
+    ``general`` a two-argument max(a, b) / min(a, b) likewise with u = a − b."""
     for f in sorted(e.atoms(sp.Max, sp.Min), key=sp.default_sort_key):
-        if len(f.args) != 2 or 0 not in f.args:
+        if len(f.args) != 2:
             continue
-        u = f.args[0] if f.args[1] == 0 else f.args[1]
+        if 0 in f.args:
+            u = f.args[0] if f.args[1] == 0 else f.args[1]
+        elif general:
+            u = f.args[0] - f.args[1]   # max(a, b): split where a = b
+        else:
+            continue
         syms = [s for s in u.free_symbols if not (s.is_positive or s.is_negative)]
         if len(syms) != 1:
             continue
@@ -189,35 +267,109 @@ def _is_renaming(d, graph) -> bool:
         all(f.is_number or graph.is_intermediate(f) for f in factors)
 
 
-def _nonpositive(e, depth=0) -> tuple:
-    """(True, how) if e ≤ 0 in every sign case of its sign()/|·| arguments (steps 3-4), after
-    splitting each ramp max(0, u), min(0, u) with u affine in one symbol at u = 0."""
+def _nonpositive(e, depth=0, norms=()) -> tuple:
+    """(True, how) if e ≤ 0 in every sign case of its sign()/|·| arguments and Piecewise
+    conditions (steps 3-4), after splitting each ramp max(0, u), min(0, u) (and two-argument
+    max/min) with u affine in one symbol at u = 0. ``norms``: (n, (a_1, …)) with
+    n² = Σ a_j², for the reduction of step 4."""
     ramps = _ramp_cases(e) if depth < 6 else None
     if ramps:
-        for sub in ramps:
-            ok, how = _nonpositive(e.xreplace(sub), depth + 1)
-            if not ok:
-                return False, how
-        return True, how + " (ramps max(0, u)/min(0, u) split at u = 0)" * (depth == 0)
-    split = sorted({s for f in e.atoms(sp.sign, sp.Abs) for s in f.args[0].free_symbols},
-                   key=sp.default_sort_key)
+        return _split_ramps(e, ramps, depth, norms, "ramps max(0, u)/min(0, u) split at u = 0")
+    ok, how = _case_split(e, norms)
+    if not ok and depth < 6:
+        # a max(a, b)/min(a, b) the sign sets could not bound: split where a = b
+        general = _ramp_cases(e, general=True)
+        if general:
+            ok2, how2 = _split_ramps(e, general, depth, norms, "max/min split where its "
+                                                               "arguments meet")
+            if ok2:
+                return ok2, how2
+    return ok, how
+
+
+def _split_ramps(e, ramps, depth, norms, what):
+    for sub in ramps:
+        sub_norms = tuple((n.xreplace(sub), tuple(a.xreplace(sub) for a in args))
+                          for n, args in norms)
+        ok, how = _nonpositive(e.xreplace(sub), depth + 1, sub_norms)
+        if not ok:
+            return False, how
+    return True, how + f" ({what})" * (depth == 0)
+
+
+def _case_split(e, norms) -> tuple:
+    """Steps 3-4 for an expression without ramps to split."""
+    split = {s for f in e.atoms(sp.sign, sp.Abs) for s in f.args[0].free_symbols}
+    for f in e.atoms(sp.Piecewise):
+        for _, cond in f.args:
+            split |= getattr(cond, "free_symbols", set())
+    split = sorted(split, key=sp.default_sort_key)
     if len(split) > _MAX_CASE_SYMBOLS:
         return False, f"too many symbols under sign()/|·| ({len(split)})"
     cases = [()]
     if split:
         cases = list(itertools.product(*[_cases(s) for s in split]))
+    reduced = False
     for case in cases:
-        c = e.xreplace(dict(zip(split, case))) if case else e
-        if not _signs(sp.together(c)) <= _NONPOS:
-            what = ""
-            if case:
-                what = " in the case " + ", ".join(f"{s} {_case_name(v)}"
-                                                   for s, v in zip(split, case))
-            return False, f"no sign argument shows {_short(c)} ≤ 0{what}"
+        sub = dict(zip(split, case))
+        c = e.xreplace(sub) if case else e
+        if _signs(sp.together(c)) <= _NONPOS:
+            continue
+        case_norms = tuple((n.xreplace(sub), tuple(a.xreplace(sub) for a in args))
+                           for n, args in norms)
+        r = _reduce_norms(c, case_norms) if case_norms else None
+        if r is not None and _signs(r) <= _NONPOS:
+            reduced = True
+            continue
+        what = ""
+        if case:
+            what = " in the case " + ", ".join(f"{s} {_case_name(v)}"
+                                               for s, v in zip(split, case))
+        return False, f"no sign argument shows {_short(c)} ≤ 0{what}"
     how = "≤ 0 by sign rules (even powers, nonnegative factors, semidefinite quadratic forms)"
+    if reduced:
+        how += " with |a|² = Σ a_j² for the Euclidean norms"
     if split:
         how += f" in each of {len(cases)} sign cases of {', '.join(map(str, split))}"
     return True, how
+
+
+def _reduce_norms(c, norms):
+    """c with numerator and denominator reduced modulo n² − Σ a_j² for each norm (the last
+    a_j that is ± a symbol is eliminated above degree 1), or None if nothing changed."""
+    num, den = sp.fraction(sp.together(c))
+    changed = False
+    for n, args in norms:
+        var = None
+        for k in range(len(args) - 1, -1, -1):
+            a = args[k]
+            if a.is_Symbol or (-a).is_Symbol:
+                var, others = (a if a.is_Symbol else -a), args[:k] + args[k + 1:]
+                break
+        if var is None or any(o.has(var) for o in others) or n.has(var):
+            continue
+        R = n ** 2 - sp.Add(*[o ** 2 for o in others])
+        for which in (0, 1):
+            p = (num, den)[which]
+            q = _reduce_square(p, var, R)
+            if q is not None:
+                changed = True
+                num, den = (q, den) if which == 0 else (num, q)
+    if not changed:
+        return None
+    return num * den ** -1
+
+
+def _reduce_square(p, var, R):
+    """p with var² replaced by R (p a polynomial in var), or None if p has no var²."""
+    p = sp.expand(p)
+    try:
+        P = sp.Poly(p, var)
+    except sp.PolynomialError:
+        return None
+    if P.degree() < 2:
+        return None
+    return sp.expand(sp.Add(*[c * var ** (k % 2) * R ** (k // 2) for (k,), c in P.terms()]))
 
 
 def _cases(s):
@@ -285,6 +437,12 @@ def _signs(e, depth=0) -> frozenset:
         return frozenset((0, 1))
     if isinstance(e, (sp.Min, sp.Max)):
         return _minmax_signs(e, depth)
+    if isinstance(e, sp.Piecewise):
+        # whichever branch is taken: the union of the branches' sign sets
+        out = frozenset()
+        for v, _ in e.args:
+            out |= _signs(v, depth)
+        return out
     if isinstance(e, sp.exp):
         return frozenset((1,))
     if e.is_Add:
