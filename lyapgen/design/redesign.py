@@ -69,16 +69,22 @@ def _nominal(plant: Plant, options: RedesignOptions, md: Matched, summary: list)
     return u0, V0, "nominal u0 and V0 from the plant file"
 
 
-def _check_disturbance(plant: Plant, bound, delta_node_path="simulation.disturbance"):
+def check_disturbance(plant: Plant, bound, delta_node_path="simulation.disturbance"):
+    """Refuse a simulation disturbance outside the declared bound: |δ(x, t)| ≤ Δ(x) at 400
+    sample points (|δ| the Euclidean norm of δ ∈ R^m; one expression is the same δ on every
+    input, a list one δ_j per input)."""
     sim = plant.simulation
     if sim is None or sim.disturbance is None or isinstance(sim.disturbance, dict):
         return          # a per-state mapping is not matched: the claim does not cover it
+    import math
     import random
     rng = random.Random(1)
     x, t = plant.states, plant.t
+    m = len(plant.inputs)
     dist = sim.disturbance
+    parts = list(dist) if isinstance(dist, tuple) else [dist] * m
     syms = list(x) + [t]
-    fd = sp.lambdify(syms, dist, "math")
+    fd = [sp.lambdify(syms, d, "math") for d in parts]
     fb = sp.lambdify(list(x), bound, "math")
     tf = float(sim.t_final)
     scale = max([2.0] + [2 * abs(float(v)) for v in sim.x0])
@@ -86,31 +92,54 @@ def _check_disturbance(plant: Plant, bound, delta_node_path="simulation.disturba
         pt = [rng.uniform(-scale, scale) for _ in x]
         tt = rng.uniform(0, tf)
         try:
-            d, b = float(fd(*pt, tt)), float(fb(*pt))
+            d = math.sqrt(sum(float(f(*pt, tt)) ** 2 for f in fd))
+            b = float(fb(*pt))
         except (ValueError, ZeroDivisionError, OverflowError):
             continue
-        if abs(d) > b * (1 + 1e-9) + 1e-12:
+        if d > b * (1 + 1e-9) + 1e-12:
             where = ", ".join(f"{s.name} = {v:.3g}" for s, v in zip(x, pt))
             raise _err(plant, delta_node_path, f"the disturbance leaves the declared bound: "
-                                               f"|δ| = {abs(d):.3g} > Δ = {b:.3g} at {where}, "
+                                               f"|δ| = {d:.3g} > Δ = {b:.3g} at {where}, "
                                                f"t = {tt:.3g}; the robust claim assumes |δ| ≤ Δ(x)")
 
 
-def _ultimate_bound(x, V0, W, eps):
-    """λ_max(P) ε / λ_min(M) for V0 = xᵀPx, W = −xᵀMx (exact bounds), or None."""
-    V0e, We = exact_matrix(sp.Matrix([V0]))[0], exact_matrix(sp.Matrix([W]))[0]
-    P = sp.hessian(V0e, x) / 2
-    M = -sp.hessian(We, x) / 2
-    X = sp.Matrix(x)
-    if P.free_symbols or M.free_symbols:
+def robust_bound(plant: Plant, unc):
+    """The bound Δ(x) of ``uncertainty: {bound: ...}``, refused if negative at a sample point
+    or if the simulation disturbance leaves it."""
+    bound = unc.bound
+    if not bound.is_nonnegative:
+        bad = first_violation(bound, sample_points(plant), lambda v: v >= 0)
+        if bad is not None:
+            where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in plant.states)
+            raise unc.error(f"the bound Δ(x) must be nonnegative; Δ = {bad[1]:.3g} at "
+                            f"{where}", "bound")
+    check_disturbance(plant, bound)
+    return bound
+
+
+def fresh_name(plant: Plant, stem: str) -> str:
+    """``stem``, or ``stem2``, ``stem3``… if a declared name already uses it."""
+    names = ({s.name for s in plant.states} | {s.name for s in plant.inputs}
+             | {p.name for p in plant.parameters})
+    name, k = stem, 2
+    while name in names:
+        name = f"{stem}{k}"
+        k += 1
+    return name
+
+
+def ultimate_level(x, V0, W, r):
+    """For V0' ≤ W + r with V0 = xᵀPx and W = −xᵀMx (exact, both ≻ 0): V0' < 0 outside the
+    ball |x|² ≤ r/λ_min(M) (eq. 58), which lies in V0 ≤ λ_max(P) r / λ_min(M). Returns
+    (that level, λ_min(M) lower bound, λ_max(P) upper bound), or None if V0 or W is not
+    such a quadratic form."""
+    forms = _quadratic_forms(x, V0, W)
+    if forms is None:
         return None
-    if sp.expand(V0e - (X.T * P * X)[0]) != 0 or sp.expand(We + (X.T * M * X)[0]) != 0:
-        return None
-    if not (is_positive_definite(P) and is_positive_definite(M)):
-        return None
+    P, M = forms
     lo_M, _ = eig_bounds(M)
     _, hi_P = eig_bounds(P)
-    return hi_P * eps / lo_M, lo_M, hi_P
+    return hi_P * r / lo_M, lo_M, hi_P
 
 
 def _robust(plant: Plant, adaptation, est, G, x, V0, W, V, gsubs, summary):
@@ -236,21 +265,8 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
         quantities["omega"] = tuple(omega)
         summary.append("δ = ω(x)ᵀθ with ω = (" + ", ".join(str(w) for w in md.omega) + ")")
     else:
-        bound = unc.bound
-        if not bound.is_nonnegative:
-            bad = first_violation(bound, sample_points(plant), lambda v: v >= 0)
-            if bad is not None:
-                where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
-                raise unc.error(f"the bound Δ(x) must be nonnegative; Δ = {bad[1]:.3g} at "
-                                f"{where}", "bound")
-        _check_disturbance(plant, bound)
-        names = ({s.name for s in x} | {s.name for s in plant.inputs}
-                 | {p.name for p in plant.parameters})
-        dname = "delta"
-        k = 2
-        while dname in names:
-            dname = f"delta{k}"
-            k += 1
+        bound = robust_bound(plant, unc)
+        dname = fresh_name(plant, "delta")
         delta = sp.Symbol(dname, real=True)
         uncertain = (delta,)
         plant_rhs = tuple(e.xreplace({u: u + delta}) for e in plant.dynamics)
@@ -275,7 +291,7 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
                                              "wε/(w + ε) ≤ ε with w = |L_gV0|Δ ≥ 0",
                                        given=(bounded,)),),
                           assumptions=(bounded,))
-            ub = _ultimate_bound(x, V0, G.inline([W])[0], eps)
+            ub = ultimate_level(x, V0, G.inline([W])[0], eps)
             if ub is not None:
                 ultimate, lo_M, hi_P = ub
                 summary.append(f"ultimately bounded: W = -xᵀMx, λ_min(M) ≥ {float(lo_M):.6g}, "

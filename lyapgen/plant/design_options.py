@@ -257,6 +257,12 @@ def read_uncertainty(ctx: Context, node: Optional[YNode], origin: Origin):
         if not eps > 0:
             raise enode.error(f"epsilon must be a positive number, got {enode.value!r}")
     bnode = node.get("bound")
+    if not bnode.is_scalar:
+        n = len(bnode.value) if bnode.is_seq else None
+        raise bnode.error("bound is one expression Δ(x) ≥ |δ(x, t)|, a bound on the Euclidean "
+                          "norm of the matched uncertainty δ ∈ R^m (one number for every "
+                          "input, not one per input)" +
+                          (f"; got a list of {n}" if n is not None else "; got a mapping"))
     bound = _state_expression(ctx, bnode, "the bound Δ(x)")
     if bound.is_number and not bound >= 0:
         raise bnode.error(f"the bound Δ(x) must be nonnegative, got {bound}")

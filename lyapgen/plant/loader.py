@@ -201,7 +201,7 @@ class _Reader:
         snode = root.get("simulation")
         if snode is not None:
             plant_kw["simulation"] = self.simulation(snode, states, parameters, coordinates, names,
-                                                      outputs)
+                                                      outputs, inputs)
         plant_kw["lines"] = subtree_lines(root)
         return Plant(**plant_kw)
 
@@ -483,7 +483,7 @@ class _Reader:
         return tuple(params)
 
     def simulation(self, node, states, parameters, coordinates, names,
-                   outputs=()) -> SimulationSpec:
+                   outputs=(), inputs=()) -> SimulationSpec:
         node.require_map("a mapping")
         node.check_keys(SIM_KEYS, required=("x0", "t_final"))
         true = {}
@@ -551,18 +551,27 @@ class _Reader:
                                           "several outputs, one per output, or for mechanical "
                                           "plants, one per coordinate)")
                 reference = expression(rnode, {"t": t}, "a reference may use only t")
-        disturbance = self.sim_disturbance(node.get("disturbance"), states, names, t)
+        disturbance = self.sim_disturbance(node.get("disturbance"), states, names, t, inputs)
         return SimulationSpec(true, x0, xi0, t_final, reference, disturbance,
                               checks=self.sim_checks(node.get("checks")))
 
-    def sim_disturbance(self, dnode, states, names, t):
-        """``simulation.disturbance``: one matched δ(x, t) (enters as u + δ), or a mapping
-        from state names to additive terms ({x2: 0.3}); None if absent."""
+    def sim_disturbance(self, dnode, states, names, t, inputs=()):
+        """``simulation.disturbance``: one matched δ(x, t) (enters as u + δ on every input),
+        a list of one matched δ_j(x, t) per input (u_j + δ_j; a tuple), or a mapping from
+        state names to additive terms ({x2: 0.3}); None if absent."""
         if dnode is None:
             return None
         dn = {s.name: names[s.name] for s in states}
         dn["t"] = t
         hint = "a disturbance may use the states and t"
+        if dnode.is_seq:
+            items = dnode.value
+            if len(items) != len(inputs):
+                raise self.err(dnode, f"a list disturbance gives one matched δ_j(x, t) per input "
+                                      f"({', '.join(u.name for u in inputs)}): {len(inputs)} "
+                                      f"expressions, got {len(items)}")
+            out = tuple(expression(i, dn, hint) for i in items)
+            return out[0] if len(out) == 1 else out
         if not dnode.is_map:
             return expression(dnode, dn, hint)
         dnode.check_keys([s.name for s in states])

@@ -78,12 +78,23 @@ def _inline(design: Design, exprs):
 
 
 def disturbance_substitution(design: Design, delta) -> dict:
-    """The values of ``design.uncertain`` for the simulation block's scalar disturbance δ:
-    the matched signal itself, or 0 for per-state disturbance symbols (δ then enters the
-    plant as u + δ)."""
+    """The values of ``design.uncertain`` for the simulation block's matched disturbance δ:
+    the matched signal itself (a tuple, one per input: entry j for the j-th uncertain symbol,
+    which a multi-input redesign orders as its inputs), or 0 for per-state disturbance
+    symbols (δ then enters the plant as u + δ)."""
     if design.disturbance_map:
         return {s: sp.Integer(0) for s in design.uncertain}
+    if isinstance(delta, tuple):
+        return dict(zip(design.uncertain, delta))
     return {s: delta for s in design.uncertain}
+
+
+def _add_matched(rhs, inputs, delta):
+    """u_j -> u_j + δ_j (δ a tuple, one per input) or u_j + δ on every input."""
+    parts = delta if isinstance(delta, tuple) else (delta,) * len(inputs)
+    if all(d == 0 for d in parts):
+        return rhs
+    return [e.xreplace({u: u + d for u, d in zip(inputs, parts)}) for e in rhs]
 
 
 def ultimate_bound_value(design: Design, t_final: float) -> Optional[float]:
@@ -122,9 +133,10 @@ def disturbed_rhs(design: Design, rhs: list) -> list:
     """The plant's right-hand side with the simulation block's disturbance (docs/plant-file.md §1).
 
     A single expression δ(x, t) is matched: it enters as u + δ on every input channel,
-    x' = f + g(u + δ) — for Lyapunov redesign, whose dynamics carry δ as the symbols of
-    ``design.uncertain``, by replacing those. A mapping {x2: 0.3} adds each term to its
-    state's equation. Without a disturbance the uncertain symbols are 0.
+    x' = f + g(u + δ) (a list, one per input: u_j + δ_j) — for Lyapunov redesign, whose
+    dynamics carry δ as the symbols of ``design.uncertain``, by replacing those. A mapping
+    {x2: 0.3} adds each term to its state's equation. Without a disturbance the uncertain
+    symbols are 0.
     """
     spec = design.plant.simulation
     dist = spec.disturbance if spec is not None else None
@@ -132,18 +144,19 @@ def disturbed_rhs(design: Design, rhs: list) -> list:
     if isinstance(dist, dict):
         rhs = [e.xreplace({s: 0 for s in design.uncertain}) for e in rhs]
         return [e + dist.get(x, 0) for e, x in zip(rhs, design.states)]
-    delta = sp.Integer(0) if dist is None else sp.sympify(dist)
+    if dist is None:
+        delta = sp.Integer(0)
+    elif isinstance(dist, tuple):
+        delta = tuple(sp.sympify(d) for d in dist)
+    else:
+        delta = sp.sympify(dist)
     if design.disturbance_map:
         # per-state disturbance symbols of a robust design: 0, and the matched δ as u + δ
         rhs = [e.xreplace(disturbance_substitution(design, delta)) for e in rhs]
-        if delta != 0:
-            rhs = [e.xreplace({u: u + delta for u in design.inputs}) for e in rhs]
-        return rhs
+        return _add_matched(rhs, design.inputs, delta)
     if design.uncertain:
-        return [e.xreplace({s: delta for s in design.uncertain}) for e in rhs]
-    if delta != 0:
-        rhs = [e.xreplace({u: u + delta for u in design.inputs}) for e in rhs]
-    return rhs
+        return [e.xreplace(disturbance_substitution(design, delta)) for e in rhs]
+    return _add_matched(rhs, design.inputs, delta)
 
 
 class TruePlant:

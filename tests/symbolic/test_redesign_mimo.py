@@ -1,14 +1,20 @@
-"""Adaptive Lyapunov redesign with two inputs: Ω from G ω = ∂x'/∂θ, proof, mutation, refusals."""
+"""Lyapunov redesign with two inputs. Adaptive: Ω from G ω = ∂x'/∂θ, proof, mutation,
+refusals. Robust (sign, saturation with a boundary layer): the exact identity, the proven
+slack wᵀu_r + Δ|w| (− Δε/4) ≤ 0, the assumed slack wᵀδ − Δ|w| ≤ 0 (Cauchy–Schwarz and
+|δ| ≤ Δ), mutations, the ultimate bound, refusals."""
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import sympy as sp
 
 from lyapgen.design import design
+from lyapgen.design.result import Claim, Slack
 from lyapgen.errors import PlantError
 from lyapgen.plant import load_plant, plant_from_text
-from lyapgen.verify import verify
+from lyapgen.verify import ASSUMPTION, IDENTITY, SLACK, Status, slack_check, verify
+from lyapgen.verify.sign import prove_nonpositive
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "redesign_adaptive2.yaml"
@@ -55,9 +61,135 @@ def test_unmatched_uncertainty_is_refused():
     _refused(TEXT.replace("x1: x2", "x1: x2 + a*x3"), "the uncertainty is not matched")
 
 
-def test_robust_mode_with_two_inputs_is_refused():
-    _refused(TEXT.replace("uncertainty: adaptive", "uncertainty: {bound: 1, mode: sign}").replace(
-        "  a: {unknown: true}\n", "  a: 1\n"), "takes one input in this version")
+ROBUST = TEXT.replace("uncertainty: adaptive", "uncertainty: {bound: 1, mode: sign}").replace(
+    "  a: {unknown: true}\n", "  a: 1\n")
+
+
+def test_robust_mode_with_an_unknown_parameter_is_refused():
+    _refused(TEXT.replace("uncertainty: adaptive", "uncertainty: {bound: 1, mode: sign}"),
+             "every parameter must be known")
+
+
+def test_robust_bound_with_one_entry_per_input_is_refused():
+    # Δ bounds the Euclidean norm of δ ∈ R^m: one expression, not a list
+    _refused(ROBUST.replace("bound: 1", "bound: [1, 2]"), "got a list of 2")
+
+
+def test_unmatched_disturbance_is_refused():
+    # x1' = x2 is reached by no input: a disturbance there is not G(x)δ
+    text = ROBUST + "simulation:\n  x0: [1, 0, 0]\n  t_final: 1\n  disturbance: {x1: 0.1}\n"
+    _refused(text, "is not matched")
+
+
+def test_disturbance_list_of_the_wrong_length_is_refused():
+    text = ROBUST + "simulation:\n  x0: [1, 0, 0]\n  t_final: 1\n  disturbance: [0.1]\n"
+    _refused(text, "2 expressions, got 1")
+
+
+def test_disturbance_outside_the_euclidean_bound_is_refused():
+    # each entry is within 1, the norm sqrt(0.8² + 0.8²) = 1.13 is not
+    text = ROBUST + "simulation:\n  x0: [1, 0, 0]\n  t_final: 1\n  disturbance: [0.8, 0.8]\n"
+    _refused(text, "the disturbance leaves the declared bound")
+    # a single expression is the same δ on both inputs: |δ| = √2·0.75 > 1
+    text = ROBUST + "simulation:\n  x0: [1, 0, 0]\n  t_final: 1\n  disturbance: 0.75\n"
+    _refused(text, "the disturbance leaves the declared bound")
+
+
+# -- robust redesign -----------------------------------------------------------------------
+def _robust(name):
+    return design(load_plant(str(ROOT / "examples" / f"{name}.yaml")))
+
+
+@pytest.mark.parametrize("name", ["redesign_sign2", "redesign_saturation2"])
+def test_robust_claim_is_proven_and_the_bound_is_assumed(name):
+    d = _robust(name)
+    rep = verify(d)
+    assert rep.ok, rep.lines()
+    assert all(c.passed for c in rep.checks if c.name == IDENTITY)
+    slack = [c for c in rep.checks if c.name == SLACK]
+    # wᵀu_r + Δ|w| (− Δε/4) ≤ 0: proven outright; wᵀδ − Δ|w| ≤ 0: given |δ| ≤ Δ
+    assert [c.status for c in slack] == [Status.PASSED, Status.ASSUMED]
+    assert "Cauchy–Schwarz" in slack[1].detail
+    assumed = [c for c in rep.checks if c.name == ASSUMPTION]
+    assert len(assumed) == 1 and "Euclidean norm" in assumed[0].detail
+    assert d.claim.relation == "<="
+    assert [s.name for s in d.uncertain] == ["delta_fx", "delta_fy"]
+    assert d.discontinuous == (name == "redesign_sign2")
+
+
+def test_the_assumed_slack_needs_the_bound():
+    d = _robust("redesign_sign2")
+    s = d.claim.slack[1]
+    assert not prove_nonpositive(s.term, d.graph).proven
+    assert prove_nonpositive(s.term, d.graph, s.given).used == s.given
+
+
+@pytest.mark.parametrize("name", ["redesign_sign2", "redesign_saturation2"])
+def test_a_sign_flipped_robust_term_fails(name):
+    d = _robust(name)
+    # flip u_r inside its definition: the identity still holds (the slack names u_r), the
+    # proven slack wᵀu_r + Δ|w| ≤ 0 does not
+    for r in d.quantities["u_r"]:
+        d.graph.redefine(r, -d.graph.definition(r))
+    rep = verify(d)
+    assert all(c.passed for c in rep.checks if c.name == IDENTITY)
+    assert slack_check(d, d.claim.slack[0]).status is Status.FAILED
+    assert not rep.ok
+
+
+@pytest.mark.parametrize("name", ["redesign_sign2", "redesign_saturation2"])
+def test_a_flipped_control_breaks_the_identity(name):
+    d = _robust(name)
+    u0 = d.quantities["u0"]
+    bad = replace(d, control=tuple(2 * a - u for a, u in zip(u0, d.control)))   # u0 − u_r
+    assert not verify(bad).ok
+
+
+def test_the_boundary_layer_bound_cannot_be_tightened():
+    # V0' ≤ W + Δε/4 is tight (|w| = ε/2): claiming Δε/8 leaves a slack that is not ≤ 0
+    d = _robust("redesign_saturation2")
+    Delta, eps = sp.Rational(1, 2), sp.Rational(1, 20)
+    s1, s2 = d.claim.slack
+    half = Delta * eps / 8
+    claim = Claim(d.claim.V_dot - half, d.claim.text, slack=(Slack(s1.term + half, s1.reason),
+                                                             s2), assumptions=d.claim.assumptions)
+    bad = replace(d, claim=claim)
+    rep = verify(bad)
+    assert all(c.passed for c in rep.checks if c.name == IDENTITY)
+    assert slack_check(bad, bad.claim.slack[0]).status is Status.FAILED
+
+
+def test_the_saturation_ultimate_bound():
+    d = _robust("redesign_saturation2")
+    x = d.states
+    P = np.array(sp.hessian(d.lyapunov, x) / 2, dtype=float)
+    W = d.graph.inline([d.claim.V_dot])[0] - sp.Rational(1, 2) * sp.Rational(1, 20) / 4
+    M = -np.array(sp.hessian(W, x) / 2, dtype=float)
+    fW = sp.lambdify(x, W, "numpy")
+    pt = np.array([0.3, -0.2, 0.1, 0.4])
+    assert fW(*pt) == pytest.approx(-pt @ M @ pt, rel=1e-9)     # W = −xᵀMx
+    expected = max(np.linalg.eigvalsh(P)) * 0.5 * 0.05 / 4 / min(np.linalg.eigvalsh(M))
+    assert float(d.ultimate_bound) >= expected
+    assert float(d.ultimate_bound) == pytest.approx(expected, rel=1e-5)
+    # the sign mode has no ultimate bound: V0' ≤ W
+    assert _robust("redesign_sign2").ultimate_bound is None
+
+
+def test_robust_slacks_hold_at_samples():
+    # independent of the prover: both slacks ≤ 0 at random w and |δ| ≤ Δ, w = 0 included
+    d = _robust("redesign_saturation2")
+    G = d.graph
+    terms = [G.inline([s.term])[0] for s in d.claim.slack]
+    syms = list(d.states) + list(d.uncertain)
+    fs = [sp.lambdify(syms, t, "numpy") for t in terms]
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-0.2, 0.2, (4, 3000))
+    X[:, :50] = 0.0
+    ang = rng.uniform(0, 2 * np.pi, 3000)
+    rad = 0.5 * np.sqrt(rng.uniform(0, 1, 3000))
+    D = np.array([rad * np.cos(ang), rad * np.sin(ang)])
+    for f in fs:
+        assert np.all(np.asarray(f(*X, *D)) <= 1e-12)
 
 
 def test_nominal_from_the_file_with_two_inputs_is_refused():
