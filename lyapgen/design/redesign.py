@@ -1,6 +1,7 @@
 """Lyapunov redesign for matched uncertainty (docs/theory.md §5, eq. 41–60) — ``lyapunov_redesign``.
 
-Plant x' = f(x) + g(x)[u + δ], single input. A nominal law u_0 with Lyapunov
+Plant x' = f(x) + g(x)[u + δ], single input (several inputs: :mod:`.redesign_mimo`, to
+which :func:`lyapunov_redesign` hands them). A nominal law u_0 with Lyapunov
 function V_0 for x' = f + g u_0 comes from the file (``nominal: {control,
 lyapunov}``) or from LQR on the linearisation (V_0 = xᵀPx). With
 W = ∂V_0/∂x (f + g u_0) (the nominal derivative) and L_gV_0 = ∂V_0/∂x g:
@@ -200,7 +201,7 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
     Parameters
     ----------
     plant : Plant
-        x' = f(x) + g(x)[u + δ], one input.
+        x' = f(x) + g(x)[u + δ]; with several inputs see :mod:`.redesign_mimo`.
     options : RedesignOptions
         ``uncertainty`` (``adaptive`` or ``{bound, mode, epsilon}``), ``nominal``
         ({control, lyapunov}; omitted: LQR on the linearisation with ``Q``,

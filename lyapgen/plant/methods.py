@@ -42,7 +42,8 @@ PLANT_CLASSES = {
     "mrac": "LTI controllable canonical form with unknown coefficients and input gain of "
             "known sign, or x_n' = phi(x)^T theta + u; a reference model",
     "lyapunov_redesign": "matched x' = f(x) + g(x)[u + delta(x)]: delta = omega(x)^T theta "
-                         "(adaptive) or |delta| <= Delta(x) (sign | saturation)",
+                         "(adaptive) or |delta| <= Delta(x) (sign | saturation); m inputs: "
+                         "G(x) with m columns, delta in R^m (Euclidean |delta|)",
     "sontag": "control-affine x' = f(x) + g(x) u with f(0) = 0 and a control Lyapunov "
               "function (default x^T P x from LQR)",
     "lqr": "linear x' = A x + B u; V = x^T P x from the Riccati equation",

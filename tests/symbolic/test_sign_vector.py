@@ -1,0 +1,59 @@
+"""The sign prover's vector steps: Cauchy–Schwarz for |δ| ≤ Δ with δ ∈ R^m, Euclidean norms
+(n² = Σ a_j²), Piecewise conditions, and max(a, b) split where a = b — each proves what is
+true and refuses what is not."""
+import sympy as sp
+
+from lyapgen.design.graph import Graph
+from lyapgen.design.result import Assumption
+from lyapgen.verify.sign import prove_nonpositive
+
+x, y, z = sp.symbols("x y z", real=True)
+d1, d2, d3 = sp.symbols("d1 d2 d3", real=True)
+D = sp.Symbol("D", real=True)
+
+
+def test_cauchy_schwarz_for_a_vector_bound():
+    bounded = Assumption("|d| ≤ D", bound=((d1, d2, d3), D))
+    n = sp.sqrt(x ** 2 + y ** 2 + z ** 2)
+    res = prove_nonpositive(x * d1 + y * d2 + z * d3 - D * n, given=(bounded,))
+    assert res.proven and res.used == (bounded,) and "Cauchy–Schwarz" in res.detail
+    assert not prove_nonpositive(x * d1 + y * d2 + z * d3 - D * n).proven
+    # half the bound is not enough (d = D·(x, y, z)/|·| makes it positive)
+    assert not prove_nonpositive(x * d1 + y * d2 + z * d3 - D * n / 2, given=(bounded,)).proven
+    # not affine in d: the bound cannot be applied
+    res = prove_nonpositive(x * d1 ** 2 - D * n, given=(bounded,))
+    assert not res.proven and "not affine" in res.detail
+
+
+def _graph():
+    G = Graph([x, y])
+    w1 = G.define("w1", x + 2 * y, keep=True)
+    w2 = G.define("w2", x - y, keep=True)
+    n = G.define("n", sp.sqrt(w1 ** 2 + w2 ** 2), keep=True)
+    return G, w1, w2, n
+
+
+def test_a_named_norm_with_a_piecewise_unit_vector():
+    G, w1, w2, n = _graph()
+    inv = G.define("inv", sp.Piecewise((1 / n, n > 0), (0, True)))
+    # wᵀ(−w/|w|) + |w| = 0 for w ≠ 0 and at w = 0
+    assert prove_nonpositive(-(w1 ** 2 + w2 ** 2) * inv + n, G).proven
+    # the wrong sign is caught (2|w| > 0 for w ≠ 0)
+    assert not prove_nonpositive((w1 ** 2 + w2 ** 2) * inv + n, G).proven
+    # a unit vector without the guard at w = 0 would leave |w| there: still ≤ 0 needs |w| = 0
+    assert prove_nonpositive(-(w1 ** 2 + w2 ** 2) * inv, G).proven
+
+
+def test_a_boundary_layer_bound_is_tight():
+    G, w1, w2, n = _graph()
+    eps, rho = sp.Rational(1, 20), sp.Rational(1, 2)
+    wu = -rho * (w1 ** 2 + w2 ** 2) / sp.Max(n, eps)
+    assert prove_nonpositive(wu + rho * n - rho * eps / 4, G).proven
+    assert not prove_nonpositive(wu + rho * n - rho * eps / 8, G).proven
+
+
+def test_an_unnamed_norm_is_an_atom():
+    # sqrt(x² + y²) written out: |·|² = x² + y² is used, no graph needed
+    n = sp.sqrt(x ** 2 + y ** 2)
+    assert prove_nonpositive(-(x ** 2 + y ** 2) / sp.Max(n, 1) + n - sp.Rational(1, 4)).proven
+    assert not prove_nonpositive(-(x ** 2 + y ** 2) / sp.Max(n, 1) + n - sp.Rational(1, 8)).proven
