@@ -146,7 +146,7 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     u0_fx_ = 0.52618132913153*vy + 0.15591044367746*py - 1.6842787254299*vx - 0.96831215196085*px
     u0_fy_ = -0.79222469472232*py - 0.31595803358342*vx - 0.24974302065313*px - 1.569551860244*vy
     LgV0_fx_ = 3.3685574508598*vx + 1.9366243039217*px - 1.05236265826306*vy - 0.31182088735492*py
-    LgV0_fy_ = 0.63191606716684*vx + 3.13910372048807*vy + 0.49948604130625*px + 1.58444938944464*py
+    LgV0_fy_ = 1.58444938944464*py + 0.63191606716684*vx + 3.13910372048807*vy + 0.49948604130625*px
     LgV0_norm_ = math.sqrt(LgV0_fx_*LgV0_fx_ + LgV0_fy_*LgV0_fy_)
     cse0_ = 1.0/(2.0*max(0.05, LgV0_norm_))
     u_r_fx_ = -LgV0_fx_*cse0_
@@ -174,12 +174,12 @@ def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide,
     lg_multiply(py, 0.31182088735492, lg_w2)
     lg_subtract(lg_w1, lg_w2, lg_w1)
     lg_multiply(lg_w1, lg_w1, lg_w2)
-    lg_multiply(vx, 0.63191606716684, lg_w3)
+    lg_multiply(py, 1.58444938944464, lg_w3)
+    lg_multiply(vx, 0.63191606716684, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
     lg_multiply(vy, 3.13910372048807, lg_w4)
     lg_add(lg_w3, lg_w4, lg_w3)
     lg_multiply(px, 0.49948604130625, lg_w4)
-    lg_add(lg_w3, lg_w4, lg_w3)
-    lg_multiply(py, 1.58444938944464, lg_w4)
     lg_add(lg_w3, lg_w4, lg_w3)
     lg_multiply(lg_w3, lg_w3, lg_w4)
     lg_add(lg_w2, lg_w4, lg_w2)

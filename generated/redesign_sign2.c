@@ -31,7 +31,7 @@ LG_ROW void redesign_sign2_control_row(double px, double py, double vx, double v
     const double u0_fx_ = 0.52618132913153*vy + 0.15591044367746*py - 1.6842787254299*vx - 0.96831215196085*px;
     const double u0_fy_ = -0.79222469472232*py - 0.31595803358342*vx - 0.24974302065313*px - 1.569551860244*vy;
     const double LgV0_fx_ = 3.3685574508598*vx + 1.9366243039217*px - 1.05236265826306*vy - 0.31182088735492*py;
-    const double LgV0_fy_ = 0.63191606716684*vx + 3.13910372048807*vy + 0.49948604130625*px + 1.58444938944464*py;
+    const double LgV0_fy_ = 1.58444938944464*py + 0.63191606716684*vx + 3.13910372048807*vy + 0.49948604130625*px;
     const double LgV0_norm_ = sqrt(LgV0_fx_*LgV0_fx_ + LgV0_fy_*LgV0_fy_);
     const double LgV0_inv_norm_ = ((LgV0_norm_ > 0.0) ? (1.0/LgV0_norm_) : (0.0));
     const double cse0_ = LgV0_inv_norm_/2.0;
