@@ -6,7 +6,10 @@ same tolerances agree on the first ``HORIZON`` seconds of the nominal run within
 ``AGREE`` x max(1, max |y|) on every grid sample (measured: <= 6e-9 over the whole
 horizon of every example). A discontinuous law (sign) is integrated by fixed-step RK4
 on both sides (error control only chases the switching surface), which must agree to
-rounding.
+rounding. With several inputs the sign law is a unit vector −Δw/|w|: once the state slides
+on w = 0 (redesign_sign2 from t ≈ 0.7 s) the fixed step chatters at |w| ~ hΔ, where the
+unit vector's direction amplifies rounding from step to step; there the two agree to
+rounding up to a quarter of the horizon (before sliding) and to 1e-3 over all of it.
 """
 import functools
 import re
@@ -58,6 +61,10 @@ def test_compiled_loop_agrees_with_scipy_dop853(name):
         tol = AGREE
     assert not ref.failed[0]
     scale = max(1.0, float(np.max(np.abs(ref.y))))
+    if s.design.discontinuous and len(s.design.inputs) > 1:
+        early = te <= te[-1] / 4
+        assert np.max(np.abs(out - ref.y)[:, early]) <= tol * scale
+        tol = 1e-3
     assert np.max(np.abs(out - ref.y)) <= tol * scale
 
 
