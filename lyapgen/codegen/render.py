@@ -1,6 +1,7 @@
 """Render a ControllerIR through the jinja2 templates into file contents."""
 from __future__ import annotations
 
+import heapq
 import importlib.resources
 import textwrap
 
@@ -174,13 +175,22 @@ def _c_function(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
         args = [name for arr in ("x", "xi", "r") for _, name in f.reads.get(arr, [])]
         args += [name for _, name in f.gains] + [f"&lg_u[{k}]" for k in range(len(f.outputs))]
         return dict(signature=sig, prologue=prologue, body=[],
-                    outputs=[f"{p}_control_row({', '.join(args)});"])
+                    outputs=[f"{p}_control_row({', '.join(args)});"], parts=[])
+    plan = _c_plan(f, p, pr, T, f"{p}_{f.name}")
+    if plan is not None:
+        slots = plan["slots"]
+        if f.name == "lyapunov":
+            outputs = [f"return lg_w[{slots[0]}];"]
+        else:
+            outputs = [f"{out}[{i}] = lg_w[{s}];" for i, s in enumerate(slots)]
+        return dict(signature=sig, prologue=prologue, body=plan["row"], outputs=outputs,
+                    parts=plan["parts"])
     body = [f"const {T} {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
     if f.name == "lyapunov":
         outputs = [f"return {pr.doprint(f.outputs[0])};"]
     else:
         outputs = [f"{out}[{i}] = {pr.doprint(e)};" for i, e in enumerate(f.outputs)]
-    return dict(signature=sig, prologue=prologue, body=body, outputs=outputs)
+    return dict(signature=sig, prologue=prologue, body=body, outputs=outputs, parts=[])
 
 
 def _c_row(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
@@ -198,9 +208,119 @@ def _c_row(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
             cur = " " * len(head)
         cur += piece
     lines.append(cur.rstrip() if params else head + "void)")
+    plan = _c_plan(f, p, pr, T, f"{p}_control", block=True)
+    if plan is not None:
+        body = plan["row"] + [f"*lg_o{k} = lg_w[{s}];" for k, s in enumerate(plan["slots"])]
+        return dict(signature="\n".join(lines), body=body, parts=plan["parts"], plan=plan)
     body = [f"const {T} {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
     body += [f"*lg_o{k} = {pr.doprint(e)};" for k, e in enumerate(f.outputs)]
-    return dict(signature="\n".join(lines), body=body)
+    return dict(signature="\n".join(lines), body=body, parts=[], plan=None)
+
+
+# A C function of more than C_SPLIT assignments is split into static parts of about
+# C_PART (gcc's register allocation is superlinear in the length of straight-line code:
+# chain n = 7, 17 000 operations in u, compiles in 47 s whole and 19 s in parts of 100);
+# the values that cross parts live in a work array. Shorter functions stay whole: their
+# block-vectorised batch is some 10 % faster than the parts' (chain n = 5, gcc -O3).
+C_SPLIT = 400
+C_PART = 100
+
+
+def _c_plan(f: FunctionIR, p: str, pr, T: str, stem: str, block: bool = False):
+    """The parts of a long function (None if it has at most :data:`C_SPLIT` assignments).
+
+    The inputs (the array entries and gains ``f`` reads) and every value a later part
+    reads get a slot of the work array ``lg_w``, reused once its last reader has run.
+    Returns ``row`` (the lines that fill the inputs and call each part on one row),
+    ``parts`` (the part functions over one row, ``T *lg_w``, and with ``block`` also over
+    a block of LG_BLOCK rows, ``T (*lg_w)[LG_BLOCK]``: a loop the compiler vectorises),
+    ``slots`` (where each output ends), ``inputs`` (name, slot) and ``size``.
+    """
+    if len(f.assignments) <= C_SPLIT:
+        return None
+    inputs = [name for arr in ("x", "xi", "r", "theta") for _, name in f.reads.get(arr, [])]
+    inputs += [name for _, name in f.gains]
+    stmts = [(a.name, a.expr) for a in f.assignments]
+    stmts += [(f"lg_out{k}", e) for k, e in enumerate(f.outputs)]
+    n_parts = -(-len(stmts) // C_PART)
+    size = -(-len(stmts) // n_parts)
+    chunks = [stmts[i:i + size] for i in range(0, len(stmts), size)]
+    where = {n: -1 for n in inputs}
+    reads = []
+    for c, chunk in enumerate(chunks):
+        names = set()
+        for n, e in chunk:
+            where[n] = c
+            names |= {s.name for s in e.free_symbols}
+        reads.append(names)
+    last = {}
+    for c, names in enumerate(reads):
+        for n in names:
+            last[n] = c
+    for k in range(len(f.outputs)):
+        last[f"lg_out{k}"] = len(chunks)
+    slot, free, top = {}, [], 0
+
+    def take():
+        nonlocal top
+        if free:
+            return heapq.heappop(free)
+        top += 1
+        return top - 1
+    for n in inputs:
+        if n in last:
+            slot[n] = take()
+    parts, row = [], []
+    for n in inputs:
+        if n in slot:
+            row.append(f"lg_w[{slot[n]}] = {n};")
+    released = []
+    for c, chunk in enumerate(chunks):
+        for s_ in released:
+            heapq.heappush(free, s_)
+        released = []
+        mine = {n for n, _ in chunk}
+        loads = sorted((n for n in reads[c] if n not in mine and n in where),
+                       key=lambda n: slot[n])
+        stores = []
+        body = []
+        for n, e in chunk:
+            text = pr.doprint(e)
+            if last.get(n, c) > c:
+                slot[n] = take()
+                stores.append(n)
+            if n.startswith("lg_out"):
+                body.append((None, n, text))
+            else:
+                body.append((n, n, text))
+        for n in loads:
+            if last[n] == c:
+                released.append(slot[n])
+        name = f"{stem}_part{c}"
+        row.append(f"{name}(lg_w);")
+        one = [f"LG_PART void {name}({T} *lg_w)", "{"]
+        blk = [f"LG_PART void {name}_block({T} (*lg_w)[LG_BLOCK])", "{", "    size_t lg_k;",
+               "    for (lg_k = 0; lg_k < LG_BLOCK; ++lg_k) {"]
+        one += [f"    const {T} {n} = lg_w[{slot[n]}];" for n in loads]
+        blk += [f"        const {T} {n} = lg_w[{slot[n]}][lg_k];" for n in loads]
+        for local, n, text in body:
+            if local is None:
+                one.append(f"    lg_w[{slot[n]}] = {text};")
+                blk.append(f"        lg_w[{slot[n]}][lg_k] = {text};")
+                continue
+            one.append(f"    const {T} {n} = {text};")
+            blk.append(f"        const {T} {n} = {text};")
+            if n in stores:
+                one.append(f"    lg_w[{slot[n]}] = {n};")
+                blk.append(f"        lg_w[{slot[n]}][lg_k] = {n};")
+        parts.append(one + ["}"])
+        if block:
+            parts.append(blk + ["    }", "}"])
+    outs = [slot[f"lg_out{k}"] for k in range(len(f.outputs))]
+    row.insert(0, f"{T} lg_w[{max(top, 1)}];")
+    return dict(row=row, parts=parts, slots=outs, size=max(top, 1),
+                inputs=[(n, slot[n]) for n in inputs if n in slot],
+                blocks=[f"{stem}_part{c}_block(lg_w);" for c in range(len(chunks))])
 
 
 # Rows per block of the C batch function: the law runs on a block in a loop over its
@@ -208,13 +328,15 @@ def _c_row(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
 C_BLOCK = 8
 
 
-def _c_batch(ir: ControllerIR, f: FunctionIR, p: str, T: str) -> dict:
+def _c_batch(ir: ControllerIR, f: FunctionIR, p: str, T: str, plan=None) -> dict:
     """The block-vectorised ``<name>_control_batch``.
 
     Each block of C_BLOCK rows is transposed into one small array per input column;
     the row function (inlined) then runs in a loop over the block's rows, reading and
     writing those arrays with unit stride, so the compiler turns every operation into
-    a vector instruction. Rows past the last full block use ``<name>_control``.
+    a vector instruction. Rows past the last full block use ``<name>_control``. A law
+    split into parts (``plan``, see :func:`_c_plan`) runs each part's block function in
+    turn on the block's work array instead.
     """
     sizes = {"x": len(ir.states), "xi": len(ir.controller_states), "r": len(ir.reference)}
     B = "LG_BLOCK"
@@ -227,21 +349,33 @@ def _c_batch(ir: ControllerIR, f: FunctionIR, p: str, T: str) -> dict:
     for arr in ("x", "xi", "r"):
         if not f.reads.get(arr):
             prologue.append(f"(void)lg_{arr};")
+    n_out = len(f.outputs)
+    tail = ", ".join([f"lg_x + lg_i * {sizes['x']}",
+                      f"lg_xi + lg_i * {sizes['xi']}" if sizes["xi"] else "lg_xi",
+                      f"lg_r + lg_i * {sizes['r']}" if sizes["r"] else "lg_r",
+                      "lg_gains", f"lg_u + lg_i * {n_out}"])
+    if plan is not None:
+        slot = dict(plan["inputs"])
+        for arr, i, name in columns:
+            load.append(f"lg_w[{slot[name]}][lg_k] = lg_{arr}[(lg_i + lg_k) * {sizes[arr]} + {i}];")
+        for _, name in f.gains:
+            load.append(f"lg_w[{slot[name]}][lg_k] = {name};")
+        store = [f"lg_u[(lg_i + lg_k) * {n_out} + {k}] = lg_w[{s}][lg_k];"
+                 for k, s in enumerate(plan["slots"])]
+        return dict(prologue=prologue, n_in=len(columns), n_out=n_out, load=load, rows=[],
+                    store=store, tail=f"{p}_control({tail});", block=C_BLOCK, B=B,
+                    parts=plan["blocks"], size=plan["size"])
     for c, (arr, i, _name) in enumerate(columns):
         load.append(f"lg_in[{c}][lg_k] = lg_{arr}[(lg_i + lg_k) * {sizes[arr]} + {i}];")
-    n_out = len(f.outputs)
     args = [f"lg_in[{c}][lg_k]" for c in range(len(columns))] + [name for _, name in f.gains]
     args += [f"&lg_out[{k}][lg_k]" for k in range(n_out)]
     call = f"{p}_control_row({', '.join(args)});"
     rows = textwrap.wrap(call, 100 - 12, subsequent_indent="    ", break_long_words=False,
                          break_on_hyphens=False)
     store = [f"lg_u[(lg_i + lg_k) * {n_out} + {k}] = lg_out[{k}][lg_k];" for k in range(n_out)]
-    tail = ", ".join([f"lg_x + lg_i * {sizes['x']}",
-                      f"lg_xi + lg_i * {sizes['xi']}" if sizes["xi"] else "lg_xi",
-                      f"lg_r + lg_i * {sizes['r']}" if sizes["r"] else "lg_r",
-                      "lg_gains", f"lg_u + lg_i * {n_out}"])
     return dict(prologue=prologue, n_in=len(columns), n_out=n_out, load=load, rows=rows,
-                store=store, tail=f"{p}_control({tail});", block=C_BLOCK, B=B)
+                store=store, tail=f"{p}_control({tail});", block=C_BLOCK, B=B, parts=[],
+                size=0)
 
 
 PRECISIONS = ("double", "single")
@@ -269,8 +403,9 @@ def render_c(ir: ControllerIR, precision: str = "double") -> tuple:
     funcs = [_c_function(ir, f, p, pr, T) for f in ir.functions]
     control = ir.function("control")
     row = _c_row(ir, control, p, pr, T)
-    batch = _c_batch(ir, control, p, T)
+    batch = _c_batch(ir, control, p, T, row["plan"])
+    parts = row["parts"] + [part for f in funcs for part in f["parts"]]
     c = env.get_template("c/controller.c.jinja").render(
         header=header(ir, "c/controller.c.jinja", "/*"), functions=funcs, row=row, batch=batch,
-        **ctx)
+        parts=parts, part_size=C_SPLIT, **ctx)
     return c, h
