@@ -1,18 +1,20 @@
 """Cost of emission: `lyapgen design --target all` end to end, and what it writes.
 
 For the tuning-function chain x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n², θ unknown
-(nominal 0.1), output x1, this prints one row per order n: the wall time of a
+(nominal 0.1), output x1, this prints one row per order n: the wall and CPU time of a
 subprocess running ``lyapgen design chainN.yaml --target all --out DIR`` (process
 start to files written), the emitted operations (the design summary's count), the
-sizes of the NumPy module and the C source, the time gcc takes on that C with the
+sizes of the NumPy module and the C source, the CPU time gcc takes on that C with the
 flags the controller build uses (:data:`lyapgen.codegen.cbuild.CFLAGS`, as
-``--controller c`` and the tests), and the import time of the generated module (a
-fresh interpreter that has already imported NumPy, median of three).
+``--controller c`` and the tests), and the CPU time of importing the generated module
+(a fresh interpreter that has already imported NumPy, median of three).
 
 With ``--tree DIR`` (repeatable) the same rows are measured for other source trees
 of lyapgen (an unpacked ``git archive`` of an older commit, run with
-``PYTHONPATH=DIR``) interleaved with this one, so a before/after comparison shares
-one machine load.
+``PYTHONPATH=DIR``; if this checkout is installed in editable mode, link
+``DIR/lyapgen/templates`` to ``DIR/templates`` so the other tree renders its own
+templates) interleaved with this one, so a before/after comparison shares one machine
+load.
 
     python benchmarks/emit.py                       # n = 4..8
     python benchmarks/emit.py --n 6 8 10 --tree /tmp/base
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -57,40 +60,48 @@ def _env(tree):
     return env
 
 
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def design(plant: Path, out: Path, tree, target="all"):
-    """(wall seconds, emitted-operations line) of one ``lyapgen design`` subprocess."""
+    """(wall seconds, CPU seconds, emitted operations) of one ``lyapgen design`` subprocess."""
     cmd = [sys.executable, "-m", "lyapgen", "design", str(plant), "--target", target,
            "--out", str(out)]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(tree))
-    wall = time.perf_counter() - t0
+    t0, c0 = time.perf_counter(), _children_cpu()
+    # not run from this checkout: `python -m` puts the working directory first on sys.path
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(tree),
+                          cwd=out.parent)
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
     m = re.search(r"emitted: (\d+) operations \(([^)]*)\)", proc.stdout)
-    return wall, (int(m.group(1)), m.group(2)) if m else (None, "")
+    return wall, cpu, (int(m.group(1)), m.group(2)) if m else (None, "")
 
 
 def gcc_time(c_path: Path) -> float:
+    """CPU seconds of gcc (the machine may be shared: wall time would count the others)."""
     with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
+        c0 = _children_cpu()
         subprocess.run(["gcc", *CFLAGS, str(c_path), "-o", str(Path(d) / "lib.so"), "-lm"],
                        check=True, capture_output=True)
-        return time.perf_counter() - t0
+        return _children_cpu() - c0
 
 
 _IMPORT = """
 import importlib.util, sys, time
 import numpy
-t0 = time.perf_counter()
+t0 = time.process_time()
 spec = importlib.util.spec_from_file_location("lg_bench_mod", sys.argv[1])
 mod = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(mod)
-print(time.perf_counter() - t0)
+print(time.process_time() - t0)
 """
 
 
 def import_time(py_path: Path) -> float:
-    """Median of three fresh imports (the first one also writes no bytecode: -B)."""
+    """CPU seconds, median of three fresh imports (-B: none reads or writes bytecode)."""
     times = []
     for _ in range(3):
         out = subprocess.run([sys.executable, "-B", "-c", _IMPORT, str(py_path)], check=True,
@@ -103,9 +114,10 @@ def row(n: int, tree, work: Path, gcc: bool) -> dict:
     plant = work / f"tfchain{n}.yaml"
     plant.write_text(chain_text(n))
     out = work / f"out{n}_{abs(hash(str(tree))) % 10 ** 6}"
-    wall, (ops, split) = design(plant, out, tree)
+    wall, cpu, (ops, split) = design(plant, out, tree)
     py, c = out / f"tfchain{n}.py", out / f"tfchain{n}.c"
-    return dict(n=n, wall=wall, ops=ops, split=split, py=py.stat().st_size, c=c.stat().st_size,
+    return dict(n=n, wall=wall, cpu=cpu, ops=ops, split=split, py=py.stat().st_size,
+                c=c.stat().st_size,
                 gcc=gcc_time(c) if gcc else None, imp=import_time(py))
 
 
@@ -116,7 +128,7 @@ def examples(trees) -> None:
         for f in sorted((ROOT / "examples").glob("*.yaml")):
             cells = []
             for t in trees:
-                _, (ops, split) = design(f, Path(d) / "x", t, target="numpy")
+                _, _, (ops, split) = design(f, Path(d) / "x", t, target="numpy")
                 cells.append(f"{ops} ({split})")
             print(f"| {f.stem} | " + " | ".join(cells) + " |", flush=True)
 
@@ -134,15 +146,16 @@ def main(argv=None):
     if args.examples:
         examples(trees)
         return
-    print("| n | tree | design --target all (wall) | emitted ops | .py | .c | gcc "
-          f"{' '.join(CFLAGS[:2])} | import .py |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| n | tree | design --target all: wall | CPU | emitted ops | .py | .c | gcc "
+          f"{' '.join(CFLAGS[:2])} (CPU) | import .py (CPU) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as d:
         for n in args.n:
             for t in trees:
                 r = row(n, t, Path(d), not args.no_gcc)
                 g = f"{r['gcc']:.1f} s" if r["gcc"] is not None else "-"
-                print(f"| {n} | {t or 'this tree'} | {r['wall']:.2f} s | {r['ops']} "
+                print(f"| {n} | {t or 'this tree'} | {r['wall']:.2f} s | {r['cpu']:.2f} s | "
+                      f"{r['ops']} "
                       f"({r['split']}) | {r['py'] / 1e3:.0f} KB | {r['c'] / 1e3:.0f} KB | {g} | "
                       f"{r['imp'] * 1e3:.0f} ms |", flush=True)
 
