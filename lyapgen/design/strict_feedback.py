@@ -58,8 +58,6 @@ class _Setup:
 
 
 def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method: str) -> _Setup:
-    if adaptive:
-        options.refuse("weights")           # eq. 149 weights: backstepping (known parameters)
     sf = strict_feedback(plant, method=method, adaptive=adaptive)
     x = plant.states
     n = len(x)
@@ -97,6 +95,13 @@ def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method
     return _Setup(plant, options, sf, graph, x, n, u, yr, reference, rates,
                   tuple(gn.symbol for gn in gains), gains, f, g, phi,
                   tuple(k.symbol for k in kappa), delta, [], wsym, rho)
+
+
+_WEIGHTED_TEXT = "V' = -Σ ρ_i c_i z_i², ρ_i = Π_{j>i} κ_j (weighted, eq. 149)"
+
+
+def _weighted(s: _Setup) -> bool:
+    return any(w != 1 for w in s.weight[1:])
 
 
 def _claim_text(slack) -> str:
@@ -181,8 +186,7 @@ def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     u = alpha[-1]
     V = sp.Rational(1, 2) * sp.Add(*[r * zi ** 2 for r, zi in zip(s.rho, z)])
     V_dot = -sp.Add(*[r * ci * zi ** 2 for r, ci, zi in zip(s.rho, s.c, z)])
-    claim = Claim(V_dot, _claim_text(slack) if not s.weight or s.weight[1:] == (1,) * (n - 1)
-                  else "V' = -Σ ρ_i c_i z_i², ρ_i = Π_{j>i} κ_j (weighted, eq. 149)",
+    claim = Claim(V_dot, _claim_text(slack) if not _weighted(s) else _WEIGHTED_TEXT,
                   slack=tuple(slack), assumptions=("g_i(x̄_i) ≠ 0",))
     claim, bound, summary = _robust_claim(s, ad.Robust("none"), [], [], z, V, claim)
     plan = ProofPlan(
@@ -229,8 +233,8 @@ def _estimates(plant: Plant, suffix: str):
 def _adaptive_claim_and_plan(s: _Setup, z, alpha, slack, gsubs):
     """V' = −Σ c_i z_i² and its z-coordinate proof plan, shared by both adaptive methods."""
     x, n, yr, p = s.x, s.n, s.yr, len(s.sf.theta)
-    V_dot = -sp.Add(*[ci * zi ** 2 for ci, zi in zip(s.c, z)])
-    claim = Claim(V_dot, _claim_text(slack),
+    V_dot = -sp.Add(*[r * ci * zi ** 2 for r, ci, zi in zip(s.rho, s.c, z)])
+    claim = Claim(V_dot, _claim_text(slack) if not _weighted(s) else _WEIGHTED_TEXT,
                   slack=tuple(slack), assumptions=("Γ = Γᵀ > 0", "β(x) ≠ 0"), proof_subs=gsubs)
     rates = {x[k]: (x[k + 1] if k < n - 1 else s.g[-1] * s.u)
              + sum((s.phi[k][j] * s.sf.theta[j] for j in range(p)), sp.Integer(0)) + s.f[k]
@@ -251,7 +255,8 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     -------
     Design
         z_i = x_i − y_r^(i−1) − α_{i−1}, u = (α_n + y_r^(n))/β, θ̂' = Γτ_n,
-        V = ½Σz_i² + ½θ̃ᵀΓ⁻¹θ̃, V' = −Σc_i z_i².
+        V = ½Σz_i² + ½θ̃ᵀΓ⁻¹θ̃, V' = −Σc_i z_i². With ``weights`` (eq. 149, docs/theory.md
+        §12): V = ½Σρ_i z_i² + ½θ̃ᵀΓ⁻¹θ̃, τ_i = τ_{i−1} + ρ_i w_i z_i, V' = −Σρ_i c_i z_i².
     """
     s, p, Gamma, gsubs = _adaptive_common(plant, options, "tuning_functions")
     G, x, n, yr = s.graph, s.x, s.n, s.yr
@@ -276,20 +281,21 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
             wi.append(G.define(f"w{i + 1}" + (f"_{s.sf.theta[j].name}" if p > 1 else ""), wij))
         w.append(sp.Matrix(wi))
         prev_tau = tau[i - 1] if i else sp.zeros(p, 1)
+        # weighted (eq. 149): τ_i = τ_{i−1} + ρ_i w_i z_i, since V ⊃ Σ ρ_i z_i²/2
         tau.append(sp.Matrix([G.define(f"tau{i + 1}" + (f"_{s.sf.theta[j].name}" if p > 1 else ""),
-                                       prev_tau[j] + w[i][j] * zi) for j in range(p)]))
+                                       prev_tau[j] + s.rho[i] * w[i][j] * zi) for j in range(p)]))
         h, why = _selective_terms(s, i, zi, s.sf.f0[i])
         if why:
-            slack.append((zi * h, why))
-        a = -(z[i - 1] if i else 0) - s.c[i] * zi - (w[i].T * TH)[0] - (s.f[i] - h)
+            slack.append((s.rho[i] * zi * h, why))
+        a = -(s.weight[i] * z[i - 1] if i else 0) - s.c[i] * zi - (w[i].T * TH)[0] - (s.f[i] - h)
         a += _damp(s, i, zi, prev)
         if i:
             a += sp.Add(*[dprev_dx[k] * (x[k + 1] + s.f[k]) for k in range(i)])
             a += _reference_terms(s, prev)
             dth = sp.Matrix([[G.diff(prev, t) for t in th_hat]])
             a += (dth * Gamma * (tau[i] - leak))[0]     # θ̂' with τ_n replaced by τ_i
-            for k in range(1, i):            # Σ_{k=2}^{i-1} z_k ∂α_{k-1}/∂θ̂ Γ w_i
-                a += z[k] * (dadth[k] * Gamma * w[i])[0]
+            for k in range(1, i):            # Σ_{k=2}^{i-1} ρ_k z_k ∂α_{k-1}/∂θ̂ Γ w_i
+                a += s.rho[k] * z[k] * (dadth[k] * Gamma * w[i])[0]
             dadth.append(dth)
         else:
             dadth.append(sp.zeros(1, p))
@@ -298,7 +304,7 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     est = ad.Estimate(th_hat, s.sf.theta, nominal, Gamma, tau[-1], bounds=rob.bounds)
     xi_dot, layers = ad.update(G, rob, est, "theta_hat")
     err = theta - TH
-    V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z]) + \
+    V = sp.Rational(1, 2) * sp.Add(*[r * zi ** 2 for r, zi in zip(s.rho, z)]) + \
         sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
     claim, plan = _adaptive_claim_and_plan(s, z, alpha, slack, gsubs)
     claim, bound, summary = _robust_claim(s, rob, [est], [layers], z, V, claim)
@@ -314,7 +320,8 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
     Returns
     -------
     Design
-        θ̂_i' = Γ w_i z_i, V = ½Σ(z_i² + θ̃_iᵀΓ⁻¹θ̃_i), V' = −Σc_i z_i².
+        θ̂_i' = Γ w_i z_i, V = ½Σ(z_i² + θ̃_iᵀΓ⁻¹θ̃_i), V' = −Σc_i z_i². With ``weights``
+        (eq. 149): V = ½Σρ_i(z_i² + θ̃_iᵀΓ⁻¹θ̃_i), the same law, V' = −Σρ_i c_i z_i².
     """
     s, p, Gamma, gsubs = _adaptive_common(plant, options, "adaptive_backstepping")
     G, x, n, yr = s.graph, s.x, s.n, s.yr
@@ -339,15 +346,16 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
         w.append(wi)
         if i == 0:
             rob = _robust(s, Gamma, "adaptive_backstepping", zi)
+        # weighted (eq. 149): V_i = κ_i V_{i−1} + ½(z_i² + θ̃_iᵀΓ⁻¹θ̃_i), so θ̃_i carries ρ_i
         ests.append(ad.Estimate(est[i][0], s.sf.theta, est[i][1], Gamma, wi * zi,
-                                bounds=rob.bounds, law=Gamma * wi * zi))
+                                mu=s.rho[i], bounds=rob.bounds, law=Gamma * wi * zi))
         law, lay = ad.update(G, rob, ests[-1], f"theta_hat{i + 1}")
         upd.append(sp.Matrix(law))
         layers.append(lay)
         h, why = _selective_terms(s, i, zi, s.sf.f0[i])
         if why:
-            slack.append((zi * h, why))
-        a = -(z[i - 1] if i else 0) - s.c[i] * zi - (wi.T * TH[i])[0] - (s.f[i] - h)
+            slack.append((s.rho[i] * zi * h, why))
+        a = -(s.weight[i] * z[i - 1] if i else 0) - s.c[i] * zi - (wi.T * TH[i])[0] - (s.f[i] - h)
         a += _damp(s, i, zi, prev)
         if i:
             a += sp.Add(*[dprev_dx[k] * (x[k + 1] + s.f[k]) for k in range(i)])
@@ -360,10 +368,10 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
     xi0 = tuple(v for e in est for v in e[1])
     xi_dot = tuple(v for col in upd for v in col)
     Ginv = Gamma.inv()
-    V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in z])
+    V = sp.Integer(0)
     for i in range(n):
         err = theta - TH[i]
-        V += sp.Rational(1, 2) * (err.T * Ginv * err)[0]
+        V += s.rho[i] * sp.Rational(1, 2) * (z[i] ** 2 + (err.T * Ginv * err)[0])
     claim, plan = _adaptive_claim_and_plan(s, z, alpha, slack, gsubs)
     claim, bound, summary = _robust_claim(s, rob, ests, layers, z, V, claim)
     return _finish(s, "adaptive_backstepping", (u,), xi, xi_dot, V, claim, plan,
@@ -472,19 +480,21 @@ def _e1_claim_1(s: _Setup, rob, ests, z, make):
 def _e1_level(s: _Setup, rob, ests):
     """V̄ with V' ≤ 0 whenever V > V̄, for ρ = ν|z_1|.
 
-    V' ≤ −Σc_i z_i² − (ν|z_1|/2)Σ_k(|θ̃_k|² − D²), D = |θ − θ0| (K estimates of θ).
-    V' > 0 needs Σ_k|θ̃_k|² < K D² and Σc_i z_i² < (ν|z_1|/2) K D², so |z_1| < r =
-    νKD²/(2c_1) and Σc_i z_i² < c_1 r²: V < c_1 r²/(2 min c_i) + K D²/(2 min γ_j).
+    With V = Σρ_i z_i²/2 + Σ_k (μ_k/2)θ̃_kᵀΓ⁻¹θ̃_k (ρ_i the eq. 149 weights, μ_k the estimate's
+    weight), V' ≤ −Σρ_i c_i z_i² − (ν|z_1|/2)Σ_k μ_k(|θ̃_k|² − D²), D = |θ − θ0|, M = Σ_k μ_k.
+    V' > 0 needs Σ_k μ_k|θ̃_k|² < M D² and Σρ_i c_i z_i² < ν|z_1| M D²/2, so |z_1| < r =
+    νMD²/(2ρ_1c_1) and Σρ_i c_i z_i² < ρ_1c_1 r²: V < ρ_1c_1 r²/(2 min c_i) + M D²/(2 min γ_j).
     """
     nu = rob.gains[0].symbol
-    K = len(ests)
+    M = sp.Add(*[e.mu for e in ests])
     D2 = sp.Add(*[(t - t0) ** 2 for t, t0 in zip(ests[0].true, ests[0].nominal)])
-    r = nu * K * D2 / (2 * s.c[0])
+    r1 = s.rho[0] * s.c[0]
+    r = nu * M * D2 / (2 * r1)
     Gm = ests[0].Gamma
     gmin = sp.Min(*[Gm[j, j] for j in range(Gm.rows)]) if ad.diagonal(Gm) else None
     if gmin is None:
         return None
-    return s.c[0] * r ** 2 / (2 * sp.Min(*s.c)) + K * D2 / (2 * gmin)
+    return r1 * r ** 2 / (2 * sp.Min(*s.c)) + M * D2 / (2 * gmin)
 
 
 # -- nonlinear damping (docs/theory.md §11) --------------------------------------------------------

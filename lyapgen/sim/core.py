@@ -100,7 +100,8 @@ def _add_matched(rhs, inputs, delta):
 def ultimate_bound_value(design: Design, t_final: float) -> Optional[float]:
     """The design's ultimate bound in V at the default gains, the true parameters and the
     supremum of the disturbance over [0, t_final] (per-state disturbance symbols: the matched
-    δ times the input gain, which must then depend on t only)."""
+    δ times the input gain, or the per-state entry of a mapping; either must depend on t
+    only)."""
     if design.ultimate_bound is None:
         return None
     spec = design.plant.simulation
@@ -114,8 +115,11 @@ def ultimate_bound_value(design: Design, t_final: float) -> Optional[float]:
         rhs = _inline(design, design.plant_rhs)
         sub = {}
         for sym, k in design.disturbance_map:
-            entry = sp.expand(sp.diff(rhs[k], u) * delta).xreplace({sym: 0 for sym, _ in
-                                                                     design.disturbance_map})
+            if isinstance(delta, dict):          # per state: the entry of state k itself
+                entry = sp.sympify(delta.get(design.states[k], 0))
+            else:                                # matched: δ times the input gain
+                entry = sp.expand(sp.diff(rhs[k], u) * delta).xreplace(
+                    {sym: 0 for sym, _ in design.disturbance_map})
             entry = entry.xreplace(dict(spec.parameters)) if spec is not None else entry
             if entry.free_symbols - {t}:
                 return None

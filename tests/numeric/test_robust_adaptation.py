@@ -166,3 +166,45 @@ def test_damping_keeps_the_chain_in_the_proven_bound(tmp_path):
     _, sol0, _, _ = _chain_run("", tmp_path / "plain")
     err_plain = np.max(np.abs(sol0.y[0][sol0.t > 15]))
     assert err_damped < err_plain, (err_damped, err_plain)
+
+
+WEIGHTED = """name: weighted_{method}
+states: [x1, x2, x3]
+inputs: [u]
+parameters:
+  theta: {{unknown: true, nominal: 0.0}}
+dynamics:
+  x1: x2 + theta*x1**2
+  x2: x3
+  x3: u
+output: x1
+design:
+  method: {method}
+  gains: {{c: 1, gamma: 2}}
+  weights: [4, 2]
+  damping: 0.5
+  adaptation: {{modification: sigma, sigma: 0.1}}
+simulation:
+  parameters: {{theta: 0.8}}
+  x0: [0.3, 0, 0]
+  t_final: 40
+  reference: 0.5*sin(t)
+  disturbance: {{x1: 0.3*sin(3*t) + 0.2}}
+"""
+
+
+@pytest.mark.parametrize("method", ["tuning_functions", "adaptive_backstepping"])
+def test_weighted_design_stays_within_the_proven_bound(method):
+    """eq. 149 weights with σ and damping, an unmatched disturbance on x1': the harness checks
+    V against the proven V' ≤ −c0V + d (d = Σρ_i|δ|²/(4κ_i) + σ Σ_k ρ_k|θ − θ0|²/2), and the
+    trajectory's V computed here never exceeds max(V(0), d/c0)."""
+    import lyapgen
+    d = design(plant_from_text(WEIGHTED.format(method=method), f"weighted_{method}.yaml"))
+    bound = ultimate_bound_value(d, 40.0)
+    assert bound is not None and np.isfinite(bound)
+    sim = lyapgen.simulate(d)
+    assert sim.passed, sim.checks
+    judged = {c.name: c for c in sim.checks}
+    assert not judged["V non-increasing"].info
+    assert np.max(sim.V) <= max(sim.V[0], bound) * (1 + 1e-6)
+    assert sim.V[-1] <= bound

@@ -196,3 +196,62 @@ def test_flipped_weight_fails():
     alpha3 = d.quantities["alpha"][2]
     G.redefine(alpha3, G.definition(alpha3).xreplace({w3: 1 / w3}))
     assert not symbolic_identity(d).passed
+
+
+ADAPTIVE = ["tuning_functions", "adaptive_backstepping"]
+
+
+def _weights(n):
+    return "  weights: [" + ", ".join(str(k + 2) for k in range(n - 1)) + "]\n"
+
+
+@pytest.mark.parametrize("method", ADAPTIVE)
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("extra", ["", SIGMA, "  damping: 0.5\n"])
+def test_weighted_adaptive_proven(method, n, extra):
+    d = design(_chain(n, method, _weights(n) + extra))
+    report = _proven(d)
+    assert all(c.passed for c in report.checks), report.lines()
+    rho = [sp.Mul(*[sp.Symbol(f"weight{j + 1}", positive=True) for j in range(i + 1, n)])
+           for i in range(n)]
+    z = d.quantities["z"]
+    c = [sp.Symbol(f"c{i + 1}", positive=True) for i in range(n)]
+    if not extra:        # V' = −Σ ρ_i c_i z_i² exactly, V ⊃ Σ ρ_i z_i²/2
+        assert sp.expand(d.claim.V_dot + sum(r * ci * zi ** 2 for r, ci, zi in zip(rho, c, z))) \
+            == 0
+        assert sp.expand(d.lyapunov).coeff(z[0] ** 2) == rho[0] / 2
+    if extra == SIGMA:
+        assert d.ultimate_bound is not None
+
+
+@pytest.mark.parametrize("method", ADAPTIVE)
+def test_weighted_e1_proven(method):
+    d = design(_chain(2, method, _weights(2) + E1))
+    _proven(d)
+    assert d.ultimate_bound.has(sp.Symbol("weight2", positive=True))     # ρ_1 = κ_2 in the level
+
+
+def test_weighted_projection_proven():
+    d = design(_chain(2, "adaptive_backstepping", _weights(2) + PROJ, bounds=True))
+    _proven(d)
+    assert d.ultimate_bound is not None
+
+
+@pytest.mark.parametrize("method", ADAPTIVE)
+def test_flipped_weight_in_the_cross_term_fails(method):
+    d = design(_chain(3, method, _weights(3)))
+    G = d.graph
+    w3 = next(g.symbol for g in d.gains if g.name == "weight3")
+    alpha3 = d.quantities["alpha"][2]
+    G.redefine(alpha3, G.definition(alpha3).xreplace({w3: 1 / w3}))
+    assert not symbolic_identity(d).passed
+
+
+def test_unweighted_tuning_function_fails():
+    """τ_1 = w_1z_1 instead of ρ_1w_1z_1: the θ̃ terms of V' no longer cancel."""
+    d = design(_chain(3, "tuning_functions", _weights(3)))
+    G = d.graph
+    tau1 = d.quantities["tau"][0][0]
+    w2 = next(g.symbol for g in d.gains if g.name == "weight2")
+    G.redefine(tau1, G.definition(tau1).xreplace({w2: 1}))
+    assert not symbolic_identity(d).passed
