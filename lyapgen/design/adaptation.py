@@ -248,6 +248,16 @@ def leak_claim(rob: Robust, estimates, V, rates, *, d_extra=sp.S.Zero):
     return LeakClaim(V_dot, tuple(slack), None, d, text)
 
 
+def no_level(why: str) -> str:
+    """The sentence a claim without a level of V ends with: what the harness checks instead."""
+    return (f"no level of V follows ({why}): lyapgen simulate checks this rate bound itself, "
+            "V − ∫(bound) dt non-increasing along the trajectory")
+
+
+NO_LEVEL_DRIFT = no_level("the pure gradient law lets θ̂ drift under the disturbance, so θ̃ is "
+                          "not bounded by the claim")
+
+
 def check_projection(plant, rob: Robust, Gamma: sp.Matrix, key="design.adaptation"):
     """Projection needs every unknown's ``bounds`` and a diagonal Γ (the box projection is a
     projection in the Γ⁻¹ metric only then). Returns the bounds, one per unknown."""
@@ -313,7 +323,8 @@ def form_ratio(Wm: sp.Matrix, Vm: sp.Matrix):
     return None
 
 
-def modified_claim(rob: Robust, estimates, layers, V_dot, text, *, rates=None, V=None):
+def modified_claim(rob: Robust, estimates, layers, V_dot, text, *, rates=None, V=None,
+                   why="W is not compared with the non-parameter part of V"):
     """(V_dot, slack, text, c0, d) of a design whose unmodified claim is V' = V_dot (= −W),
     described by ``text``.
 
@@ -334,7 +345,8 @@ def modified_claim(rob: Robust, estimates, layers, V_dot, text, *, rates=None, V
         slack.append(sl)
     what = "σ" if rob.mode == "sigma" else "e1"
     return V_dot - decay + d, tuple(slack), \
-        f"V' ≤ −W − ({what} leakage/2)|θ̃|² + d, d = {d} (unmodified: {text})", None, d
+        f"V' ≤ −W − ({what} leakage/2)|θ̃|² + d, d = {d} (unmodified: {text}); {no_level(why)}", \
+        None, d
 
 
 def interval_bounds(plant, exprs):

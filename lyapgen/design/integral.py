@@ -270,8 +270,9 @@ def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
                   assumptions=tuple(notes) + _assumptions(n, ints))
     if rob.active:
         # V_0 is not a quadratic form: σ/e1 claim V' ≤ −ks² − (ρ/2)|θ̃|² + d (no c0·V)
-        V_dot2, slack, text, _, _ = ad.modified_claim(rob, [est], [layers], claim.V_dot,
-                                                      claim.text)
+        V_dot2, slack, text, _, _ = ad.modified_claim(
+            rob, [est], [layers], claim.V_dot, claim.text,
+            why="V_0 is an integral of the weighted inertia, not compared with ks²")
         claim = Claim(V_dot2, text, slack=slack, proof_subs=g_subs,
                       assumptions=claim.assumptions)
 
@@ -319,7 +320,8 @@ def integral_adaptive(plant: Plant, options: IntegralOptions) -> Design:
         gains=(k_gain,) + ((l_gain,) if l_gain else ()) + tuple(g_gains) + tuple(rob.gains),
         graph=graph, control=(u_law,), xi_dot=xi_dot, lyapunov=V, claim=claim,
         plant_rhs=tuple(plant.dynamics[i] for i in range(n - 1)) + ((f + u) / m,),
-        quantities=quantities, proof_plan=plan, summary=tuple(summary), error=(e_sym[0],))
+        quantities=quantities, proof_plan=plan, summary=tuple(summary), error=(e_sym[0],),
+        rate_check=rob.leaks)
 
 
 def _claim_text(n: int) -> str:

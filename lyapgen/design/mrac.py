@@ -222,7 +222,8 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
         xi0=xi0, reference=(r,), reference_rates=(r_rate,), reference_map=((0, 0),),
         parameters=tuple(theta), gains=tuple(ggains), graph=G, control=control,
         xi_dot=xi_dot, lyapunov=V, claim=claim, plant_rhs=plant.dynamics,
-        quantities=quantities, summary=tuple(summary), error=tuple(e), ultimate_bound=bound)
+        quantities=quantities, summary=tuple(summary), error=tuple(e), ultimate_bound=bound,
+        rate_check=bound is None and bool(extra))      # σ/e1 without a level of V
 
 
 def _robust(plant, adaptation, est, G, e, Pe, Qhat, V, V_e, V_dot, text, assumptions, gsubs):

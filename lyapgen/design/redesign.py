@@ -238,7 +238,7 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
     grad = [sp.diff(V0, s) for s in x]
     W = sp.Add(*[gr * (fi + gi * u0) for gr, fi, gi in zip(grad, md.f, md.g)])
     gains, xi, xi0, xi_dot, parameters, uncertain = [], (), (), (), (), ()
-    discontinuous, ultimate = False, None
+    discontinuous, ultimate, leaks = False, None, False
     plant_rhs = plant.dynamics
     quantities = dict(u0=(u0,), LgV0=(LgV0,), V0=(V0,), g=md.g, f=md.f)
     if kind == "adaptive":
@@ -263,6 +263,7 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
         xi_dot, claim, ultimate, extra = _robust(
             plant, options.adaptation, est, G, x, V0, W, V, gsubs, summary)
         gains.extend(extra)
+        leaks = bool(extra)                 # σ/e1 (projection adds no gain)
         quantities["omega"] = tuple(omega)
         summary.append("δ = ω(x)ᵀθ with ω = (" + ", ".join(str(w) for w in md.omega) + ")")
     else:
@@ -312,4 +313,6 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
         parameters=tuple(parameters), gains=tuple(gains), graph=G, control=control,
         xi_dot=tuple(xi_dot), lyapunov=V, claim=claim, plant_rhs=tuple(plant_rhs),
         quantities=quantities, summary=tuple(summary), uncertain=uncertain,
-        discontinuous=discontinuous, ultimate_bound=ultimate)
+        discontinuous=discontinuous, ultimate_bound=ultimate,
+        # no level of V: σ/e1 where V0 is not a quadratic form, saturation likewise (V' ≤ W + ε)
+        rate_check=ultimate is None and (leaks or (kind != "adaptive" and mode == "saturation")))

@@ -214,6 +214,9 @@ class Design:
     error: tuple = ()              # the error signal the harness reports (see above)
     # per-state disturbance symbols of ``uncertain``: (symbol, state index), x_k' = f_k + δ_k
     disturbance_map: tuple = ()
+    # the claim is V' ≤ claim.V_dot with a bound that may be positive and no level of V
+    # (no ultimate_bound): the harness checks V − ∫claim.V_dot dt non-increasing
+    rate_check: bool = False
 
     def __repr__(self) -> str:
         """A few lines for a REPL: method, sizes, ξ, r, the claim and the gains."""

@@ -423,7 +423,9 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
         "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
         "the unknown parameters are constant"), proof_subs=subs)
     if rob.active:
-        V_dot2, slack, text, _, _ = ad.modified_claim(rob, [est], [layers], V_dot, claim.text)
+        V_dot2, slack, text, _, _ = ad.modified_claim(
+            rob, [est], [layers], V_dot, claim.text,
+            why="sᵀKs is not compared with ½sᵀD(q)s: D(q) need not be bounded in q")
         claim = Claim(V_dot2, text, slack=slack, assumptions=claim.assumptions +
                       (("θ ∈ Ω (the box of bounds)",) if rob.mode == "projection" else ()),
                       proof_subs=subs)
@@ -453,4 +455,4 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
         control=tuple(u), xi_dot=xi_dot, lyapunov=V, claim=claim,
         plant_rhs=_plant_rhs(mech, plant.inputs), quantities=quantities, error=tuple(E),
         proof_plan=plan,
-        summary=tuple(summary))
+        summary=tuple(summary), rate_check=rob.leaks)

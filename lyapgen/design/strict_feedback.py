@@ -221,7 +221,8 @@ def _finish(s: _Setup, method, control, xi, xi_dot, V, claim, plan, quantities,
         claim=claim, plant_rhs=tuple(f + _delta(s, k) for k, f in enumerate(plant.dynamics)),
         quantities=quantities, proof_plan=plan, summary=tuple(summary),
         ultimate_bound=ultimate_bound, uncertain=s.delta,
-        disturbance_map=tuple((d, k) for k, d in enumerate(s.delta)))
+        disturbance_map=tuple((d, k) for k, d in enumerate(s.delta)),
+        rate_check=ultimate_bound is None and _modified(s))
 
 
 def _estimates(plant: Plant, suffix: str):
@@ -404,6 +405,12 @@ def _robust(s: _Setup, Gamma, method, z1):
     return ad.Robust(rob.mode, rob.rho, rob.gains, rob.origin, bounds) if bounds else rob
 
 
+def _modified(s: _Setup) -> bool:
+    """Damping or a σ/e1 leakage: the claim is a bound that may be positive."""
+    opt = getattr(s.options, "adaptation", None)
+    return bool(s.kappa) or (opt is not None and opt.modification in ("sigma", "e1"))
+
+
 def _robust_claim(s: _Setup, rob, ests, layers, z, V, claim):
     """The claim of the modified law and the damping: (Claim, ultimate bound in V or None,
     summary lines). The disturbance δ (if the design carries it) enters every case."""
@@ -437,7 +444,7 @@ def _robust_claim(s: _Setup, rob, ests, layers, z, V, claim):
                             f"{ad.PROJECTION_LAYER} of each width); V' ≤ 0 whenever V > "
                             f"{bound} (θ̃ bounded by the boxes)",)
     if not rob.active and ests:
-        new = make(-W + d_dist, f"V' ≤ {-W + d_dist}{damp}", dslack)
+        new = make(-W + d_dist, f"V' ≤ {-W + d_dist}{damp}; {ad.NO_LEVEL_DRIFT}", dslack)
         return new, None, ("nonlinear damping: " + new.text,)
     if not rob.active:
         lc = ad.decay_claim(rates, V, d_dist)
@@ -450,8 +457,12 @@ def _robust_claim(s: _Setup, rob, ests, layers, z, V, claim):
                                    f"ultimate bound V ≤ d/c0",)
     if rob.mode == "e1" and not s.kappa:
         bound = _e1_level(s, rob, ests)
-        return new, bound, ("e1-modification: V' ≤ 0 whenever V > " + str(bound),)
-    return new, None, (lc.text,)
+        if bound is not None:
+            return new, bound, ("e1-modification: V' ≤ 0 whenever V > " + str(bound),)
+    why = ("the damping's d does not vanish with z1 while the e1 leakage does"
+           if rob.mode == "e1" and s.kappa else "Γ is not diagonal")
+    new = make(lc.V_dot, f"{new.text}; {ad.no_level(why)}", lc.slack + dslack)
+    return new, None, (new.text,)
 
 
 def _e1_claim_1(s: _Setup, rob, ests, z, make):
@@ -470,6 +481,7 @@ def _e1_claim_1(s: _Setup, rob, ests, z, make):
     K = nu * D2 / 2 + sp.Abs(d1)
     Gm = est.Gamma
     if not ad.diagonal(Gm):
+        new = make(V_dot, f"{new.text}; {ad.no_level('Γ is not diagonal')}", slack)
         return new, None, (new.text,)
     gmin = sp.Min(*[Gm[j, j] for j in range(Gm.rows)])
     bound = K ** 2 / (2 * c ** 2) + K / (nu * gmin)

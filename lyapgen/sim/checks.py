@@ -49,7 +49,7 @@ from their samples) and :func:`lyapgen.sim.compiled.metrics_from_stats` (the com
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -225,6 +225,8 @@ def metrics(run: Run) -> Metrics:
     finite = np.all([np.all(np.isfinite(a) | ~reached[..., None], axis=(1, 2)) for a in arrays],
                     axis=0)
     finite &= np.all(np.isfinite(run.V) | ~reached, axis=1)
+    if run.v_minus_rate is not None:
+        finite &= np.all(np.isfinite(run.v_minus_rate) | ~reached, axis=1)
     peak_x, peak_xi, peak_u = _peak(run.x), _peak(run.xi), _peak(run.u)
     if run.peak_u_steps is not None and run.peak_u_steps.size:
         with np.errstate(invalid="ignore"):
@@ -232,15 +234,19 @@ def metrics(run: Run) -> Metrics:
     limits = specs(s)
 
     V = run.V
+    # a rate claim V' ≤ B: V − ∫B never increases (lyapgen.sim.rate)
+    F = V if run.v_minus_rate is None else run.v_minus_rate
     bound = s.ultimate_bound
     with np.errstate(invalid="ignore"):
-        runmin = np.minimum.accumulate(np.where(np.isfinite(V), V, np.inf), axis=1)
+        runmin = np.minimum.accumulate(np.where(np.isfinite(F), F, np.inf), axis=1)
         floor = runmin if bound is None else np.maximum(runmin, bound)
-        rise = np.max(np.where(np.isfinite(V), V - floor, -np.inf), axis=1)
+        rise = np.max(np.where(np.isfinite(F), F - floor, -np.inf), axis=1)
     rise = np.maximum(rise, 0.0)
     v0 = V[:, 0]
     rel = V_RISE_TOL_FIXED if s.design.discontinuous else V_RISE_TOL
     v_tol = rel * np.maximum(np.abs(v0), 1e-12)
+    if run.v_minus_rate_tol is not None:
+        v_tol = v_tol + run.v_minus_rate_tol      # the integration tolerance of ∫B
 
     e = run.error
     if bound is None:
@@ -312,8 +318,13 @@ def checks(run: Run) -> list:
         f" while V > {s.ultimate_bound:.4g} (ultimate bound)"
     vfig = (f"largest rise {m.v_rise[0]:.3g}{where} (tolerance {m.v_tol[0]:.3g}); "
             f"V from {m.v0[0]:.4g} to {m.v_final[0]:.4g}")
+    if run.v_minus_rate is not None:
+        vfig = (f"the claim V' ≤ B (no level of V) checked as V − ∫B non-increasing: largest "
+                f"rise {m.v_rise[0]:.3g} (tolerance {m.v_tol[0]:.3g}); "
+                f"V from {m.v0[0]:.4g} to {m.v_final[0]:.4g}")
     if claim_covers_disturbance(s):
-        out.append(check("V non-increasing", vfig))
+        c = check("V non-increasing", vfig)
+        out.append(c if run.v_minus_rate is None else replace(c, name="V' ≤ claimed rate"))
     else:
         out.append(SimCheck("V non-increasing", True, "not judged: the claim assumes no "
                             "disturbance and simulation.disturbance is applied; " + vfig,

@@ -10,6 +10,7 @@ import sympy as sp
 
 from .core import ClosedLoop, Setup
 from .integrate import BatchSolution, Progress, dopri45, rk4_fixed, solve_single
+from .rate import integrate_rate
 
 # Tolerances. The nominal run is a single solve_ivp (DOP853) at tight tolerances;
 # the batch uses the per-member Dormand–Prince integrator, whose accuracy the
@@ -40,6 +41,10 @@ class Run:
     y: Optional[np.ndarray] = None        # (N, T) tracked output, (N, T, k) for k outputs
     y_ref: Optional[np.ndarray] = None    # (T,) or (T, k) reference of that output
     peak_u_steps: Optional[np.ndarray] = None   # (N, n_inputs) max |u_j| over the steps
+    # a rate claim V' ≤ B (Design.rate_check): F = V − ∫_0^t B on the grid (N, T) and its
+    # integration tolerance (N,) (lyapgen.sim.rate)
+    v_minus_rate: Optional[np.ndarray] = None
+    v_minus_rate_tol: Optional[np.ndarray] = None
 
     @property
     def N(self) -> int:
@@ -58,7 +63,9 @@ class Run:
         return Run(self.setup, self.t, self.x[i:i + 1], self.xi[i:i + 1], self.u[i:i + 1], self.r,
                    self.V[i:i + 1], self.error[i:i + 1], self.error_label, self.theta[i:i + 1],
                    self.x0[i:i + 1], sub, None if self.y is None else self.y[i:i + 1], self.y_ref,
-                   None if self.peak_u_steps is None else self.peak_u_steps[i:i + 1])
+                   None if self.peak_u_steps is None else self.peak_u_steps[i:i + 1],
+                   None if self.v_minus_rate is None else self.v_minus_rate[i:i + 1],
+                   None if self.v_minus_rate_tol is None else self.v_minus_rate_tol[i:i + 1])
 
 
 def default_method(setup: Setup, batch: bool) -> str:
@@ -145,7 +152,11 @@ def collect(setup: Setup, sol: BatchSolution, theta: np.ndarray, x0: np.ndarray)
         thb = np.broadcast_to(theta[:, None, :], (N, T, theta.shape[1]))
         V = np.asarray(ctl.lyapunov(x, xi, rb, thb), dtype=float).reshape(N, T)
         err, label, y, yref = error_signal(setup, x, xi, rb, t)
-    return Run(setup, t, x, xi, u, r, V, err, label, theta, x0, sol, y, yref)
+        rate = integrate_rate(setup, t, x, xi, r, theta)
+    run = Run(setup, t, x, xi, u, r, V, err, label, theta, x0, sol, y, yref)
+    if rate is not None:
+        run.v_minus_rate, run.v_minus_rate_tol = rate
+    return run
 
 
 def error_signal(setup: Setup, x, xi, r, t):

@@ -312,6 +312,11 @@ def sweep(design, *, n: int = 1000, x0_box=None, param_box=None, scheduler="loca
     _dask()
     compiler("lyapgen sweep (the compiled closed loop)")
     setup = make_setup(design, "numpy")
+    if setup.design.rate_check:
+        raise SweepError(f"{setup.design.method}: the claim is V' ≤ B with no level of V "
+                         "(docs/theory.md §10), which the compiled loop does not check (it "
+                         "checks V non-increasing or an ultimate bound); use lyapgen simulate "
+                         "--batch N")
     box = boxes(setup, x0_box, param_box)
     src = loop_source(setup, edit=edit)
     from .compiled import load
