@@ -5,7 +5,7 @@
  * Do not edit: regenerate with `lyapgen design weighted_tuning3.yaml`.
  */
 /* weighted_tuning3: tuning_functions controller. Claim (proven by lyapgen verify): V' = -Σ ρ_i c_i z_i², ρ_i = Π_{j>i} κ_j (weighted, eq. 149)
- * Total ops: 233 (control 116, xi_dot 68, lyapunov 49)
+ * Total ops: 229 (control 113, xi_dot 67, lyapunov 49)
  * C99, <math.h> only, no allocation, double throughout. Row-major arrays; gains == NULL means
  * the defaults.
  */
@@ -39,37 +39,37 @@ LG_ROW void weighted_tuning3_control_row(double x1, double x2, double x3, double
     const double alpha1_ = -phi1_*theta_hat - z1_*c1;
     const double z2_ = x2 - alpha1_ - yr_d1;
     const double dphi1_dx1_ = 2.0*x1;
-    const double dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat;
+    const double cse2_ = -c1;
+    const double dalpha1_dx1_ = cse2_ - dphi1_dx1_*theta_hat;
     const double w2_ = -dalpha1_dx1_*phi1_;
-    const double cse2_ = w2_*weight3;
-    const double tau2_ = tau1_ + cse2_*z2_;
+    const double cse3_ = z2_*weight3;
+    const double tau2_ = tau1_ + cse3_*w2_;
     const double dalpha1_dtheta_hat_ = -phi1_;
-    const double cse3_ = dalpha1_dtheta_hat_*gamma;
-    const double alpha2_ = -cse0_ + cse3_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2;
+    const double cse4_ = dalpha1_dtheta_hat_*gamma;
+    const double alpha2_ = -cse0_ + cse4_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2;
     const double z3_ = x3 - alpha2_ - yr_d2;
     const double dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_;
     const double dalpha1_dx1_dx1_ = -2.0*theta_hat;
-    const double cse4_ = cse1_*weight2;
-    const double dtau1_dx1_ = cse4_ + cse0_*dphi1_dx1_*weight3;
+    const double cse5_ = cse1_*weight2;
+    const double dtau1_dx1_ = cse5_ + cse0_*dphi1_dx1_*weight3;
     const double dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_;
     const double dz2_dx1_ = -dalpha1_dx1_;
-    const double cse5_ = z2_*weight3;
-    const double dtau2_dx1_ = dtau1_dx1_ + cse2_*dz2_dx1_ + cse5_*dw2_dx1_;
-    const double dalpha2_dx1_ = -weight2 + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dtheta_hat_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma;
-    const double dalpha2_dx2_ = dalpha1_dx1_ - c2 + cse2_*cse3_;
+    const double cse6_ = w2_*weight3;
+    const double dtau2_dx1_ = dtau1_dx1_ + cse3_*dw2_dx1_ + cse6_*dz2_dx1_;
+    const double dalpha2_dx1_ = -weight2 + cse4_*dtau2_dx1_ + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dx1_dtheta_hat_*tau2_*gamma;
+    const double dalpha2_dx2_ = dalpha1_dx1_ - c2 + cse4_*cse6_;
     const double w3_ = -dalpha2_dx1_*phi1_;
     const double tau3_ = tau2_ + w3_*z3_;
-    const double dtau1_dyr_ = -cse4_;
-    const double dz2_dyr_ = -c1;
-    const double dtau2_dyr_ = dtau1_dyr_ + cse2_*dz2_dyr_;
-    const double dalpha2_dyr_ = weight2 + cse3_*dtau2_dyr_ - dz2_dyr_*c2;
-    const double dtau2_dyr_d1_ = -cse2_;
-    const double dalpha2_dyr_d1_ = c1 + c2 + cse3_*dtau2_dyr_d1_;
+    const double dtau1_dyr_ = -cse5_;
+    const double dtau2_dyr_ = dtau1_dyr_ + cse2_*cse6_;
+    const double dalpha2_dyr_ = weight2 + cse4_*dtau2_dyr_ - cse2_*c2;
+    const double dtau2_dyr_d1_ = -cse6_;
+    const double dalpha2_dyr_d1_ = c1 + c2 + cse4_*dtau2_dyr_d1_;
     const double dw2_dtheta_hat_ = -dalpha1_dx1_dtheta_hat_*phi1_;
     const double dz2_dtheta_hat_ = -dalpha1_dtheta_hat_;
-    const double dtau2_dtheta_hat_ = cse2_*dz2_dtheta_hat_ + cse5_*dw2_dtheta_hat_;
-    const double dalpha2_dtheta_hat_ = -w2_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2 + dalpha1_dtheta_hat_*dtau2_dtheta_hat_*gamma;
-    const double alpha3_ = -cse5_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse3_*cse5_*w3_ + dalpha2_dtheta_hat_*tau3_*gamma;
+    const double dtau2_dtheta_hat_ = cse3_*dw2_dtheta_hat_ + cse6_*dz2_dtheta_hat_;
+    const double dalpha2_dtheta_hat_ = -w2_ + cse4_*dtau2_dtheta_hat_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2;
+    const double alpha3_ = -cse3_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse3_*cse4_*w3_ + dalpha2_dtheta_hat_*tau3_*gamma;
     const double u_ = alpha3_ + yr_d3;
     *lg_o0 = u_;
 }
@@ -124,7 +124,8 @@ void weighted_tuning3_xi_dot(const double *lg_x, const double *lg_xi, const doub
     const double cse2_ = z2_*weight3;
     const double tau2_ = tau1_ + cse2_*w2_;
     const double dalpha1_dtheta_hat_ = -phi1_;
-    const double alpha2_ = -cse0_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2 + dalpha1_dtheta_hat_*tau2_*gamma;
+    const double cse3_ = tau2_*gamma;
+    const double alpha2_ = -cse0_ + cse3_*dalpha1_dtheta_hat_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2;
     const double z3_ = x3 - alpha2_ - yr_d2;
     const double dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_;
     const double dalpha1_dx1_dx1_ = -2.0*theta_hat;
@@ -132,7 +133,7 @@ void weighted_tuning3_xi_dot(const double *lg_x, const double *lg_xi, const doub
     const double dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_;
     const double dz2_dx1_ = -dalpha1_dx1_;
     const double dtau2_dx1_ = dtau1_dx1_ + cse2_*dw2_dx1_ + dz2_dx1_*w2_*weight3;
-    const double dalpha2_dx1_ = -weight2 + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dtheta_hat_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma;
+    const double dalpha2_dx1_ = -weight2 + cse3_*dalpha1_dx1_dtheta_hat_ + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dtheta_hat_*dtau2_dx1_*gamma;
     const double w3_ = -dalpha2_dx1_*phi1_;
     const double tau3_ = tau2_ + w3_*z3_;
     lg_xi_dot[0] = tau3_*gamma;

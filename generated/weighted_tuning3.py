@@ -26,7 +26,7 @@ xi (..., 1), r (..., 4), theta (..., 1).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
 
-Total ops: 233 (control 116, xi_dot 68, lyapunov 49)
+Total ops: 229 (control 113, xi_dot 67, lyapunov 49)
 """
 import math
 
@@ -117,7 +117,7 @@ def control(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_control_kernel, _control_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _CONTROL_COLUMNS,
-                                 16, 1, _control_point, lg_g)
+                                 17, 1, _control_point, lg_g)
     return lg_out.reshape(lg_shape + (1,))
 
 
@@ -132,13 +132,12 @@ def _control_scalars(lg_g):
     weight2 = lg_g[3]
     weight3 = lg_g[4]
     gamma = lg_g[5]
-    lg_s0 = -c1
-    lg_s1 = -weight2
-    lg_s2 = -c2
-    dz2_dyr_ = -c1
-    lg_s3 = weight2 - dz2_dyr_*c2
-    lg_s4 = c1 + c2
-    return (c1, c2, c3, dz2_dyr_, gamma, lg_s0, lg_s1, lg_s2, lg_s3, lg_s4, weight2, weight3)
+    cse2_ = -c1
+    lg_s0 = -weight2
+    lg_s1 = -c2
+    lg_s2 = weight2 - cse2_*c2
+    lg_s3 = c1 + c2
+    return (c1, c2, c3, cse2_, gamma, lg_s0, lg_s1, lg_s2, lg_s3, weight2, weight3)
 
 
 def _control_point(lg_x, lg_xi, lg_r, lg_g):
@@ -155,157 +154,155 @@ def _control_point(lg_x, lg_xi, lg_r, lg_g):
     alpha1_ = -phi1_*theta_hat - z1_*c1
     z2_ = x2 - alpha1_ - yr_d1
     dphi1_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat
+    cse2_ = -c1
+    dalpha1_dx1_ = cse2_ - dphi1_dx1_*theta_hat
     w2_ = -dalpha1_dx1_*phi1_
-    cse2_ = w2_*weight3
-    tau2_ = tau1_ + cse2_*z2_
+    cse3_ = z2_*weight3
+    tau2_ = tau1_ + cse3_*w2_
     dalpha1_dtheta_hat_ = -phi1_
-    cse3_ = dalpha1_dtheta_hat_*gamma
-    alpha2_ = -cse0_ + cse3_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2
+    cse4_ = dalpha1_dtheta_hat_*gamma
+    alpha2_ = -cse0_ + cse4_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2
     z3_ = x3 - alpha2_ - yr_d2
     dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_
     dalpha1_dx1_dx1_ = -2.0*theta_hat
-    cse4_ = cse1_*weight2
-    dtau1_dx1_ = cse4_ + cse0_*dphi1_dx1_*weight3
+    cse5_ = cse1_*weight2
+    dtau1_dx1_ = cse5_ + cse0_*dphi1_dx1_*weight3
     dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_
     dz2_dx1_ = -dalpha1_dx1_
-    cse5_ = z2_*weight3
-    dtau2_dx1_ = dtau1_dx1_ + cse2_*dz2_dx1_ + cse5_*dw2_dx1_
-    dalpha2_dx1_ = -weight2 + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dtheta_hat_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma
-    dalpha2_dx2_ = dalpha1_dx1_ - c2 + cse2_*cse3_
+    cse6_ = w2_*weight3
+    dtau2_dx1_ = dtau1_dx1_ + cse3_*dw2_dx1_ + cse6_*dz2_dx1_
+    dalpha2_dx1_ = -weight2 + cse4_*dtau2_dx1_ + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dx1_dtheta_hat_*tau2_*gamma
+    dalpha2_dx2_ = dalpha1_dx1_ - c2 + cse4_*cse6_
     w3_ = -dalpha2_dx1_*phi1_
     tau3_ = tau2_ + w3_*z3_
-    dtau1_dyr_ = -cse4_
-    dz2_dyr_ = -c1
-    dtau2_dyr_ = dtau1_dyr_ + cse2_*dz2_dyr_
-    dalpha2_dyr_ = weight2 + cse3_*dtau2_dyr_ - dz2_dyr_*c2
-    dtau2_dyr_d1_ = -cse2_
-    dalpha2_dyr_d1_ = c1 + c2 + cse3_*dtau2_dyr_d1_
+    dtau1_dyr_ = -cse5_
+    dtau2_dyr_ = dtau1_dyr_ + cse2_*cse6_
+    dalpha2_dyr_ = weight2 + cse4_*dtau2_dyr_ - cse2_*c2
+    dtau2_dyr_d1_ = -cse6_
+    dalpha2_dyr_d1_ = c1 + c2 + cse4_*dtau2_dyr_d1_
     dw2_dtheta_hat_ = -dalpha1_dx1_dtheta_hat_*phi1_
     dz2_dtheta_hat_ = -dalpha1_dtheta_hat_
-    dtau2_dtheta_hat_ = cse2_*dz2_dtheta_hat_ + cse5_*dw2_dtheta_hat_
-    dalpha2_dtheta_hat_ = -w2_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2 + dalpha1_dtheta_hat_*dtau2_dtheta_hat_*gamma
-    alpha3_ = -cse5_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse3_*cse5_*w3_ + dalpha2_dtheta_hat_*tau3_*gamma
+    dtau2_dtheta_hat_ = cse3_*dw2_dtheta_hat_ + cse6_*dz2_dtheta_hat_
+    dalpha2_dtheta_hat_ = -w2_ + cse4_*dtau2_dtheta_hat_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2
+    alpha3_ = -cse3_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse3_*cse4_*w3_ + dalpha2_dtheta_hat_*tau3_*gamma
     u_ = alpha3_ + yr_d3
     return [u_]
 
 
 def _control_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 110 operations on 16 work rows."""
+    """One chunk: 108 operations on 17 work rows."""
     x1, x2, x3, theta_hat, yr, yr_d1, yr_d2, yr_d3 = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16 = lg_w
     lg_o0, = lg_o
-    c1, c2, c3, dz2_dyr_, gamma, lg_s0, lg_s1, lg_s2, lg_s3, lg_s4, weight2, weight3 = lg_s
-    lg_multiply(theta_hat, -2.0, lg_w0)
-    lg_multiply(lg_w0, x2, lg_w1)
-    lg_multiply(x1, x1, lg_w2)
-    lg_negative(lg_w2, lg_w3)
-    lg_multiply(lg_w2, weight3, lg_w4)
-    lg_multiply(lg_w4, weight2, lg_w5)
-    lg_subtract(x1, yr, lg_w6)
-    lg_multiply(lg_w6, weight2, lg_w7)
-    lg_multiply(x1, 2.0, lg_w8)
-    lg_multiply(lg_w7, lg_w8, lg_w9)
-    lg_multiply(lg_w9, weight3, lg_w9)
-    lg_add(lg_w5, lg_w9, lg_w9)
-    lg_multiply(lg_w8, theta_hat, lg_w10)
-    lg_subtract(lg_s0, lg_w10, lg_w10)
-    lg_multiply(lg_w10, lg_w2, lg_w11)
+    c1, c2, c3, cse2_, gamma, lg_s0, lg_s1, lg_s2, lg_s3, weight2, weight3 = lg_s
+    lg_multiply(x1, x1, lg_w0)
+    lg_negative(lg_w0, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w2)
+    lg_multiply(lg_w0, weight3, lg_w3)
+    lg_multiply(lg_w3, weight2, lg_w4)
+    lg_subtract(x1, yr, lg_w5)
+    lg_multiply(lg_w5, weight2, lg_w6)
+    lg_multiply(x1, 2.0, lg_w7)
+    lg_multiply(lg_w6, lg_w7, lg_w8)
+    lg_multiply(lg_w8, weight3, lg_w8)
+    lg_add(lg_w4, lg_w8, lg_w8)
+    lg_multiply(lg_w0, theta_hat, lg_w9)
+    lg_multiply(lg_w5, c1, lg_w5)
+    lg_add(lg_w9, lg_w5, lg_w9)
+    lg_negative(lg_w9, lg_w9)
+    lg_subtract(x2, lg_w9, lg_w9)
+    lg_subtract(lg_w9, yr_d1, lg_w9)
+    lg_multiply(lg_w9, weight3, lg_w5)
+    lg_multiply(lg_w7, theta_hat, lg_w10)
+    lg_subtract(cse2_, lg_w10, lg_w10)
+    lg_multiply(lg_w10, lg_w7, lg_w11)
+    lg_multiply(theta_hat, -2.0, lg_w12)
+    lg_multiply(lg_w12, lg_w0, lg_w13)
+    lg_add(lg_w11, lg_w13, lg_w11)
     lg_negative(lg_w11, lg_w11)
-    lg_multiply(lg_w11, weight3, lg_w12)
-    lg_negative(lg_w10, lg_w13)
-    lg_multiply(lg_w12, lg_w13, lg_w14)
-    lg_add(lg_w9, lg_w14, lg_w9)
-    lg_multiply(lg_w2, theta_hat, lg_w14)
-    lg_multiply(lg_w6, c1, lg_w6)
-    lg_add(lg_w14, lg_w6, lg_w14)
-    lg_negative(lg_w14, lg_w14)
-    lg_subtract(x2, lg_w14, lg_w14)
-    lg_subtract(lg_w14, yr_d1, lg_w14)
-    lg_multiply(lg_w14, weight3, lg_w6)
-    lg_multiply(lg_w10, lg_w8, lg_w15)
-    lg_multiply(lg_w0, lg_w2, lg_w0)
-    lg_add(lg_w15, lg_w0, lg_w15)
-    lg_negative(lg_w15, lg_w15)
-    lg_multiply(lg_w6, lg_w15, lg_w0)
-    lg_add(lg_w9, lg_w0, lg_w9)
-    lg_multiply(lg_w3, lg_w9, lg_w9)
-    lg_multiply(lg_w9, gamma, lg_w9)
-    lg_add(lg_w1, lg_w9, lg_w1)
+    lg_multiply(lg_w5, lg_w11, lg_w13)
+    lg_add(lg_w8, lg_w13, lg_w8)
+    lg_multiply(lg_w10, lg_w0, lg_w13)
+    lg_negative(lg_w13, lg_w13)
+    lg_multiply(lg_w13, weight3, lg_w14)
+    lg_negative(lg_w10, lg_w15)
+    lg_multiply(lg_w14, lg_w15, lg_w16)
+    lg_add(lg_w8, lg_w16, lg_w8)
+    lg_multiply(lg_w2, lg_w8, lg_w8)
+    lg_multiply(lg_w12, x2, lg_w12)
+    lg_add(lg_w8, lg_w12, lg_w8)
+    lg_negative(lg_w7, lg_w7)
+    lg_multiply(lg_w6, lg_w3, lg_w3)
+    lg_multiply(lg_w5, lg_w13, lg_w12)
+    lg_add(lg_w3, lg_w12, lg_w3)
+    lg_multiply(lg_w7, lg_w3, lg_w12)
+    lg_multiply(lg_w12, gamma, lg_w12)
+    lg_add(lg_w8, lg_w12, lg_w8)
+    lg_multiply(lg_w11, theta_hat, lg_w11)
+    lg_subtract(lg_w8, lg_w11, lg_w8)
+    lg_multiply(lg_w15, c2, lg_w15)
+    lg_subtract(lg_w8, lg_w15, lg_w8)
+    lg_add(lg_w8, lg_s0, lg_w8)
+    lg_multiply(lg_w8, x2, lg_w15)
+    lg_multiply(lg_w2, lg_w14, lg_w11)
+    lg_add(lg_w10, lg_w11, lg_w11)
+    lg_add(lg_w11, lg_s1, lg_w11)
+    lg_multiply(lg_w11, x3, lg_w11)
+    lg_add(lg_w15, lg_w11, lg_w15)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(lg_w14, cse2_, lg_w11)
+    lg_add(lg_w4, lg_w11, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_w4)
+    lg_add(lg_w4, lg_s2, lg_w4)
+    lg_multiply(lg_w4, yr_d1, lg_w4)
+    lg_add(lg_w15, lg_w4, lg_w15)
+    lg_negative(lg_w14, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_w4)
+    lg_add(lg_w4, lg_s3, lg_w4)
+    lg_multiply(lg_w4, yr_d2, lg_w4)
+    lg_add(lg_w15, lg_w4, lg_w15)
+    lg_multiply(lg_w5, lg_w2, lg_w4)
+    lg_multiply(lg_w8, lg_w0, lg_w8)
     lg_negative(lg_w8, lg_w8)
-    lg_multiply(lg_w7, lg_w4, lg_w4)
-    lg_multiply(lg_w12, lg_w14, lg_w9)
-    lg_add(lg_w4, lg_w9, lg_w4)
-    lg_multiply(lg_w8, lg_w4, lg_w9)
-    lg_multiply(lg_w9, gamma, lg_w9)
-    lg_add(lg_w1, lg_w9, lg_w1)
-    lg_multiply(lg_w15, theta_hat, lg_w15)
-    lg_subtract(lg_w1, lg_w15, lg_w1)
-    lg_multiply(lg_w13, c2, lg_w13)
-    lg_subtract(lg_w1, lg_w13, lg_w1)
-    lg_add(lg_w1, lg_s1, lg_w1)
-    lg_multiply(lg_w1, x2, lg_w13)
-    lg_multiply(lg_w3, gamma, lg_w15)
-    lg_multiply(lg_w12, lg_w15, lg_w9)
-    lg_add(lg_w10, lg_w9, lg_w9)
-    lg_add(lg_w9, lg_s2, lg_w9)
-    lg_multiply(lg_w9, x3, lg_w9)
-    lg_add(lg_w13, lg_w9, lg_w13)
-    lg_negative(lg_w5, lg_w5)
-    lg_multiply(lg_w12, dz2_dyr_, lg_w9)
-    lg_add(lg_w5, lg_w9, lg_w5)
-    lg_multiply(lg_w15, lg_w5, lg_w5)
-    lg_add(lg_w5, lg_s3, lg_w5)
-    lg_multiply(lg_w5, yr_d1, lg_w5)
-    lg_add(lg_w13, lg_w5, lg_w13)
-    lg_negative(lg_w12, lg_w5)
-    lg_multiply(lg_w15, lg_w5, lg_w5)
-    lg_add(lg_w5, lg_s4, lg_w5)
-    lg_multiply(lg_w5, yr_d2, lg_w5)
-    lg_add(lg_w13, lg_w5, lg_w13)
-    lg_multiply(lg_w15, lg_w6, lg_w5)
-    lg_multiply(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w4, lg_w8, lg_w4)
+    lg_add(lg_w15, lg_w4, lg_w15)
+    lg_multiply(lg_w7, lg_w0, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(lg_w5, lg_w0, lg_w4)
     lg_negative(lg_w1, lg_w1)
-    lg_multiply(lg_w5, lg_w1, lg_w5)
-    lg_add(lg_w13, lg_w5, lg_w13)
-    lg_multiply(lg_w8, x2, lg_w5)
-    lg_negative(lg_w3, lg_w9)
-    lg_multiply(lg_w12, lg_w9, lg_w12)
-    lg_multiply(lg_w8, lg_w2, lg_w8)
-    lg_negative(lg_w8, lg_w8)
-    lg_multiply(lg_w6, lg_w8, lg_w2)
-    lg_add(lg_w12, lg_w2, lg_w12)
-    lg_multiply(lg_w3, lg_w12, lg_w3)
-    lg_multiply(lg_w3, gamma, lg_w3)
-    lg_add(lg_w5, lg_w3, lg_w5)
-    lg_subtract(lg_w5, lg_w11, lg_w5)
-    lg_multiply(lg_w8, theta_hat, lg_w8)
-    lg_subtract(lg_w5, lg_w8, lg_w5)
-    lg_multiply(lg_w9, c2, lg_w9)
-    lg_subtract(lg_w5, lg_w9, lg_w5)
-    lg_multiply(lg_w15, lg_w4, lg_w15)
-    lg_multiply(lg_w10, x2, lg_w10)
-    lg_add(lg_w15, lg_w10, lg_w15)
-    lg_multiply(yr_d1, c1, lg_w10)
-    lg_add(lg_w15, lg_w10, lg_w15)
-    lg_subtract(lg_w15, lg_w7, lg_w15)
-    lg_multiply(theta_hat, lg_w11, lg_w11)
-    lg_subtract(lg_w15, lg_w11, lg_w15)
-    lg_multiply(lg_w14, c2, lg_w14)
-    lg_subtract(lg_w15, lg_w14, lg_w15)
-    lg_subtract(x3, lg_w15, lg_w15)
-    lg_subtract(lg_w15, yr_d2, lg_w15)
-    lg_multiply(lg_w1, lg_w15, lg_w14)
+    lg_multiply(lg_w14, lg_w1, lg_w14)
     lg_add(lg_w4, lg_w14, lg_w4)
-    lg_multiply(lg_w5, lg_w4, lg_w5)
-    lg_multiply(lg_w5, gamma, lg_w5)
-    lg_add(lg_w13, lg_w5, lg_w13)
-    lg_subtract(lg_w13, lg_w6, lg_w13)
-    lg_multiply(theta_hat, lg_w1, lg_w1)
-    lg_subtract(lg_w13, lg_w1, lg_w13)
-    lg_multiply(lg_w15, c3, lg_w15)
-    lg_subtract(lg_w13, lg_w15, lg_w13)
-    lg_add(lg_w13, yr_d3, lg_o0)
+    lg_multiply(lg_w2, lg_w4, lg_w4)
+    lg_multiply(lg_w7, x2, lg_w7)
+    lg_add(lg_w4, lg_w7, lg_w4)
+    lg_subtract(lg_w4, lg_w13, lg_w4)
+    lg_multiply(lg_w0, theta_hat, lg_w0)
+    lg_subtract(lg_w4, lg_w0, lg_w4)
+    lg_multiply(lg_w1, c2, lg_w1)
+    lg_subtract(lg_w4, lg_w1, lg_w4)
+    lg_multiply(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w10, x2, lg_w10)
+    lg_add(lg_w2, lg_w10, lg_w2)
+    lg_multiply(yr_d1, c1, lg_w10)
+    lg_add(lg_w2, lg_w10, lg_w2)
+    lg_subtract(lg_w2, lg_w6, lg_w2)
+    lg_multiply(theta_hat, lg_w13, lg_w13)
+    lg_subtract(lg_w2, lg_w13, lg_w2)
+    lg_multiply(lg_w9, c2, lg_w9)
+    lg_subtract(lg_w2, lg_w9, lg_w2)
+    lg_subtract(x3, lg_w2, lg_w2)
+    lg_subtract(lg_w2, yr_d2, lg_w2)
+    lg_multiply(lg_w8, lg_w2, lg_w9)
+    lg_add(lg_w3, lg_w9, lg_w3)
+    lg_multiply(lg_w4, lg_w3, lg_w4)
+    lg_multiply(lg_w4, gamma, lg_w4)
+    lg_add(lg_w15, lg_w4, lg_w15)
+    lg_subtract(lg_w15, lg_w5, lg_w15)
+    lg_multiply(theta_hat, lg_w8, lg_w8)
+    lg_subtract(lg_w15, lg_w8, lg_w15)
+    lg_multiply(lg_w2, c3, lg_w2)
+    lg_subtract(lg_w15, lg_w2, lg_w15)
+    lg_add(lg_w15, yr_d3, lg_o0)
 
 
 def xi_dot(x, xi, r, gains=None):
@@ -321,7 +318,7 @@ def xi_dot(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_xi_dot_kernel, _xi_dot_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _XI_DOT_COLUMNS,
-                                 13, 1, _xi_dot_point, lg_g)
+                                 14, 1, _xi_dot_point, lg_g)
     return lg_out.reshape(lg_shape + (1,))
 
 
@@ -359,7 +356,8 @@ def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
     cse2_ = z2_*weight3
     tau2_ = tau1_ + cse2_*w2_
     dalpha1_dtheta_hat_ = -phi1_
-    alpha2_ = -cse0_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2 + dalpha1_dtheta_hat_*tau2_*gamma
+    cse3_ = tau2_*gamma
+    alpha2_ = -cse0_ + cse3_*dalpha1_dtheta_hat_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2
     z3_ = x3 - alpha2_ - yr_d2
     dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_
     dalpha1_dx1_dx1_ = -2.0*theta_hat
@@ -367,16 +365,16 @@ def _xi_dot_point(lg_x, lg_xi, lg_r, lg_g):
     dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_
     dz2_dx1_ = -dalpha1_dx1_
     dtau2_dx1_ = dtau1_dx1_ + cse2_*dw2_dx1_ + dz2_dx1_*w2_*weight3
-    dalpha2_dx1_ = -weight2 + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dtheta_hat_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma
+    dalpha2_dx1_ = -weight2 + cse3_*dalpha1_dx1_dtheta_hat_ + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dtheta_hat_*dtau2_dx1_*gamma
     w3_ = -dalpha2_dx1_*phi1_
     tau3_ = tau2_ + w3_*z3_
     return [tau3_*gamma]
 
 
 def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 66 operations on 13 work rows."""
+    """One chunk: 65 operations on 14 work rows."""
     x1, x2, x3, theta_hat, yr, yr_d1, yr_d2 = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13 = lg_w
     lg_o0, = lg_o
     c1, c2, gamma, lg_s0, lg_s1, weight2, weight3 = lg_s
     lg_subtract(x1, yr, lg_w0)
@@ -398,51 +396,50 @@ def _xi_dot_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multip
     lg_negative(lg_w8, lg_w8)
     lg_multiply(lg_w0, lg_w8, lg_w9)
     lg_add(lg_w4, lg_w9, lg_w4)
-    lg_multiply(theta_hat, -2.0, lg_w9)
-    lg_multiply(lg_w9, x2, lg_w10)
-    lg_negative(lg_w2, lg_w11)
+    lg_multiply(lg_w4, gamma, lg_w9)
+    lg_negative(lg_w6, lg_w10)
+    lg_multiply(lg_w9, lg_w10, lg_w10)
+    lg_multiply(theta_hat, -2.0, lg_w11)
+    lg_multiply(lg_w11, x2, lg_w12)
+    lg_add(lg_w10, lg_w12, lg_w10)
+    lg_negative(lg_w2, lg_w12)
     lg_multiply(lg_w3, weight2, lg_w3)
-    lg_multiply(lg_w1, lg_w6, lg_w12)
-    lg_multiply(lg_w12, weight3, lg_w12)
-    lg_add(lg_w3, lg_w12, lg_w3)
-    lg_multiply(lg_w7, lg_w6, lg_w12)
-    lg_multiply(lg_w9, lg_w2, lg_w9)
-    lg_add(lg_w12, lg_w9, lg_w12)
-    lg_negative(lg_w12, lg_w12)
-    lg_multiply(lg_w0, lg_w12, lg_w0)
+    lg_multiply(lg_w1, lg_w6, lg_w13)
+    lg_multiply(lg_w13, weight3, lg_w13)
+    lg_add(lg_w3, lg_w13, lg_w3)
+    lg_multiply(lg_w7, lg_w6, lg_w6)
+    lg_multiply(lg_w11, lg_w2, lg_w11)
+    lg_add(lg_w6, lg_w11, lg_w6)
+    lg_negative(lg_w6, lg_w6)
+    lg_multiply(lg_w0, lg_w6, lg_w0)
     lg_add(lg_w3, lg_w0, lg_w3)
     lg_negative(lg_w7, lg_w0)
-    lg_multiply(lg_w0, lg_w8, lg_w9)
-    lg_multiply(lg_w9, weight3, lg_w9)
-    lg_add(lg_w3, lg_w9, lg_w3)
-    lg_multiply(lg_w11, lg_w3, lg_w3)
+    lg_multiply(lg_w0, lg_w8, lg_w11)
+    lg_multiply(lg_w11, weight3, lg_w11)
+    lg_add(lg_w3, lg_w11, lg_w3)
+    lg_multiply(lg_w12, lg_w3, lg_w3)
     lg_multiply(lg_w3, gamma, lg_w3)
     lg_add(lg_w10, lg_w3, lg_w10)
-    lg_negative(lg_w6, lg_w6)
-    lg_multiply(lg_w6, lg_w4, lg_w6)
-    lg_multiply(lg_w6, gamma, lg_w6)
-    lg_add(lg_w10, lg_w6, lg_w10)
-    lg_multiply(lg_w12, theta_hat, lg_w12)
-    lg_subtract(lg_w10, lg_w12, lg_w10)
+    lg_multiply(lg_w6, theta_hat, lg_w6)
+    lg_subtract(lg_w10, lg_w6, lg_w10)
     lg_multiply(lg_w0, c2, lg_w0)
     lg_subtract(lg_w10, lg_w0, lg_w10)
     lg_add(lg_w10, lg_s1, lg_w10)
     lg_multiply(lg_w10, lg_w2, lg_w10)
     lg_negative(lg_w10, lg_w10)
+    lg_multiply(lg_w9, lg_w12, lg_w9)
     lg_multiply(lg_w7, x2, lg_w7)
-    lg_multiply(yr_d1, c1, lg_w2)
-    lg_add(lg_w7, lg_w2, lg_w7)
-    lg_multiply(lg_w11, lg_w4, lg_w11)
-    lg_multiply(lg_w11, gamma, lg_w11)
-    lg_add(lg_w7, lg_w11, lg_w7)
-    lg_subtract(lg_w7, lg_w1, lg_w7)
+    lg_add(lg_w9, lg_w7, lg_w9)
+    lg_multiply(yr_d1, c1, lg_w7)
+    lg_add(lg_w9, lg_w7, lg_w9)
+    lg_subtract(lg_w9, lg_w1, lg_w9)
     lg_multiply(theta_hat, lg_w8, lg_w8)
-    lg_subtract(lg_w7, lg_w8, lg_w7)
+    lg_subtract(lg_w9, lg_w8, lg_w9)
     lg_multiply(lg_w5, c2, lg_w5)
-    lg_subtract(lg_w7, lg_w5, lg_w7)
-    lg_subtract(x3, lg_w7, lg_w7)
-    lg_subtract(lg_w7, yr_d2, lg_w7)
-    lg_multiply(lg_w10, lg_w7, lg_w10)
+    lg_subtract(lg_w9, lg_w5, lg_w9)
+    lg_subtract(x3, lg_w9, lg_w9)
+    lg_subtract(lg_w9, yr_d2, lg_w9)
+    lg_multiply(lg_w10, lg_w9, lg_w10)
     lg_add(lg_w4, lg_w10, lg_w4)
     lg_multiply(lg_w4, gamma, lg_o0)
 
