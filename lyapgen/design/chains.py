@@ -18,8 +18,8 @@ from .result import Design
 def _run(name: str, plant: Plant, options) -> Design:
     adaptive = name != "backstepping"
     if len(plant.inputs) > 1:
-        # robust adaptation, damping and weights are implemented for one chain
-        options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
+        # damping and weights are implemented for one chain; triangular chains take σ
+        options.refuse("damping", "weights")
         try:
             return getattr(triangular, name)(plant, options)
         except DesignError as exc:

@@ -38,6 +38,7 @@ from ..errors import PlantError
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
+from . import adaptation as ad
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
@@ -268,7 +269,9 @@ class _Recursion:
     equation has its law)."""
 
     def __init__(self, plant: Plant, options: BacksteppingOptions, method: str, adaptive: bool):
-        options.refuse("damping", "weights", *(("adaptation",) if adaptive else ()))
+        options.refuse("damping", "weights")
+        self.rob = _robust(options) if adaptive else ad.Robust("none")
+        self.robust_summary = ()
         self.plant = plant
         self.options = options
         self.tri = tri = find_chains(plant, method=method, adaptive=adaptive)
@@ -422,7 +425,8 @@ class _Recursion:
             return gain * nxt + sum((ph * th for ph, th in zip(phi, theta)), sp.Integer(0)) + f
         return f + s.g * nxt
 
-    def finish(self, method, xi, xi_dot, V, claim, plan, quantities, xi0=()) -> Design:
+    def finish(self, method, xi, xi_dot, V, claim, plan, quantities, xi0=(), *,
+               ultimate_bound=None, rate_check=False) -> Design:
         plant = self.plant
         reference, rates, rmap = [], [], []
         for o, syms in enumerate(self.ref_syms):
@@ -437,7 +441,8 @@ class _Recursion:
             parameters=self.tri.theta, gains=tuple(self.gains), graph=self.graph,
             control=tuple(self.laws[u] for u in plant.inputs), xi_dot=tuple(xi_dot),
             lyapunov=V, claim=claim, plant_rhs=plant.dynamics, quantities=quantities,
-            proof_plan=plan, summary=summary)
+            proof_plan=plan, summary=summary + self.robust_summary,
+            ultimate_bound=ultimate_bound, rate_check=rate_check)
 
     def ordered(self, per_step: dict) -> tuple:
         """A per-step quantity in STATES order."""
@@ -515,16 +520,52 @@ def _adaptive_setup(plant: Plant, options: AdaptiveBacksteppingOptions, method: 
     p = len(R.tri.theta)
     Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
     R.gains.extend(ggains)
+    R.gains.extend(R.rob.gains)
     return R, p, Gamma, gsubs
 
 
+def _robust(options):
+    """The ``design.adaptation`` modification for triangular chains: σ (smooth, every order).
+
+    e1 and projection are refused: in every chain of length ≥ 2 the second step's α
+    contains θ̂' (tuning functions: ∂α_1/∂θ̂ Γτ with the modified law; adaptive
+    backstepping: the first step's estimate's rate), and a later step differentiates α, so
+    the law would have to be differentiable — ν|e| and the projection's ramps are only
+    Lipschitz."""
+    opt = options.adaptation
+    mode = opt.modification
+    if mode in ("e1", "projection"):
+        raise opt.error(f"modification {mode} is not available for triangular chains: a "
+                        "later step would differentiate the update law through α, and "
+                        f"{'ν|e|' if mode == 'e1' else 'the projection'} is only "
+                        "Lipschitz; use sigma (smooth)")
+    return ad.robust(opt)
+
+
 def _adaptive_finish(R: _Recursion, method, zs, alphas, slack, gsubs, subs, rates, xi, xi_dot,
-                     V, quantities, xi0):
+                     V, quantities, xi0, estimates=()):
     claim = Claim(_V_dot(R, zs), _claim_text(slack), slack=tuple(slack),
                   assumptions=("Γ = Γᵀ > 0", "every chain's input gain β_j(x) ≠ 0"),
                   proof_subs=gsubs)
     plan = _plan(R, zs, alphas, subs, rates, "x_{i+1} = z_{i+1} + y_r^(i) + α_i")
-    return R.finish(method, xi, xi_dot, V, claim, plan, quantities, xi0=xi0)
+    bound, rate_check = None, False
+    if R.rob.leaks:
+        # σ: V' = −Σc z² + Σ σθ̃ᵀ(θ̂ − θ0) ≤ −c0V + d (docs/theory.md §10), every z² a rate
+        half = sp.Rational(1, 2)
+        lc = ad.leak_claim(R.rob, estimates, V,
+                           [(g.symbol, half, zi ** 2) for g, zi in zip(R.gains, zs)])
+        text = lc.text if lc.c0 is not None else \
+            f"{lc.text}; {ad.no_level('Γ is not diagonal')}"
+        claim = Claim(lc.V_dot, text, slack=tuple(slack) + tuple(lc.slack),
+                      assumptions=claim.assumptions, proof_subs=gsubs)
+        if lc.c0 is not None:
+            bound = lc.d / lc.c0
+            R.robust_summary = (f"σ-modification: V' ≤ -c0 V + d with c0 = {lc.c0}, "
+                                f"d = {lc.d}; ultimate bound V ≤ d/c0",)
+        else:
+            rate_check = True
+    return R.finish(method, xi, xi_dot, V, claim, plan, quantities, xi0=xi0,
+                    ultimate_bound=bound, rate_check=rate_check)
 
 
 def _adaptive_step(R: _Recursion, row, s: _Step, z, subs, slack):
@@ -573,6 +614,8 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     for v in th_hat:
         G.add_base(v)
     TH = sp.Matrix(th_hat)
+    nominal = tuple(q.nominal for q in unknown)
+    leak = ad.leakage(R.rob, ad.Estimate(th_hat, theta, nominal, Gamma, None))
     tau = sp.zeros(p, 1)
     z, alpha, w, taus, slack, subs, rates = {}, {}, {}, {}, [], {}, {}
     corrections = []        # (z, ∂α_prev/∂θ̂) of every earlier step with a predecessor
@@ -587,7 +630,7 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
             a += zq * (dq * Gamma * ws)[0]
         if s.i:
             dth = sp.Matrix([[G.diff(prev, t) for t in th_hat]])
-            a += (dth * Gamma * tau)[0]
+            a += (dth * Gamma * (tau - leak))[0]      # θ̂' with τ_n replaced by τ_s
             corrections.append((s.z, dth))
         _close(R, s, a, f, phi, alpha, rates)
         w[s.k], taus[s.k] = tuple(ws), tuple(tau)
@@ -595,10 +638,11 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     err = sp.Matrix(theta) - TH
     V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in zs]) + \
         sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
+    est = ad.Estimate(th_hat, theta, nominal, Gamma, tau)
     return _adaptive_finish(R, "tuning_functions", zs, alphas, slack, gsubs, subs, rates,
-                            th_hat, tuple(Gamma * tau), V,
+                            th_hat, tuple(Gamma * (tau - leak)), V,
                             dict(z=zs, alpha=alphas, w=R.ordered(w), tau=R.ordered(taus)),
-                            tuple(q.nominal for q in unknown))
+                            nominal, (est,))
 
 
 def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
@@ -614,7 +658,7 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
     G, theta = R.graph, R.tri.theta
     unknown = plant.unknown_parameters
     z, alpha, w, slack, subs, rates = {}, {}, {}, [], {}, {}
-    est, est0, upd = {}, {}, {}
+    est, est0, upd, ests = {}, {}, {}, []
     V = sp.Integer(0)
     for row, s in R.steps():
         _, f, phi, ws_full, a = _adaptive_step(R, row, s, z, subs, slack)
@@ -631,7 +675,11 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
             V += sp.Rational(1, 2) * (err.T * Gk.inv() * err)[0]
         _close(R, s, a, f, phi, alpha, rates)
         est[s.k], est0[s.k] = hat, tuple(unknown[ix].nominal for ix in used)
-        upd[s.k] = tuple(Gk * ws * s.z) if used else ()
+        upd[s.k] = ()
+        if used:
+            e = ad.Estimate(hat, tuple(theta[ix] for ix in used), est0[s.k], Gk, ws * s.z)
+            upd[s.k] = tuple(Gk * (ws * s.z - ad.leakage(R.rob, e)))
+            ests.append(e)
         R.estimate_rates.update(zip(hat, upd[s.k]))
         w[s.k] = tuple(ws)
     zs, alphas = R.ordered(z), R.ordered(alpha)
@@ -641,4 +689,4 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
                             tuple(v for k in range(n) for v in est[k]),
                             tuple(v for k in range(n) for v in upd[k]), V,
                             dict(z=zs, alpha=alphas, w=R.ordered(w)),
-                            tuple(v for k in range(n) for v in est0[k]))
+                            tuple(v for k in range(n) for v in est0[k]), tuple(ests))

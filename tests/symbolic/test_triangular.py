@@ -11,10 +11,11 @@ from tests.helpers import expanded_residual
 METHODS = ("backstepping", "adaptive_backstepping", "tuning_functions")
 
 
-def chains_plant(lengths, method, tracking, shared=True, name="tri"):
+def chains_plant(lengths, method, tracking, shared=True, name="tri", extra=""):
     """Chains j = 1..m of the given lengths: x_{j,i}' = x_{j,i+1} + θ_j x_{j,i}² and
     x_{j,ρ}' = (2 + cos x_{j,1}) u_j + Σ_{l<j} x_{l,1} u_l + θ_j x_{j,ρ}², with one θ for
-    all chains (``shared``) or one per chain; known values for backstepping."""
+    all chains (``shared``) or one per chain; known values for backstepping; ``extra``: more
+    lines under ``design:``."""
     m = len(lengths)
     states, dyn = [], []
     params = []
@@ -44,7 +45,7 @@ parameters:
 {chr(10).join(dyn)}
 {out}design:
   method: {method}
-"""
+{extra}"""
     return plant_from_text(text, f"{name}.yaml")
 
 
