@@ -223,7 +223,6 @@ def lyapunov_redesign(plant: Plant, options: RedesignOptions) -> Design:
         raise _err(plant, "output", "method lyapunov_redesign regulates x to 0; remove 'output'")
     options.refuse("cancellation")
     if len(plant.inputs) > 1:
-        options.refuse("adaptation")        # the robust update laws: one input
         from .redesign_mimo import multi_input
         return multi_input(plant, options)
     unc = options.uncertainty

@@ -113,22 +113,31 @@ def multi_input(plant: Plant, options: RedesignOptions) -> Design:
     th_hat = tuple(sp.Symbol(f"{t.name}_hat", real=True) for t in theta)
     TH = sp.Matrix(th_hat)
     control = tuple(u0[j] - (om.row(j) * TH)[0] for j in range(m))
-    xi_dot = tuple(Gamma * om.T * sp.Matrix(w))
     err = sp.Matrix(theta) - TH
     V = V0 + sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
-    claim = Claim(W, "V' = ∂V0/∂x (f + G u0)  (the nominal derivative; θ̃ terms cancel)",
-                  assumptions=("Γ = Γᵀ > 0", "δ = Ω(x)θ matched: G ω_l = ∂x'/∂θ_l solved "
-                                             "exactly"),
+    # θ̂' = ΓΩᵀwᵀ, or its σ/e1/projection modification with the single-input claim (§10)
+    from . import adaptation as ad
+    from .redesign import _robust
+    xi0 = tuple(q.nominal for q in plant.unknown_parameters)
+    est = ad.Estimate(th_hat, tuple(theta), xi0, Gamma, om.T * sp.Matrix(w),
+                      law=Gamma * om.T * sp.Matrix(w))
+    notes = []
+    xi_dot, claim, bound, extra = _robust(plant, options.adaptation, est, G, x, V0, W, V, gsubs,
+                                          notes)
+    claim = Claim(claim.V_dot, claim.text.replace("g u0", "G u0"), slack=claim.slack,
+                  assumptions=tuple(a for a in claim.assumptions if not str(a).startswith("δ ="))
+                  + ("δ = Ω(x)θ matched: G ω_l = ∂x'/∂θ_l solved exactly",),
                   proof_subs=gsubs)
+    gains = list(gains) + list(extra)
     summary = ("nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation",) + \
-        lqr_summary(sol) + ("δ = Ω(x)θ with Ω = " + str(Omega.tolist()),)
+        lqr_summary(sol) + ("δ = Ω(x)θ with Ω = " + str(Omega.tolist()),) + tuple(notes)
     return Design(
         method="lyapunov_redesign", plant=plant, states=x, inputs=u,
-        controller_states=th_hat, xi0=tuple(q.nominal for q in plant.unknown_parameters),
+        controller_states=th_hat, xi0=xi0,
         reference=(), reference_rates=(), parameters=theta, gains=tuple(gains), graph=G,
         control=control, xi_dot=xi_dot, lyapunov=V, claim=claim, plant_rhs=plant.dynamics,
         quantities={"u0": tuple(u0), "LgV0": tuple(w), "V0": (V0,), "omega": tuple(om)},
-        summary=summary)
+        summary=summary, ultimate_bound=bound, rate_check=bound is None and bool(extra))
 
 
 def _nominal_lqr(plant: Plant, options: RedesignOptions, f, Gx, G: Graph):

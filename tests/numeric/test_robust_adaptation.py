@@ -208,3 +208,20 @@ def test_weighted_design_stays_within_the_proven_bound(method):
     assert not judged["V non-increasing"].info
     assert np.max(sim.V) <= max(sim.V[0], bound) * (1 + 1e-6)
     assert sim.V[-1] <= bound
+
+
+@pytest.mark.parametrize("mod", ["{modification: sigma, sigma: 0.1}",
+                                 "{modification: e1, nu: 0.2}"])
+def test_multi_input_redesign_stays_within_the_proven_bound(mod):
+    """Two-input adaptive redesign with σ or e1: V ≤ max(V(0), the proven level)."""
+    from pathlib import Path
+
+    import lyapgen
+    text = (Path(__file__).resolve().parents[2] / "examples" / "redesign_adaptive2.yaml") \
+        .read_text().replace("\ndesign:\n", f"\ndesign:\n  adaptation: {mod}\n", 1)
+    d = design(plant_from_text(text, "redesign_adaptive2.yaml"))
+    bound = ultimate_bound_value(d, 20.0)
+    assert bound is not None and np.isfinite(bound) and not d.rate_check
+    sim = lyapgen.simulate(d)
+    assert sim.passed, sim.checks
+    assert np.max(sim.V) <= max(sim.V[0], bound) * (1 + 1e-6)

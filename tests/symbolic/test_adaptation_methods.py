@@ -1,6 +1,6 @@
-"""σ, e1 and projection for MRAC, adaptive redesign, Slotine–Li and the integral design:
-each modified claim proven (the projection's given the bounds), a flipped leakage refused by
-the proof, projection without bounds refused (docs/theory.md §10)."""
+"""σ, e1 and projection for MRAC, adaptive redesign (one input and several), Slotine–Li and
+the integral design: each modified claim proven (the projection's given the bounds), a flipped
+leakage refused by the proof, projection without bounds refused (docs/theory.md §10)."""
 import re
 from dataclasses import replace
 from pathlib import Path
@@ -16,8 +16,8 @@ from lyapgen.verify import verify
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 MODS = {"sigma": "{modification: sigma, sigma: 0.05}", "e1": "{modification: e1, nu: 0.1}",
         "projection": "{modification: projection}"}
-CASES = ["mrac_second_order", "mrac_nonlinear", "redesign_adaptive", "arm1_payload",
-         "integral_survey", "integral_chain2"]
+CASES = ["mrac_second_order", "mrac_nonlinear", "redesign_adaptive", "redesign_adaptive2",
+         "arm1_payload", "integral_survey", "integral_chain2"]
 
 
 def _plant(name, mod, bounds=True):
@@ -47,7 +47,8 @@ def test_modified_claim_proven(name, mod):
         assert d.ultimate_bound is not None and "c0 = Min(" in d.claim.text
 
 
-@pytest.mark.parametrize("name", ["mrac_nonlinear", "redesign_adaptive", "integral_survey"])
+@pytest.mark.parametrize("name", ["mrac_nonlinear", "redesign_adaptive", "redesign_adaptive2",
+                                  "integral_survey"])
 def test_flipped_leakage_fails(name):
     d = design(_plant(name, "sigma", bounds=False))
     sig = next(g.symbol for g in d.gains if g.name == "sigma")
