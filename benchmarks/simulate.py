@@ -61,7 +61,7 @@ def nominal(plant_file: str, repeat: int = 3) -> int:
     d = design(load_plant(plant_file))
     setup = make_setup(d, "numpy")
     mod = setup.controller.module
-    n, m = setup.n, setup.m
+    n, n_xi = setup.n, setup.n_xi
     t = d.plant.t
     rhs = disturbed_rhs(d, _inline(d, d.plant_rhs))
     f = sp.lambdify(list(d.states) + list(d.inputs) + list(d.parameters) + [t], rhs, "math",
@@ -77,7 +77,7 @@ def nominal(plant_file: str, repeat: int = 3) -> int:
         u = mod.control(x, xi, r)
         out = np.empty_like(y)
         out[:n] = f(*x, *u, *theta, tt)
-        if m:
+        if n_xi:
             out[n:] = mod.xi_dot(x, xi, r)
         return out
 
@@ -134,7 +134,7 @@ def main(argv=None) -> int:
     setup = make_setup(d, "numpy")
     N = args.n
     x0, theta = draw_batch(setup, N, seed=args.seed)
-    Y0 = np.concatenate([x0, np.broadcast_to(setup.xi0, (N, setup.m))], axis=1)
+    Y0 = np.concatenate([x0, np.broadcast_to(setup.xi0, (N, setup.n_xi))], axis=1)
     tf = setup.t_final
     t_eval = np.linspace(0, tf, args.samples)
     rng = np.random.default_rng(args.seed + 1)

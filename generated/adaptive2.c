@@ -120,6 +120,40 @@ double adaptive2_lyapunov(const double *lg_x, const double *lg_xi, const double 
     return cse0_/2.0 + z2_*z2_/2.0 + cse2_*(cse3_*gamma_2_2 - cse5_*gamma_2_1)/2.0 + cse4_*(cse5_*gamma_1_1 - cse3_*gamma_1_2)/2.0 + cse6_*(cse7_*gamma_2_2 - cse9_*gamma_2_1)/2.0 + cse8_*(cse9_*gamma_1_1 - cse7_*gamma_1_2)/2.0;
 }
 
+void adaptive2_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                           const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : adaptive2_default_gains;
+    (void)lg_r;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double a_hat1 = lg_xi[0];
+    const double a_hat2 = lg_xi[2];
+    const double b_hat2 = lg_xi[3];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double gamma_1_1 = lg_g[2];
+    const double gamma_1_2 = lg_g[3];
+    const double gamma_2_1 = lg_g[4];
+    const double gamma_2_2 = lg_g[5];
+    const double phi1_a_ = x1*x1;
+    const double phi2_a_ = sin(x1);
+    const double phi2_b_ = x1*x2;
+    const double alpha1_ = -a_hat1*phi1_a_ - x1*c1;
+    const double z2_ = x2 - alpha1_;
+    const double dphi1_a_dx1_ = 2.0*x1;
+    const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
+    const double w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_;
+    const double dalpha1_da_hat1_ = -phi1_a_;
+    const double alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1;
+    const double cse0_ = phi1_a_*x1;
+    lg_u[0] = alpha2_;
+    lg_xi_dot[0] = cse0_*gamma_1_1;
+    lg_xi_dot[1] = cse0_*gamma_2_1;
+    lg_xi_dot[2] = z2_*(gamma_1_1*w2_a_ + gamma_1_2*phi2_b_);
+    lg_xi_dot[3] = z2_*(gamma_2_1*w2_a_ + gamma_2_2*phi2_b_);
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void adaptive2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -155,18 +189,18 @@ void adaptive2_control_batch(size_t lg_count, const double *lg_x, const double *
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void adaptive2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                     double lg_dt, double *lg_u)
 {
-    adaptive2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[ADAPTIVE2_N_CONTROLLER_STATES], lg_k2[ADAPTIVE2_N_CONTROLLER_STATES];
         double lg_k3[ADAPTIVE2_N_CONTROLLER_STATES], lg_k4[ADAPTIVE2_N_CONTROLLER_STATES];
         double lg_s[ADAPTIVE2_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        adaptive2_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        adaptive2_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < ADAPTIVE2_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         adaptive2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

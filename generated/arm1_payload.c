@@ -96,6 +96,31 @@ double arm1_payload_lyapunov(const double *lg_x, const double *lg_xi, const doub
     return D11_*s1_*s1_/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma);
 }
 
+void arm1_payload_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                              const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : arm1_payload_default_gains;
+    const double q1 = lg_x[0];
+    const double q1_dot = lg_x[1];
+    const double mp_hat = lg_xi[0];
+    const double q1_d = lg_r[0];
+    const double q1_d_d1 = lg_r[1];
+    const double q1_d_d2 = lg_r[2];
+    const double Lambda = lg_g[0];
+    const double K = lg_g[1];
+    const double gamma = lg_g[2];
+    const double e1_ = q1 - q1_d;
+    const double qr1_d1_ = q1_d_d1 - e1_*Lambda;
+    const double qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1);
+    const double s1_ = q1_dot - qr1_d1_;
+    const double cse0_ = sin(q1);
+    const double Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0;
+    const double Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0;
+    const double u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K;
+    lg_u[0] = u1_;
+    lg_xi_dot[0] = -Y1_1_*s1_*gamma;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void arm1_payload_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -130,18 +155,18 @@ void arm1_payload_control_batch(size_t lg_count, const double *lg_x, const doubl
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void arm1_payload_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                        double lg_dt, double *lg_u)
 {
-    arm1_payload_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[ARM1_PAYLOAD_N_CONTROLLER_STATES], lg_k2[ARM1_PAYLOAD_N_CONTROLLER_STATES];
         double lg_k3[ARM1_PAYLOAD_N_CONTROLLER_STATES], lg_k4[ARM1_PAYLOAD_N_CONTROLLER_STATES];
         double lg_s[ARM1_PAYLOAD_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        arm1_payload_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        arm1_payload_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < ARM1_PAYLOAD_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         arm1_payload_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -29,6 +29,8 @@ xi (..., 1), r (..., 3), theta (..., 1).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (25 ops against 38).
 
 Total ops: 54 (control 22, xi_dot 16, lyapunov 16)
 """
@@ -303,6 +305,83 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, lg_s0, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 3, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 4, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (1, 0), (2, 0), (2, 1), (2, 2))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    Lambda = lg_g[0]
+    K = lg_g[1]
+    gamma = lg_g[2]
+    lg_s0 = -gamma
+    return (K, Lambda, lg_s0)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q1_dot = lg_x.tolist()
+    mp_hat, = lg_xi.tolist()
+    q1_d, q1_d_d1, q1_d_d2 = lg_r.tolist()
+    Lambda, K, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    cse0_ = math.sin(q1)
+    Y1_1_ = 9.0*qr1_d2_/25.0 + 2943.0*cse0_/500.0
+    Y0_1_ = 3.0*qr1_d2_/25.0 + 2943.0*cse0_/1000.0
+    u1_ = Y0_1_ + Y1_1_*mp_hat - s1_*K
+    return [u1_, -Y1_1_*s1_*gamma]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 20 operations on 4 work rows."""
+    q1, q1_dot, mp_hat, q1_d, q1_d_d1, q1_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, lg_o1 = lg_o
+    K, Lambda, lg_s0 = lg_s
+    lg_subtract(q1_dot, q1_d_d1, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w0)
+    lg_subtract(q1_d_d2, lg_w0, lg_w0)
+    lg_multiply(lg_w0, 0.12, lg_w1)
+    lg_sin(q1, lg_w2)
+    lg_multiply(lg_w2, 2.943, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_multiply(lg_w0, 0.36, lg_w0)
+    lg_multiply(lg_w2, 5.886, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w0, mp_hat, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(q1, q1_d, lg_w2)
+    lg_multiply(lg_w2, Lambda, lg_w2)
+    lg_subtract(q1_d_d1, lg_w2, lg_w2)
+    lg_subtract(q1_dot, lg_w2, lg_w2)
+    lg_multiply(lg_w2, K, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_o0)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w0, lg_s0, lg_o1)
 
 
 def plant_rhs(x, u, theta):

@@ -158,6 +158,56 @@ double arm2_lyapunov(const double *lg_x, const double *lg_xi, const double *lg_r
     return cse2_*lyapunov_b0_*lyapunov_b0_ + cse2_*lyapunov_b1_*lyapunov_b1_ + s1_*(D11_*s1_ + D12_*s2_)/2.0 + s2_*(D12_*s1_ + cse1_*s2_)/2.0;
 }
 
+void arm2_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                      const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : arm2_default_gains;
+    const double q1 = lg_x[0];
+    const double q2 = lg_x[1];
+    const double q1_dot = lg_x[2];
+    const double q2_dot = lg_x[3];
+    const double m1_hat = lg_xi[0];
+    const double m2_hat = lg_xi[1];
+    const double q1_d = lg_r[0];
+    const double q2_d = lg_r[1];
+    const double q1_d_d1 = lg_r[2];
+    const double q2_d_d1 = lg_r[3];
+    const double q1_d_d2 = lg_r[4];
+    const double q2_d_d2 = lg_r[5];
+    const double Lambda1 = lg_g[0];
+    const double Lambda2 = lg_g[1];
+    const double K1 = lg_g[2];
+    const double K2 = lg_g[3];
+    const double gamma = lg_g[4];
+    const double e1_ = q1 - q1_d;
+    const double e2_ = q2 - q2_d;
+    const double qr1_d1_ = q1_d_d1 - e1_*Lambda1;
+    const double qr2_d1_ = q2_d_d1 - e2_*Lambda2;
+    const double qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1);
+    const double qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1);
+    const double s1_ = q1_dot - qr1_d1_;
+    const double s2_ = q2_dot - qr2_d1_;
+    const double cse0_ = cos(q1);
+    const double cse1_ = 981.0*cse0_/100.0;
+    const double Y1_1_ = cse1_ + qr1_d2_;
+    const double cse2_ = cos(q2);
+    const double cse3_ = 4.0*cse2_/5.0;
+    const double cse4_ = sin(q2);
+    const double cse5_ = 4.0*cse4_/5.0;
+    const double cse6_ = cse5_*qr2_d1_;
+    const double cse7_ = cse5_*qr1_d1_;
+    const double cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0;
+    const double Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0;
+    const double Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot;
+    const double u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1;
+    const double u2_ = Y2_2_*m2_hat - s2_*K2;
+    const double cse9_ = s1_*gamma;
+    lg_u[0] = u1_;
+    lg_u[1] = u2_;
+    lg_xi_dot[0] = -Y1_1_*cse9_;
+    lg_xi_dot[1] = -Y1_2_*cse9_ - Y2_2_*s2_*gamma;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void arm2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -203,18 +253,18 @@ void arm2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void arm2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                double lg_dt, double *lg_u)
 {
-    arm2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[ARM2_N_CONTROLLER_STATES], lg_k2[ARM2_N_CONTROLLER_STATES];
         double lg_k3[ARM2_N_CONTROLLER_STATES], lg_k4[ARM2_N_CONTROLLER_STATES];
         double lg_s[ARM2_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        arm2_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        arm2_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < ARM2_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         arm2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -30,6 +30,8 @@ xi (..., 2), r (..., 6), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (76 ops against 136).
 
 Total ops: 178 (control 68, xi_dot 68, lyapunov 42)
 """
@@ -455,6 +457,146 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_m
     lg_multiply(lg_w5, lg_w2, lg_w5)
     lg_multiply(lg_w5, 0.5, lg_w5)
     lg_add(lg_w0, lg_w5, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 6, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 10, 4, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (4,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    Lambda1 = lg_g[0]
+    Lambda2 = lg_g[1]
+    K1 = lg_g[2]
+    K2 = lg_g[3]
+    gamma = lg_g[4]
+    return (K1, K2, Lambda1, Lambda2, gamma)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    m1_hat, m2_hat = lg_xi.tolist()
+    q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2 = lg_r.tolist()
+    Lambda1, Lambda2, K1, K2, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda1
+    qr2_d1_ = q2_d_d1 - e2_*Lambda2
+    qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1)
+    qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    cse0_ = math.cos(q1)
+    cse1_ = 981.0*cse0_/100.0
+    Y1_1_ = cse1_ + qr1_d2_
+    cse2_ = math.cos(q2)
+    cse3_ = 4.0*cse2_/5.0
+    cse4_ = math.sin(q2)
+    cse5_ = 4.0*cse4_/5.0
+    cse6_ = cse5_*qr2_d1_
+    cse7_ = cse5_*qr1_d1_
+    cse8_ = 16.0*qr2_d2_/25.0 - 981.0*cse4_*math.sin(q1)/125.0 + 981.0*cse0_*cse2_/125.0
+    Y1_2_ = cse1_ + cse8_ + 41.0*qr1_d2_/25.0 + cse3_*qr2_d2_ - cse6_*q1_dot - cse6_*q2_dot - cse7_*q2_dot + 8.0*cse2_*qr1_d2_/5.0
+    Y2_2_ = cse8_ + 16.0*qr1_d2_/25.0 + cse3_*qr1_d2_ + cse7_*q1_dot
+    u1_ = Y1_1_*m1_hat + Y1_2_*m2_hat - s1_*K1
+    u2_ = Y2_2_*m2_hat - s2_*K2
+    cse9_ = s1_*gamma
+    return [u1_, u2_, -Y1_1_*cse9_, -Y1_2_*cse9_ - Y2_2_*s2_*gamma]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 67 operations on 10 work rows."""
+    q1, q2, q1_dot, q2_dot, m1_hat, m2_hat, q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    K1, K2, Lambda1, Lambda2, gamma = lg_s
+    lg_cos(q1, lg_w0)
+    lg_multiply(lg_w0, 9.81, lg_w1)
+    lg_subtract(q1_dot, q1_d_d1, lg_w2)
+    lg_multiply(lg_w2, Lambda1, lg_w2)
+    lg_subtract(q1_d_d2, lg_w2, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w3)
+    lg_multiply(lg_w3, m1_hat, lg_w4)
+    lg_subtract(q2_dot, q2_d_d1, lg_w5)
+    lg_multiply(lg_w5, Lambda2, lg_w5)
+    lg_subtract(q2_d_d2, lg_w5, lg_w5)
+    lg_multiply(lg_w5, 0.64, lg_w6)
+    lg_cos(q2, lg_w7)
+    lg_multiply(lg_w0, lg_w7, lg_w0)
+    lg_multiply(lg_w0, 7.848, lg_w0)
+    lg_add(lg_w6, lg_w0, lg_w6)
+    lg_sin(q2, lg_w0)
+    lg_sin(q1, lg_w8)
+    lg_multiply(lg_w0, lg_w8, lg_w8)
+    lg_multiply(lg_w8, 7.848, lg_w8)
+    lg_subtract(lg_w6, lg_w8, lg_w6)
+    lg_add(lg_w1, lg_w6, lg_w1)
+    lg_multiply(lg_w2, 1.64, lg_w8)
+    lg_add(lg_w1, lg_w8, lg_w1)
+    lg_multiply(lg_w7, 0.8, lg_w8)
+    lg_multiply(lg_w8, lg_w5, lg_w5)
+    lg_add(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w7, lg_w2, lg_w7)
+    lg_multiply(lg_w7, 1.6, lg_w7)
+    lg_add(lg_w1, lg_w7, lg_w1)
+    lg_multiply(lg_w0, 0.8, lg_w0)
+    lg_subtract(q2, q2_d, lg_w7)
+    lg_multiply(lg_w7, Lambda2, lg_w7)
+    lg_subtract(q2_d_d1, lg_w7, lg_w7)
+    lg_multiply(lg_w0, lg_w7, lg_w5)
+    lg_multiply(lg_w5, q1_dot, lg_w9)
+    lg_subtract(lg_w1, lg_w9, lg_w1)
+    lg_multiply(lg_w5, q2_dot, lg_w5)
+    lg_subtract(lg_w1, lg_w5, lg_w1)
+    lg_subtract(q1, q1_d, lg_w5)
+    lg_multiply(lg_w5, Lambda1, lg_w5)
+    lg_subtract(q1_d_d1, lg_w5, lg_w5)
+    lg_multiply(lg_w0, lg_w5, lg_w0)
+    lg_multiply(lg_w0, q2_dot, lg_w9)
+    lg_subtract(lg_w1, lg_w9, lg_w1)
+    lg_multiply(lg_w1, m2_hat, lg_w9)
+    lg_add(lg_w4, lg_w9, lg_w4)
+    lg_subtract(q1_dot, lg_w5, lg_w5)
+    lg_multiply(lg_w5, K1, lg_w9)
+    lg_subtract(lg_w4, lg_w9, lg_o0)
+    lg_multiply(lg_w2, 0.64, lg_w9)
+    lg_add(lg_w6, lg_w9, lg_w6)
+    lg_multiply(lg_w8, lg_w2, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w6)
+    lg_multiply(lg_w0, q1_dot, lg_w0)
+    lg_add(lg_w6, lg_w0, lg_w6)
+    lg_multiply(lg_w6, m2_hat, lg_w0)
+    lg_subtract(q2_dot, lg_w7, lg_w7)
+    lg_multiply(lg_w7, K2, lg_w8)
+    lg_subtract(lg_w0, lg_w8, lg_o1)
+    lg_multiply(lg_w5, gamma, lg_w5)
+    lg_multiply(lg_w3, lg_w5, lg_w3)
+    lg_negative(lg_w3, lg_o2)
+    lg_multiply(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w6, lg_w7, lg_w6)
+    lg_multiply(lg_w6, gamma, lg_w6)
+    lg_add(lg_w1, lg_w6, lg_w1)
+    lg_negative(lg_w1, lg_o3)
 
 
 def plant_rhs(x, u, theta):

@@ -91,6 +91,35 @@ double arm2_pd_lyapunov(const double *lg_x, const double *lg_xi, const double *l
     return q1_dot*(D11_*q1_dot + D12_*q2_dot)/2.0 + q2_dot*(16.0*q2_dot/25.0 + D12_*q1_dot)/2.0 + Kp1*e1_*e1_/2.0 + Kp2*e2_*e2_/2.0;
 }
 
+void arm2_pd_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                         const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : arm2_pd_default_gains;
+    (void)lg_xi;
+    (void)lg_xi_dot;
+    const double q1 = lg_x[0];
+    const double q2 = lg_x[1];
+    const double q1_dot = lg_x[2];
+    const double q2_dot = lg_x[3];
+    const double q1_d = lg_r[0];
+    const double q2_d = lg_r[1];
+    const double Kp1 = lg_g[0];
+    const double Kp2 = lg_g[1];
+    const double Kd1 = lg_g[2];
+    const double Kd2 = lg_g[3];
+    const double e1_ = q1 - q1_d;
+    const double e2_ = q2 - q2_d;
+    const double cse0_ = cos(q1);
+    const double cse1_ = 157.0*sin(q1)*sin(q2)/20.0;
+    const double cse2_ = cos(q2);
+    const double G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0;
+    const double G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0;
+    const double u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1;
+    const double u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2;
+    lg_u[0] = u1_;
+    lg_u[1] = u2_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void arm2_pd_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

@@ -30,6 +30,8 @@ xi (..., 0), r (..., 2), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (28 ops against 28).
 
 Total ops: 55 (control 24, xi_dot 0, lyapunov 31)
 """
@@ -290,6 +292,87 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_m
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_multiply(lg_w2, lg_s1, lg_w2)
     lg_add(lg_w1, lg_w2, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 2, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 5, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (2, 0), (2, 1))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    Kp1 = lg_g[0]
+    Kp2 = lg_g[1]
+    Kd1 = lg_g[2]
+    Kd2 = lg_g[3]
+    return (Kd1, Kd2, Kp1, Kp2)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot = lg_x.tolist()
+    q1_d, q2_d = lg_r.tolist()
+    Kp1, Kp2, Kd1, Kd2 = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    cse0_ = math.cos(q1)
+    cse1_ = 157.0*math.sin(q1)*math.sin(q2)/20.0
+    cse2_ = math.cos(q2)
+    G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0
+    G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0
+    u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1
+    u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2
+    return [u1_, u2_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 24 operations on 5 work rows."""
+    q1, q2, q1_dot, q2_dot, q1_d, q2_d = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_o0, lg_o1 = lg_o
+    Kd1, Kd2, Kp1, Kp2 = lg_s
+    lg_cos(q1, lg_w0)
+    lg_multiply(lg_w0, 21.6, lg_w1)
+    lg_cos(q2, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w3)
+    lg_multiply(lg_w3, 7.85, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_sin(q1, lg_w3)
+    lg_sin(q2, lg_w4)
+    lg_multiply(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w3, 7.85, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_subtract(q1, q1_d, lg_w4)
+    lg_multiply(lg_w4, Kp1, lg_w4)
+    lg_subtract(lg_w1, lg_w4, lg_w1)
+    lg_multiply(q1_dot, Kd1, lg_w4)
+    lg_subtract(lg_w1, lg_w4, lg_o0)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w0, 7.85, lg_w0)
+    lg_subtract(lg_w0, lg_w3, lg_w0)
+    lg_subtract(q2, q2_d, lg_w3)
+    lg_multiply(lg_w3, Kp2, lg_w3)
+    lg_subtract(lg_w0, lg_w3, lg_w0)
+    lg_multiply(q2_dot, Kd2, lg_w3)
+    lg_subtract(lg_w0, lg_w3, lg_o1)
 
 
 def plant_rhs(x, u, theta):

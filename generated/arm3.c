@@ -275,6 +275,107 @@ double arm3_lyapunov(const double *lg_x, const double *lg_xi, const double *lg_r
     return cse12_*lyapunov_b0_*lyapunov_b0_ + cse12_*lyapunov_b1_*lyapunov_b1_ + cse12_*lyapunov_b2_*lyapunov_b2_ + cse12_*lyapunov_b3_*lyapunov_b3_ + cse12_*lyapunov_b4_*lyapunov_b4_ + s1_*(D11_*s1_ + D12_*s2_ + D13_*s3_)/2.0 + s2_*(D12_*s1_ + cse11_*s3_ + cse9_*s2_)/2.0 + s3_*(D13_*s1_ + cse10_*s3_ + cse11_*s2_)/2.0;
 }
 
+void arm3_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                      const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : arm3_default_gains;
+    const double q1 = lg_x[0];
+    const double q2 = lg_x[1];
+    const double q3 = lg_x[2];
+    const double q1_dot = lg_x[3];
+    const double q2_dot = lg_x[4];
+    const double q3_dot = lg_x[5];
+    const double theta1_hat = lg_xi[0];
+    const double I2_hat = lg_xi[1];
+    const double I3_hat = lg_xi[2];
+    const double m2_hat = lg_xi[3];
+    const double m3_hat = lg_xi[4];
+    const double q1_d = lg_r[0];
+    const double q2_d = lg_r[1];
+    const double q3_d = lg_r[2];
+    const double q1_d_d1 = lg_r[3];
+    const double q2_d_d1 = lg_r[4];
+    const double q3_d_d1 = lg_r[5];
+    const double q1_d_d2 = lg_r[6];
+    const double q2_d_d2 = lg_r[7];
+    const double q3_d_d2 = lg_r[8];
+    const double Lambda = lg_g[0];
+    const double K1 = lg_g[1];
+    const double K2 = lg_g[2];
+    const double K3 = lg_g[3];
+    const double gamma = lg_g[4];
+    const double e1_ = q1 - q1_d;
+    const double e2_ = q2 - q2_d;
+    const double e3_ = q3 - q3_d;
+    const double qr1_d1_ = q1_d_d1 - e1_*Lambda;
+    const double qr2_d1_ = q2_d_d1 - e2_*Lambda;
+    const double qr3_d1_ = q3_d_d1 - e3_*Lambda;
+    const double qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1);
+    const double qr2_d2_ = q2_d_d2 - Lambda*(q2_dot - q2_d_d1);
+    const double qr3_d2_ = q3_d_d2 - Lambda*(q3_dot - q3_d_d1);
+    const double s1_ = q1_dot - qr1_d1_;
+    const double s2_ = q2_dot - qr2_d1_;
+    const double s3_ = q3_dot - qr3_d1_;
+    const double cse0_ = qr1_d2_ + qr2_d2_;
+    const double cse1_ = cse0_ + qr3_d2_;
+    const double cse2_ = 4.0*qr2_d2_/25.0;
+    const double cse3_ = cos(q2);
+    const double cse4_ = 2.0*qr2_d2_/5.0;
+    const double cse5_ = 4.0*cse3_*qr1_d2_/5.0;
+    const double cse6_ = sin(q2);
+    const double cse7_ = 2.0*cse6_/5.0;
+    const double cse8_ = q1_dot*qr2_d1_;
+    const double cse9_ = cse7_*q2_dot;
+    const double Y1_4_ = cse2_ + cse5_ + 29.0*qr1_d2_/25.0 + cse3_*cse4_ - cse7_*cse8_ - cse9_*qr1_d1_ - cse9_*qr2_d1_;
+    const double cse10_ = cos(q3);
+    const double cse11_ = sin(q3);
+    const double cse12_ = cse11_*cse6_;
+    const double cse13_ = cse12_*qr1_d2_;
+    const double cse14_ = cse12_/4.0;
+    const double cse16_ = q1_dot*qr3_d1_;
+    const double cse15_ = cse11_/5.0;
+    const double cse17_ = cse15_*cse16_;
+    const double cse18_ = cse15_*qr3_d1_;
+    const double cse19_ = cse18_*q2_dot;
+    const double cse20_ = cse15_*q3_dot;
+    const double cse21_ = cse20_*qr1_d1_;
+    const double cse22_ = cse20_*qr2_d1_;
+    const double cse23_ = cse18_*q3_dot;
+    const double cse24_ = 4.0*cse6_/5.0;
+    const double cse25_ = cse24_*q2_dot;
+    const double cse26_ = cse11_*cse3_/4.0;
+    const double cse27_ = cse10_*cse6_/4.0;
+    const double cse28_ = q2_dot*qr1_d1_;
+    const double cse29_ = q2_dot*qr2_d1_;
+    const double cse30_ = q2_dot*qr3_d1_;
+    const double cse31_ = q3_dot*qr1_d1_;
+    const double cse32_ = q3_dot*qr2_d1_;
+    const double cse33_ = q3_dot*qr3_d1_;
+    const double Y1_5_ = -cse17_ - cse19_ - cse21_ - cse22_ - cse23_ - cse13_/2.0 + qr3_d2_/16.0 + 281.0*qr2_d2_/400.0 + 681.0*qr1_d2_/400.0 - cse14_*qr2_d2_ - cse14_*qr3_d2_ - cse16_*cse26_ - cse16_*cse27_ - cse24_*cse8_ - cse25_*qr1_d1_ - cse25_*qr2_d1_ - cse26_*cse28_ - cse26_*cse29_ - cse26_*cse30_ - cse26_*cse31_ - cse26_*cse32_ - cse26_*cse33_ - cse26_*cse8_ - cse27_*cse28_ - cse27_*cse29_ - cse27_*cse30_ - cse27_*cse31_ - cse27_*cse32_ - cse27_*cse33_ - cse27_*cse8_ + cse10_*qr3_d2_/5.0 + 2.0*cse10_*qr1_d2_/5.0 + 2.0*cse10_*qr2_d2_/5.0 + 4.0*cse3_*qr2_d2_/5.0 + 8.0*cse3_*qr1_d2_/5.0 + cse10_*cse3_*qr1_d2_/2.0 + cse10_*cse3_*qr2_d2_/4.0 + cse10_*cse3_*qr3_d2_/4.0;
+    const double cse34_ = 2.0*qr1_d2_/5.0;
+    const double cse35_ = q1_dot*qr1_d1_;
+    const double Y2_4_ = cse2_ + 4.0*qr1_d2_/25.0 + cse34_*cse3_ + cse35_*cse7_;
+    const double cse36_ = cse10_/5.0;
+    const double cse37_ = -cse13_/4.0 + qr3_d2_/16.0 + cse26_*cse35_ + cse27_*cse35_ + cse10_*cse3_*qr1_d2_/4.0;
+    const double Y2_5_ = cse37_ + cse5_ - cse17_ - cse19_ - cse21_ - cse22_ - cse23_ + 281.0*qr1_d2_/400.0 + 281.0*qr2_d2_/400.0 + cse10_*cse34_ + cse10_*cse4_ + cse24_*cse35_ + cse36_*qr3_d2_;
+    const double cse38_ = cse15_*q2_dot;
+    const double Y3_5_ = cse37_ + qr1_d2_/16.0 + qr2_d2_/16.0 + cse15_*cse35_ + cse15_*cse8_ + cse36_*qr1_d2_ + cse36_*qr2_d2_ + cse38_*qr1_d1_ + cse38_*qr2_d1_;
+    const double u1_ = I2_hat*cse0_ + I3_hat*cse1_ + Y1_4_*m2_hat + Y1_5_*m3_hat + qr1_d2_*theta1_hat - s1_*K1;
+    const double u2_ = I2_hat*cse0_ + I3_hat*cse1_ + Y2_4_*m2_hat + Y2_5_*m3_hat - s2_*K2;
+    const double u3_ = I3_hat*cse1_ + Y3_5_*m3_hat - s3_*K3;
+    const double cse39_ = s1_*gamma;
+    const double cse40_ = s2_*gamma;
+    const double cse41_ = s3_*gamma;
+    lg_u[0] = u1_;
+    lg_u[1] = u2_;
+    lg_u[2] = u3_;
+    lg_xi_dot[0] = -cse39_*qr1_d2_;
+    lg_xi_dot[1] = -cse0_*cse39_ - cse0_*cse40_;
+    lg_xi_dot[2] = -cse1_*cse39_ - cse1_*cse40_ - cse1_*cse41_;
+    lg_xi_dot[3] = -Y1_4_*cse39_ - Y2_4_*cse40_;
+    lg_xi_dot[4] = -Y1_5_*cse39_ - Y2_5_*cse40_ - Y3_5_*cse41_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void arm3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -331,18 +432,18 @@ void arm3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void arm3_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                double lg_dt, double *lg_u)
 {
-    arm3_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[ARM3_N_CONTROLLER_STATES], lg_k2[ARM3_N_CONTROLLER_STATES];
         double lg_k3[ARM3_N_CONTROLLER_STATES], lg_k4[ARM3_N_CONTROLLER_STATES];
         double lg_s[ARM3_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        arm3_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        arm3_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < ARM3_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         arm3_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -33,6 +33,8 @@ xi (..., 5), r (..., 9), theta (..., 6).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 3);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (271 ops against 492).
 
 Total ops: 551 (control 222, xi_dot 218, lyapunov 111)
 """
@@ -902,6 +904,373 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_m
     lg_multiply(lg_w9, lg_w6, lg_w9)
     lg_multiply(lg_w9, 0.5, lg_w9)
     lg_add(lg_w1, lg_w9, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 6, "x", STATES)
+    lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 9, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:3], dtype=float),
+                    np.array(lg_v[3:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 35, 8, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (8,))
+    return lg_out[..., :3], lg_out[..., 3:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5), (2, 6), (2, 7), (2, 8))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    Lambda = lg_g[0]
+    K1 = lg_g[1]
+    K2 = lg_g[2]
+    K3 = lg_g[3]
+    gamma = lg_g[4]
+    return (K1, K2, K3, Lambda, gamma)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot = lg_x.tolist()
+    theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat = lg_xi.tolist()
+    q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, q1_d_d2, q2_d_d2, q3_d_d2 = lg_r.tolist()
+    Lambda, K1, K2, K3, gamma = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    e3_ = q3 - q3_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda
+    qr2_d1_ = q2_d_d1 - e2_*Lambda
+    qr3_d1_ = q3_d_d1 - e3_*Lambda
+    qr1_d2_ = q1_d_d2 - Lambda*(q1_dot - q1_d_d1)
+    qr2_d2_ = q2_d_d2 - Lambda*(q2_dot - q2_d_d1)
+    qr3_d2_ = q3_d_d2 - Lambda*(q3_dot - q3_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    s3_ = q3_dot - qr3_d1_
+    cse0_ = qr1_d2_ + qr2_d2_
+    cse1_ = cse0_ + qr3_d2_
+    cse2_ = 4.0*qr2_d2_/25.0
+    cse3_ = math.cos(q2)
+    cse4_ = 2.0*qr2_d2_/5.0
+    cse5_ = 4.0*cse3_*qr1_d2_/5.0
+    cse6_ = math.sin(q2)
+    cse7_ = 2.0*cse6_/5.0
+    cse8_ = q1_dot*qr2_d1_
+    cse9_ = cse7_*q2_dot
+    Y1_4_ = cse2_ + cse5_ + 29.0*qr1_d2_/25.0 + cse3_*cse4_ - cse7_*cse8_ - cse9_*qr1_d1_ - cse9_*qr2_d1_
+    cse10_ = math.cos(q3)
+    cse11_ = math.sin(q3)
+    cse12_ = cse11_*cse6_
+    cse13_ = cse12_*qr1_d2_
+    cse14_ = cse12_/4.0
+    cse16_ = q1_dot*qr3_d1_
+    cse15_ = cse11_/5.0
+    cse17_ = cse15_*cse16_
+    cse18_ = cse15_*qr3_d1_
+    cse19_ = cse18_*q2_dot
+    cse20_ = cse15_*q3_dot
+    cse21_ = cse20_*qr1_d1_
+    cse22_ = cse20_*qr2_d1_
+    cse23_ = cse18_*q3_dot
+    cse24_ = 4.0*cse6_/5.0
+    cse25_ = cse24_*q2_dot
+    cse26_ = cse11_*cse3_/4.0
+    cse27_ = cse10_*cse6_/4.0
+    cse28_ = q2_dot*qr1_d1_
+    cse29_ = q2_dot*qr2_d1_
+    cse30_ = q2_dot*qr3_d1_
+    cse31_ = q3_dot*qr1_d1_
+    cse32_ = q3_dot*qr2_d1_
+    cse33_ = q3_dot*qr3_d1_
+    Y1_5_ = -cse17_ - cse19_ - cse21_ - cse22_ - cse23_ - cse13_/2.0 + qr3_d2_/16.0 + 281.0*qr2_d2_/400.0 + 681.0*qr1_d2_/400.0 - cse14_*qr2_d2_ - cse14_*qr3_d2_ - cse16_*cse26_ - cse16_*cse27_ - cse24_*cse8_ - cse25_*qr1_d1_ - cse25_*qr2_d1_ - cse26_*cse28_ - cse26_*cse29_ - cse26_*cse30_ - cse26_*cse31_ - cse26_*cse32_ - cse26_*cse33_ - cse26_*cse8_ - cse27_*cse28_ - cse27_*cse29_ - cse27_*cse30_ - cse27_*cse31_ - cse27_*cse32_ - cse27_*cse33_ - cse27_*cse8_ + cse10_*qr3_d2_/5.0 + 2.0*cse10_*qr1_d2_/5.0 + 2.0*cse10_*qr2_d2_/5.0 + 4.0*cse3_*qr2_d2_/5.0 + 8.0*cse3_*qr1_d2_/5.0 + cse10_*cse3_*qr1_d2_/2.0 + cse10_*cse3_*qr2_d2_/4.0 + cse10_*cse3_*qr3_d2_/4.0
+    cse34_ = 2.0*qr1_d2_/5.0
+    cse35_ = q1_dot*qr1_d1_
+    Y2_4_ = cse2_ + 4.0*qr1_d2_/25.0 + cse34_*cse3_ + cse35_*cse7_
+    cse36_ = cse10_/5.0
+    cse37_ = -cse13_/4.0 + qr3_d2_/16.0 + cse26_*cse35_ + cse27_*cse35_ + cse10_*cse3_*qr1_d2_/4.0
+    Y2_5_ = cse37_ + cse5_ - cse17_ - cse19_ - cse21_ - cse22_ - cse23_ + 281.0*qr1_d2_/400.0 + 281.0*qr2_d2_/400.0 + cse10_*cse34_ + cse10_*cse4_ + cse24_*cse35_ + cse36_*qr3_d2_
+    cse38_ = cse15_*q2_dot
+    Y3_5_ = cse37_ + qr1_d2_/16.0 + qr2_d2_/16.0 + cse15_*cse35_ + cse15_*cse8_ + cse36_*qr1_d2_ + cse36_*qr2_d2_ + cse38_*qr1_d1_ + cse38_*qr2_d1_
+    u1_ = I2_hat*cse0_ + I3_hat*cse1_ + Y1_4_*m2_hat + Y1_5_*m3_hat + qr1_d2_*theta1_hat - s1_*K1
+    u2_ = I2_hat*cse0_ + I3_hat*cse1_ + Y2_4_*m2_hat + Y2_5_*m3_hat - s2_*K2
+    u3_ = I3_hat*cse1_ + Y3_5_*m3_hat - s3_*K3
+    cse39_ = s1_*gamma
+    cse40_ = s2_*gamma
+    cse41_ = s3_*gamma
+    return [u1_, u2_, u3_, -cse39_*qr1_d2_, -cse0_*cse39_ - cse0_*cse40_, -cse1_*cse39_ - cse1_*cse40_ - cse1_*cse41_, -Y1_4_*cse39_ - Y2_4_*cse40_, -Y1_5_*cse39_ - Y2_5_*cse40_ - Y3_5_*cse41_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 255 operations on 35 work rows."""
+    q1, q2, q3, q1_dot, q2_dot, q3_dot, theta1_hat, I2_hat, I3_hat, m2_hat, m3_hat, q1_d, q2_d, q3_d, q1_d_d1, q2_d_d1, q3_d_d1, q1_d_d2, q2_d_d2, q3_d_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27, lg_w28, lg_w29, lg_w30, lg_w31, lg_w32, lg_w33, lg_w34 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5, lg_o6, lg_o7 = lg_o
+    K1, K2, K3, Lambda, gamma = lg_s
+    lg_subtract(q1_dot, q1_d_d1, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w0)
+    lg_subtract(q1_d_d2, lg_w0, lg_w0)
+    lg_subtract(q2_dot, q2_d_d1, lg_w1)
+    lg_multiply(lg_w1, Lambda, lg_w1)
+    lg_subtract(q2_d_d2, lg_w1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w2)
+    lg_multiply(I2_hat, lg_w2, lg_w3)
+    lg_subtract(q3_dot, q3_d_d1, lg_w4)
+    lg_multiply(lg_w4, Lambda, lg_w4)
+    lg_subtract(q3_d_d2, lg_w4, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w5)
+    lg_multiply(I3_hat, lg_w5, lg_w6)
+    lg_add(lg_w3, lg_w6, lg_w3)
+    lg_multiply(lg_w1, 0.16, lg_w6)
+    lg_cos(q2, lg_w7)
+    lg_multiply(lg_w7, lg_w0, lg_w8)
+    lg_multiply(lg_w8, 0.8, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w9)
+    lg_multiply(lg_w0, 1.16, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(lg_w1, 0.4, lg_w10)
+    lg_multiply(lg_w7, lg_w10, lg_w11)
+    lg_add(lg_w9, lg_w11, lg_w9)
+    lg_sin(q2, lg_w11)
+    lg_multiply(lg_w11, 0.4, lg_w12)
+    lg_subtract(q2, q2_d, lg_w13)
+    lg_multiply(lg_w13, Lambda, lg_w13)
+    lg_subtract(q2_d_d1, lg_w13, lg_w13)
+    lg_multiply(q1_dot, lg_w13, lg_w14)
+    lg_multiply(lg_w12, lg_w14, lg_w15)
+    lg_subtract(lg_w9, lg_w15, lg_w9)
+    lg_multiply(lg_w12, q2_dot, lg_w15)
+    lg_subtract(q1, q1_d, lg_w16)
+    lg_multiply(lg_w16, Lambda, lg_w16)
+    lg_subtract(q1_d_d1, lg_w16, lg_w16)
+    lg_multiply(lg_w15, lg_w16, lg_w17)
+    lg_subtract(lg_w9, lg_w17, lg_w9)
+    lg_multiply(lg_w15, lg_w13, lg_w15)
+    lg_subtract(lg_w9, lg_w15, lg_w9)
+    lg_multiply(lg_w9, m2_hat, lg_w15)
+    lg_add(lg_w3, lg_w15, lg_w3)
+    lg_multiply(lg_w4, 0.0625, lg_w15)
+    lg_multiply(lg_w1, 0.7025, lg_w17)
+    lg_add(lg_w15, lg_w17, lg_w15)
+    lg_multiply(lg_w0, 1.7025, lg_w17)
+    lg_add(lg_w15, lg_w17, lg_w15)
+    lg_cos(q3, lg_w17)
+    lg_multiply(lg_w17, lg_w4, lg_w18)
+    lg_multiply(lg_w18, 0.2, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_multiply(lg_w17, lg_w0, lg_w18)
+    lg_multiply(lg_w18, 0.4, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_multiply(lg_w17, lg_w1, lg_w18)
+    lg_multiply(lg_w18, 0.4, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_multiply(lg_w7, lg_w1, lg_w18)
+    lg_multiply(lg_w18, 0.8, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_multiply(lg_w7, lg_w0, lg_w18)
+    lg_multiply(lg_w18, 1.6, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_multiply(lg_w17, lg_w7, lg_w18)
+    lg_multiply(lg_w18, lg_w0, lg_w18)
+    lg_multiply(lg_w18, 0.5, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_multiply(lg_w17, lg_w7, lg_w18)
+    lg_multiply(lg_w18, lg_w1, lg_w18)
+    lg_multiply(lg_w18, 0.25, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_multiply(lg_w17, lg_w7, lg_w18)
+    lg_multiply(lg_w18, lg_w4, lg_w18)
+    lg_multiply(lg_w18, 0.25, lg_w18)
+    lg_add(lg_w15, lg_w18, lg_w15)
+    lg_sin(q3, lg_w18)
+    lg_multiply(lg_w18, 0.2, lg_w19)
+    lg_subtract(q3, q3_d, lg_w20)
+    lg_multiply(lg_w20, Lambda, lg_w20)
+    lg_subtract(q3_d_d1, lg_w20, lg_w20)
+    lg_multiply(q1_dot, lg_w20, lg_w21)
+    lg_multiply(lg_w19, lg_w21, lg_w22)
+    lg_subtract(lg_w15, lg_w22, lg_w15)
+    lg_multiply(lg_w19, lg_w20, lg_w23)
+    lg_multiply(lg_w23, q2_dot, lg_w24)
+    lg_subtract(lg_w15, lg_w24, lg_w15)
+    lg_multiply(lg_w19, q3_dot, lg_w25)
+    lg_multiply(lg_w25, lg_w16, lg_w26)
+    lg_subtract(lg_w15, lg_w26, lg_w15)
+    lg_multiply(lg_w25, lg_w13, lg_w25)
+    lg_subtract(lg_w15, lg_w25, lg_w15)
+    lg_multiply(lg_w23, q3_dot, lg_w23)
+    lg_subtract(lg_w15, lg_w23, lg_w15)
+    lg_multiply(lg_w18, lg_w11, lg_w27)
+    lg_multiply(lg_w27, lg_w0, lg_w28)
+    lg_multiply(lg_w28, 0.5, lg_w29)
+    lg_subtract(lg_w15, lg_w29, lg_w15)
+    lg_multiply(lg_w27, 0.25, lg_w27)
+    lg_multiply(lg_w27, lg_w1, lg_w29)
+    lg_subtract(lg_w15, lg_w29, lg_w15)
+    lg_multiply(lg_w27, lg_w4, lg_w27)
+    lg_subtract(lg_w15, lg_w27, lg_w15)
+    lg_multiply(lg_w18, lg_w7, lg_w18)
+    lg_multiply(lg_w18, 0.25, lg_w18)
+    lg_multiply(lg_w21, lg_w18, lg_w27)
+    lg_subtract(lg_w15, lg_w27, lg_w15)
+    lg_multiply(lg_w17, lg_w11, lg_w27)
+    lg_multiply(lg_w27, 0.25, lg_w27)
+    lg_multiply(lg_w21, lg_w27, lg_w21)
+    lg_subtract(lg_w15, lg_w21, lg_w15)
+    lg_multiply(lg_w11, 0.8, lg_w11)
+    lg_multiply(lg_w11, lg_w14, lg_w21)
+    lg_subtract(lg_w15, lg_w21, lg_w15)
+    lg_multiply(lg_w11, q2_dot, lg_w21)
+    lg_multiply(lg_w21, lg_w16, lg_w29)
+    lg_subtract(lg_w15, lg_w29, lg_w15)
+    lg_multiply(lg_w21, lg_w13, lg_w21)
+    lg_subtract(lg_w15, lg_w21, lg_w15)
+    lg_multiply(q2_dot, lg_w16, lg_w21)
+    lg_multiply(lg_w18, lg_w21, lg_w29)
+    lg_subtract(lg_w15, lg_w29, lg_w15)
+    lg_multiply(q2_dot, lg_w13, lg_w29)
+    lg_multiply(lg_w18, lg_w29, lg_w30)
+    lg_subtract(lg_w15, lg_w30, lg_w15)
+    lg_multiply(q2_dot, lg_w20, lg_w30)
+    lg_multiply(lg_w18, lg_w30, lg_w31)
+    lg_subtract(lg_w15, lg_w31, lg_w15)
+    lg_multiply(q3_dot, lg_w16, lg_w31)
+    lg_multiply(lg_w18, lg_w31, lg_w32)
+    lg_subtract(lg_w15, lg_w32, lg_w15)
+    lg_multiply(q3_dot, lg_w13, lg_w32)
+    lg_multiply(lg_w18, lg_w32, lg_w33)
+    lg_subtract(lg_w15, lg_w33, lg_w15)
+    lg_multiply(q3_dot, lg_w20, lg_w33)
+    lg_multiply(lg_w18, lg_w33, lg_w34)
+    lg_subtract(lg_w15, lg_w34, lg_w15)
+    lg_multiply(lg_w18, lg_w14, lg_w34)
+    lg_subtract(lg_w15, lg_w34, lg_w15)
+    lg_multiply(lg_w27, lg_w21, lg_w21)
+    lg_subtract(lg_w15, lg_w21, lg_w15)
+    lg_multiply(lg_w27, lg_w29, lg_w29)
+    lg_subtract(lg_w15, lg_w29, lg_w15)
+    lg_multiply(lg_w27, lg_w30, lg_w30)
+    lg_subtract(lg_w15, lg_w30, lg_w15)
+    lg_multiply(lg_w27, lg_w31, lg_w31)
+    lg_subtract(lg_w15, lg_w31, lg_w15)
+    lg_multiply(lg_w27, lg_w32, lg_w32)
+    lg_subtract(lg_w15, lg_w32, lg_w15)
+    lg_multiply(lg_w27, lg_w33, lg_w33)
+    lg_subtract(lg_w15, lg_w33, lg_w15)
+    lg_multiply(lg_w27, lg_w14, lg_w33)
+    lg_subtract(lg_w15, lg_w33, lg_w15)
+    lg_multiply(lg_w15, m3_hat, lg_w33)
+    lg_add(lg_w3, lg_w33, lg_w3)
+    lg_multiply(lg_w0, theta1_hat, lg_w33)
+    lg_add(lg_w3, lg_w33, lg_w3)
+    lg_subtract(q1_dot, lg_w16, lg_w33)
+    lg_multiply(lg_w33, K1, lg_w32)
+    lg_subtract(lg_w3, lg_w32, lg_o0)
+    lg_multiply(I2_hat, lg_w2, lg_w32)
+    lg_multiply(I3_hat, lg_w5, lg_w3)
+    lg_add(lg_w32, lg_w3, lg_w32)
+    lg_multiply(lg_w0, 0.16, lg_w3)
+    lg_add(lg_w6, lg_w3, lg_w6)
+    lg_multiply(lg_w0, 0.4, lg_w3)
+    lg_multiply(lg_w3, lg_w7, lg_w31)
+    lg_add(lg_w6, lg_w31, lg_w6)
+    lg_multiply(q1_dot, lg_w16, lg_w31)
+    lg_multiply(lg_w31, lg_w12, lg_w12)
+    lg_add(lg_w6, lg_w12, lg_w6)
+    lg_multiply(lg_w6, m2_hat, lg_w12)
+    lg_add(lg_w32, lg_w12, lg_w32)
+    lg_multiply(lg_w4, 0.0625, lg_w12)
+    lg_multiply(lg_w18, lg_w31, lg_w18)
+    lg_add(lg_w12, lg_w18, lg_w12)
+    lg_multiply(lg_w27, lg_w31, lg_w27)
+    lg_add(lg_w12, lg_w27, lg_w12)
+    lg_multiply(lg_w17, lg_w7, lg_w7)
+    lg_multiply(lg_w7, lg_w0, lg_w7)
+    lg_multiply(lg_w7, 0.25, lg_w7)
+    lg_add(lg_w12, lg_w7, lg_w12)
+    lg_multiply(lg_w28, 0.25, lg_w28)
+    lg_subtract(lg_w12, lg_w28, lg_w12)
+    lg_add(lg_w12, lg_w8, lg_w8)
+    lg_multiply(lg_w0, 0.7025, lg_w28)
+    lg_add(lg_w8, lg_w28, lg_w8)
+    lg_multiply(lg_w1, 0.7025, lg_w28)
+    lg_add(lg_w8, lg_w28, lg_w8)
+    lg_multiply(lg_w17, lg_w3, lg_w3)
+    lg_add(lg_w8, lg_w3, lg_w8)
+    lg_multiply(lg_w17, lg_w10, lg_w10)
+    lg_add(lg_w8, lg_w10, lg_w8)
+    lg_multiply(lg_w11, lg_w31, lg_w11)
+    lg_add(lg_w8, lg_w11, lg_w8)
+    lg_multiply(lg_w17, 0.2, lg_w17)
+    lg_multiply(lg_w17, lg_w4, lg_w4)
+    lg_add(lg_w8, lg_w4, lg_w8)
+    lg_subtract(lg_w8, lg_w22, lg_w8)
+    lg_subtract(lg_w8, lg_w24, lg_w8)
+    lg_subtract(lg_w8, lg_w26, lg_w8)
+    lg_subtract(lg_w8, lg_w25, lg_w8)
+    lg_subtract(lg_w8, lg_w23, lg_w8)
+    lg_multiply(lg_w8, m3_hat, lg_w23)
+    lg_add(lg_w32, lg_w23, lg_w32)
+    lg_subtract(q2_dot, lg_w13, lg_w23)
+    lg_multiply(lg_w23, K2, lg_w25)
+    lg_subtract(lg_w32, lg_w25, lg_o1)
+    lg_multiply(I3_hat, lg_w5, lg_w25)
+    lg_multiply(lg_w0, 0.0625, lg_w32)
+    lg_add(lg_w12, lg_w32, lg_w12)
+    lg_multiply(lg_w1, 0.0625, lg_w32)
+    lg_add(lg_w12, lg_w32, lg_w12)
+    lg_multiply(lg_w19, lg_w31, lg_w31)
+    lg_add(lg_w12, lg_w31, lg_w12)
+    lg_multiply(lg_w19, lg_w14, lg_w14)
+    lg_add(lg_w12, lg_w14, lg_w12)
+    lg_multiply(lg_w17, lg_w0, lg_w14)
+    lg_add(lg_w12, lg_w14, lg_w12)
+    lg_multiply(lg_w17, lg_w1, lg_w17)
+    lg_add(lg_w12, lg_w17, lg_w12)
+    lg_multiply(lg_w19, q2_dot, lg_w19)
+    lg_multiply(lg_w19, lg_w16, lg_w16)
+    lg_add(lg_w12, lg_w16, lg_w12)
+    lg_multiply(lg_w19, lg_w13, lg_w19)
+    lg_add(lg_w12, lg_w19, lg_w12)
+    lg_multiply(lg_w12, m3_hat, lg_w19)
+    lg_add(lg_w25, lg_w19, lg_w25)
+    lg_subtract(q3_dot, lg_w20, lg_w20)
+    lg_multiply(lg_w20, K3, lg_w19)
+    lg_subtract(lg_w25, lg_w19, lg_o2)
+    lg_multiply(lg_w33, gamma, lg_w33)
+    lg_multiply(lg_w33, lg_w0, lg_w0)
+    lg_negative(lg_w0, lg_o3)
+    lg_multiply(lg_w2, lg_w33, lg_w0)
+    lg_multiply(lg_w23, gamma, lg_w23)
+    lg_multiply(lg_w2, lg_w23, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w0)
+    lg_negative(lg_w0, lg_o4)
+    lg_multiply(lg_w5, lg_w33, lg_w0)
+    lg_multiply(lg_w5, lg_w23, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_w20, gamma, lg_w20)
+    lg_multiply(lg_w5, lg_w20, lg_w5)
+    lg_add(lg_w0, lg_w5, lg_w0)
+    lg_negative(lg_w0, lg_o5)
+    lg_multiply(lg_w9, lg_w33, lg_w9)
+    lg_multiply(lg_w6, lg_w23, lg_w6)
+    lg_add(lg_w9, lg_w6, lg_w9)
+    lg_negative(lg_w9, lg_o6)
+    lg_multiply(lg_w15, lg_w33, lg_w15)
+    lg_multiply(lg_w8, lg_w23, lg_w8)
+    lg_add(lg_w15, lg_w8, lg_w15)
+    lg_multiply(lg_w12, lg_w20, lg_w12)
+    lg_add(lg_w15, lg_w12, lg_w15)
+    lg_negative(lg_w15, lg_o7)
 
 
 def plant_rhs(x, u, theta):

@@ -130,6 +130,63 @@ double backstepping3_lyapunov(const double *lg_x, const double *lg_xi, const dou
     return z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0;
 }
 
+void backstepping3_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                               const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : backstepping3_default_gains;
+    (void)lg_xi;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double yr_d2 = lg_r[2];
+    const double yr_d3 = lg_r[3];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double cse0_ = sin(x1);
+    const double cse1_ = cse0_/2.0;
+    const double f2_ = x1*x2;
+    const double f3_ = x2*x2/2.0;
+    const double cse2_ = cos(x1);
+    const double g1_ = 2.0 + cse2_;
+    const double g3_ = 1.0 + x1*x1;
+    const double z1_ = x1 - yr;
+    const double cse3_ = 1.0/g1_;
+    const double cse4_ = yr_d1 - cse1_ - z1_*c1;
+    const double alpha1_ = cse3_*cse4_;
+    const double cse5_ = -x2;
+    const double z2_ = -alpha1_ - cse5_;
+    const double df1_dx1_ = cse2_/2.0;
+    const double dg1_dx1_ = -cse0_;
+    const double cse6_ = cse3_*c1;
+    const double cse7_ = 1.0/(g1_*g1_);
+    const double cse8_ = cse7_*dg1_dx1_;
+    const double dalpha1_dx1_ = -cse6_ - cse3_*df1_dx1_ - cse4_*cse8_;
+    const double cse9_ = cse1_ + g1_*x2;
+    const double alpha2_ = -f2_ + cse3_*yr_d2 + cse6_*yr_d1 + cse9_*dalpha1_dx1_ - g1_*z1_ - z2_*c2;
+    const double z3_ = x3 - alpha2_;
+    const double df1_dx1_dx1_ = -cse1_;
+    const double dg1_dx1_dx1_ = -cse2_;
+    const double cse10_ = cse7_*df1_dx1_;
+    const double cse11_ = cse7_*c1;
+    const double cse12_ = cse11_*dg1_dx1_;
+    const double dalpha1_dx1_dx1_ = cse12_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse11_ + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse7_*dg1_dx1_dx1_;
+    const double dalpha1_dx1_dyr_ = -cse12_;
+    const double dalpha1_dx1_dyr_d1_ = -cse8_;
+    const double dz2_dx1_ = -dalpha1_dx1_;
+    const double dalpha2_dx1_ = cse5_ - g1_ + cse9_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2;
+    const double dalpha2_dx2_ = -x1 - c2 + dalpha1_dx1_*g1_;
+    const double dz2_dyr_ = -cse6_;
+    const double dalpha2_dyr_ = g1_ + cse9_*dalpha1_dx1_dyr_ - dz2_dyr_*c2;
+    const double dz2_dyr_d1_ = -cse3_;
+    const double dalpha2_dyr_d1_ = cse6_ + cse9_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2;
+    const double alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse9_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_;
+    lg_u[0] = alpha3_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void backstepping3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

@@ -164,6 +164,90 @@ double block2_lyapunov(const double *lg_x, const double *lg_xi, const double *lg
     return z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0 + z4_*z4_/2.0;
 }
 
+void block2_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                        const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : block2_default_gains;
+    (void)lg_xi;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double x4 = lg_x[3];
+    const double yr1 = lg_r[0];
+    const double yr1_d1 = lg_r[1];
+    const double yr1_d2 = lg_r[2];
+    const double yr2 = lg_r[3];
+    const double yr2_d1 = lg_r[4];
+    const double yr2_d2 = lg_r[5];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double c4 = lg_g[3];
+    const double f1_ = x1*x1;
+    const double cse0_ = sin(x1);
+    const double cse1_ = cos(x1);
+    const double G1_11_ = 2.0 + cse1_;
+    const double cse2_ = sin(x2);
+    const double G1_12_ = cse2_/2.0;
+    const double G1_21_ = cse0_/2.0;
+    const double cse3_ = cos(x2);
+    const double G1_22_ = 2.0 + cse3_;
+    const double f3_ = x1*x4;
+    const double f4_ = x3*x3;
+    const double G2_11_ = 3.0 + sin(x4);
+    const double G2_22_ = 2.0 + cos(x3);
+    const double z1_ = x1 - yr1;
+    const double z2_ = x2 - yr2;
+    const double v1_ = yr1_d1 - f1_ - z1_*c1;
+    const double v2_ = yr2_d1 - cse0_ - z2_*c2;
+    const double detG1_ = G1_11_*G1_22_ - G1_12_*G1_21_;
+    const double cse4_ = 1.0/detG1_;
+    const double cse5_ = G1_22_*v1_ - G1_12_*v2_;
+    const double alpha1_ = cse4_*cse5_;
+    const double cse6_ = G1_11_*v2_ - G1_21_*v1_;
+    const double alpha2_ = cse4_*cse6_;
+    const double z3_ = x3 - alpha1_;
+    const double z4_ = x4 - alpha2_;
+    const double dG1_11_dx1_ = -cse0_;
+    const double dG1_21_dx1_ = cse1_/2.0;
+    const double ddetG1_dx1_ = G1_22_*dG1_11_dx1_ - G1_12_*dG1_21_dx1_;
+    const double df1_dx1_ = 2.0*x1;
+    const double dv1_dx1_ = -df1_dx1_ - c1;
+    const double dv2_dx1_ = -cse1_;
+    const double cse7_ = G1_12_*cse4_;
+    const double cse8_ = 1.0/(detG1_*detG1_);
+    const double cse9_ = cse5_*cse8_;
+    const double dalpha1_dx1_ = -cse7_*dv2_dx1_ - cse9_*ddetG1_dx1_ + G1_22_*cse4_*dv1_dx1_;
+    const double dG1_12_dx2_ = cse3_/2.0;
+    const double dG1_22_dx2_ = -cse2_;
+    const double ddetG1_dx2_ = G1_11_*dG1_22_dx2_ - G1_21_*dG1_12_dx2_;
+    const double dv2_dx2_ = -c2;
+    const double dalpha1_dx2_ = -cse7_*dv2_dx2_ - cse9_*ddetG1_dx2_ + cse4_*dG1_22_dx2_*v1_ - cse4_*dG1_12_dx2_*v2_;
+    const double cse10_ = G1_22_*cse4_;
+    const double dalpha1_dyr1_ = cse10_*c1;
+    const double dalpha1_dyr2_ = -cse7_*c2;
+    const double dalpha1_dyr2_d1_ = -cse7_;
+    const double cse11_ = f1_ + G1_11_*x3 + G1_12_*x4;
+    const double cse12_ = cse0_ + G1_21_*x3 + G1_22_*x4;
+    const double v3_ = -f3_ + cse10_*yr1_d2 + cse11_*dalpha1_dx1_ + cse12_*dalpha1_dx2_ + dalpha1_dyr1_*yr1_d1 + dalpha1_dyr2_*yr2_d1 + dalpha1_dyr2_d1_*yr2_d2 - G1_11_*z1_ - G1_21_*z2_ - z3_*c3;
+    const double cse13_ = G1_21_*cse4_;
+    const double cse14_ = cse6_*cse8_;
+    const double dalpha2_dx1_ = -cse13_*dv1_dx1_ - cse14_*ddetG1_dx1_ + G1_11_*cse4_*dv2_dx1_ + cse4_*dG1_11_dx1_*v2_ - cse4_*dG1_21_dx1_*v1_;
+    const double cse15_ = G1_11_*cse4_;
+    const double dalpha2_dx2_ = cse15_*dv2_dx2_ - cse14_*ddetG1_dx2_;
+    const double dalpha2_dyr1_ = -cse13_*c1;
+    const double dalpha2_dyr1_d1_ = -cse13_;
+    const double dalpha2_dyr2_ = cse15_*c2;
+    const double v4_ = -f4_ + cse11_*dalpha2_dx1_ + cse12_*dalpha2_dx2_ + cse15_*yr2_d2 + dalpha2_dyr1_*yr1_d1 + dalpha2_dyr1_d1_*yr1_d2 + dalpha2_dyr2_*yr2_d1 - G1_12_*z1_ - G1_22_*z2_ - z4_*c4;
+    const double detG2_ = 1.0 + G2_11_*G2_22_;
+    const double cse16_ = 1.0/detG2_;
+    const double alpha3_ = cse16_*(-v4_ + G2_22_*v3_);
+    const double alpha4_ = cse16_*(v3_ + G2_11_*v4_);
+    lg_u[0] = alpha3_;
+    lg_u[1] = alpha4_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void block2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

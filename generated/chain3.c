@@ -168,6 +168,65 @@ double chain3_lyapunov(const double *lg_x, const double *lg_xi, const double *lg
     return z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma);
 }
 
+void chain3_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                        const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : chain3_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double theta_hat = lg_xi[0];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double yr_d2 = lg_r[2];
+    const double yr_d3 = lg_r[3];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double gamma = lg_g[3];
+    const double phi1_ = x1*x1;
+    const double phi2_ = x2*x2;
+    const double phi3_ = x3*x3;
+    const double z1_ = x1 - yr;
+    const double tau1_ = phi1_*z1_;
+    const double alpha1_ = -phi1_*theta_hat - z1_*c1;
+    const double z2_ = x2 - alpha1_ - yr_d1;
+    const double dphi1_dx1_ = 2.0*x1;
+    const double dalpha1_dx1_ = -c1 - dphi1_dx1_*theta_hat;
+    const double w2_ = phi2_ - dalpha1_dx1_*phi1_;
+    const double tau2_ = tau1_ + w2_*z2_;
+    const double cse0_ = -phi1_;
+    const double cse1_ = cse0_*gamma;
+    const double alpha2_ = -z1_ + cse1_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2;
+    const double z3_ = x3 - alpha2_ - yr_d2;
+    const double dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_;
+    const double dalpha1_dx1_dx1_ = -2.0*theta_hat;
+    const double dtau1_dx1_ = phi1_ + dphi1_dx1_*z1_;
+    const double dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_;
+    const double cse2_ = -dalpha1_dx1_;
+    const double dtau2_dx1_ = dtau1_dx1_ + cse2_*w2_ + dw2_dx1_*z2_;
+    const double dalpha2_dx1_ = -1.0 + dalpha1_dx1_dx1_*x2 - cse2_*c2 - dw2_dx1_*theta_hat + cse0_*dtau2_dx1_*gamma + dalpha1_dx1_dtheta_hat_*tau2_*gamma;
+    const double dphi2_dx2_ = 2.0*x2;
+    const double dtau2_dx2_ = w2_ + dphi2_dx2_*z2_;
+    const double dalpha2_dx2_ = -cse2_ - c2 - dphi2_dx2_*theta_hat + cse0_*dtau2_dx2_*gamma;
+    const double w3_ = phi3_ - dalpha2_dx1_*phi1_ - dalpha2_dx2_*phi2_;
+    const double tau3_ = tau2_ + w3_*z3_;
+    const double dz2_dyr_ = -c1;
+    const double dtau2_dyr_ = cse0_ + dz2_dyr_*w2_;
+    const double dalpha2_dyr_ = 1.0 + cse1_*dtau2_dyr_ - dz2_dyr_*c2;
+    const double dtau2_dyr_d1_ = -w2_;
+    const double dalpha2_dyr_d1_ = c1 + c2 + cse1_*dtau2_dyr_d1_;
+    const double dw2_dtheta_hat_ = -dalpha1_dx1_dtheta_hat_*phi1_;
+    const double dz2_dtheta_hat_ = -cse0_;
+    const double dtau2_dtheta_hat_ = dw2_dtheta_hat_*z2_ + dz2_dtheta_hat_*w2_;
+    const double dalpha2_dtheta_hat_ = -w2_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2 + cse0_*dtau2_dtheta_hat_*gamma;
+    const double cse3_ = tau3_*gamma;
+    const double alpha3_ = -z2_ + cse3_*dalpha2_dtheta_hat_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse1_*w3_*z2_;
+    const double u_ = alpha3_ + yr_d3;
+    lg_u[0] = u_;
+    lg_xi_dot[0] = cse3_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void chain3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -207,18 +266,18 @@ void chain3_control_batch(size_t lg_count, const double *lg_x, const double *lg_
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void chain3_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                  double lg_dt, double *lg_u)
 {
-    chain3_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[CHAIN3_N_CONTROLLER_STATES], lg_k2[CHAIN3_N_CONTROLLER_STATES];
         double lg_k3[CHAIN3_N_CONTROLLER_STATES], lg_k4[CHAIN3_N_CONTROLLER_STATES];
         double lg_s[CHAIN3_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        chain3_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        chain3_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < CHAIN3_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         chain3_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

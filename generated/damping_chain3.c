@@ -103,6 +103,41 @@ double damping_chain3_lyapunov(const double *lg_x, const double *lg_xi, const do
     return cse0_ + z2_*z2_/2.0 + z3_*z3_/2.0;
 }
 
+void damping_chain3_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : damping_chain3_default_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double kappa1 = lg_g[3];
+    const double kappa2 = lg_g[4];
+    const double kappa3 = lg_g[5];
+    const double f1_ = x1*x1/2.0;
+    const double alpha1_ = -f1_ - x1*c1 - x1*kappa1;
+    const double z2_ = x2 - alpha1_;
+    const double dalpha1_dx1_ = -x1 - c1 - kappa1;
+    const double psi2_sq_ = 1.0 + dalpha1_dx1_*dalpha1_dx1_;
+    const double cse0_ = f1_ + x2;
+    const double cse1_ = psi2_sq_*kappa2;
+    const double alpha2_ = -x1 + cse0_*dalpha1_dx1_ - cse1_*z2_ - z2_*c2;
+    const double z3_ = x3 - alpha2_;
+    const double dpsi2_sq_dx1_ = -2.0*dalpha1_dx1_;
+    const double cse2_ = -dalpha1_dx1_;
+    const double cse3_ = cse1_ + c2;
+    const double dalpha2_dx1_ = -1.0 - cse0_ + dalpha1_dx1_*x1 - cse2_*cse3_ - dpsi2_sq_dx1_*z2_*kappa2;
+    const double dalpha2_dx2_ = -cse2_ - cse3_;
+    const double psi3_sq_ = 1.0 + dalpha2_dx1_*dalpha2_dx1_ + dalpha2_dx2_*dalpha2_dx2_;
+    const double alpha3_ = -z2_ + cse0_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3;
+    lg_u[0] = alpha3_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void damping_chain3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

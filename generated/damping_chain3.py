@@ -28,6 +28,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 3),
 xi (..., 0), r (..., 0), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (49 ops against 49).
 
 Total ops: 77 (control 49, xi_dot 0, lyapunov 28)
 """
@@ -332,6 +334,118 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w3, lg_w3, lg_w3)
     lg_multiply(lg_w3, 0.5, lg_w3)
     lg_add(lg_w2, lg_w3, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 3, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 9, 1, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (1,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    c1 = lg_g[0]
+    c2 = lg_g[1]
+    c3 = lg_g[2]
+    kappa1 = lg_g[3]
+    kappa2 = lg_g[4]
+    kappa3 = lg_g[5]
+    lg_s0 = -c1 - kappa1
+    return (c1, c2, c3, kappa1, kappa2, kappa3, lg_s0)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3 = lg_x.tolist()
+    c1, c2, c3, kappa1, kappa2, kappa3 = lg_g.tolist()
+    f1_ = x1*x1/2.0
+    alpha1_ = -f1_ - x1*c1 - x1*kappa1
+    z2_ = x2 - alpha1_
+    dalpha1_dx1_ = -x1 - c1 - kappa1
+    psi2_sq_ = 1.0 + dalpha1_dx1_*dalpha1_dx1_
+    cse0_ = f1_ + x2
+    cse1_ = psi2_sq_*kappa2
+    alpha2_ = -x1 + cse0_*dalpha1_dx1_ - cse1_*z2_ - z2_*c2
+    z3_ = x3 - alpha2_
+    dpsi2_sq_dx1_ = -2.0*dalpha1_dx1_
+    cse2_ = -dalpha1_dx1_
+    cse3_ = cse1_ + c2
+    dalpha2_dx1_ = -1.0 - cse0_ + dalpha1_dx1_*x1 - cse2_*cse3_ - dpsi2_sq_dx1_*z2_*kappa2
+    dalpha2_dx2_ = -cse2_ - cse3_
+    psi3_sq_ = 1.0 + dalpha2_dx1_*dalpha2_dx1_ + dalpha2_dx2_*dalpha2_dx2_
+    alpha3_ = -z2_ + cse0_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3
+    return [alpha3_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 46 operations on 9 work rows."""
+    x1, x2, x3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
+    lg_o0, = lg_o
+    c1, c2, c3, kappa1, kappa2, kappa3, lg_s0 = lg_s
+    lg_multiply(x1, x1, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w0)
+    lg_add(lg_w0, x2, lg_w1)
+    lg_subtract(lg_s0, x1, lg_w2)
+    lg_multiply(lg_w2, x1, lg_w3)
+    lg_subtract(lg_w3, lg_w1, lg_w3)
+    lg_negative(lg_w2, lg_w4)
+    lg_multiply(lg_w2, lg_w2, lg_w5)
+    lg_add(lg_w5, 1.0, lg_w5)
+    lg_multiply(lg_w5, kappa2, lg_w5)
+    lg_add(lg_w5, c2, lg_w6)
+    lg_multiply(lg_w4, lg_w6, lg_w7)
+    lg_subtract(lg_w3, lg_w7, lg_w3)
+    lg_multiply(lg_w2, -2.0, lg_w7)
+    lg_multiply(x1, c1, lg_w8)
+    lg_add(lg_w0, lg_w8, lg_w0)
+    lg_multiply(x1, kappa1, lg_w8)
+    lg_add(lg_w0, lg_w8, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_subtract(x2, lg_w0, lg_w0)
+    lg_multiply(lg_w7, lg_w0, lg_w7)
+    lg_multiply(lg_w7, kappa2, lg_w7)
+    lg_subtract(lg_w3, lg_w7, lg_w3)
+    lg_add(lg_w3, -1.0, lg_w3)
+    lg_multiply(lg_w1, lg_w3, lg_w7)
+    lg_add(lg_w4, lg_w6, lg_w4)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(lg_w4, x3, lg_w6)
+    lg_add(lg_w7, lg_w6, lg_w7)
+    lg_subtract(lg_w7, lg_w0, lg_w7)
+    lg_multiply(lg_w1, lg_w2, lg_w1)
+    lg_subtract(lg_w1, x1, lg_w1)
+    lg_multiply(lg_w5, lg_w0, lg_w5)
+    lg_subtract(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w0, c2, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_w1)
+    lg_subtract(x3, lg_w1, lg_w1)
+    lg_multiply(lg_w1, c3, lg_w0)
+    lg_subtract(lg_w7, lg_w0, lg_w7)
+    lg_multiply(lg_w3, lg_w3, lg_w3)
+    lg_multiply(lg_w4, lg_w4, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_add(lg_w3, 1.0, lg_w3)
+    lg_multiply(lg_w3, lg_w1, lg_w3)
+    lg_multiply(lg_w3, kappa3, lg_w3)
+    lg_subtract(lg_w7, lg_w3, lg_o0)
 
 
 def plant_rhs(x, u, theta):

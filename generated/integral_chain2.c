@@ -121,6 +121,42 @@ double integral_chain2_lyapunov(const double *lg_x, const double *lg_xi, const d
     return V0_ + cse4_*lyapunov_b0_*lyapunov_b0_ + cse4_*lyapunov_b1_*lyapunov_b1_ + cse4_*lyapunov_b2_*lyapunov_b2_;
 }
 
+void integral_chain2_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                 const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : integral_chain2_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double theta1_hat = lg_xi[0];
+    const double theta2_hat = lg_xi[1];
+    const double theta3_hat = lg_xi[2];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double yr_d2 = lg_r[2];
+    const double k = lg_g[0];
+    const double Lambda = lg_g[1];
+    const double gamma = lg_g[2];
+    const double cse0_ = x1 - yr;
+    const double cse1_ = -yr_d1;
+    const double cse2_ = cse1_ + x2;
+    const double s_ = cse2_ + cse0_*Lambda;
+    const double nu_dot_ = yr_d2 - cse2_*Lambda;
+    const double cse3_ = cse0_*Lambda;
+    const double cse4_ = -cse1_ - cse3_;
+    const double cse5_ = cse2_ + cse3_;
+    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_;
+    const double K_x1_theta2_ = cse5_*x1;
+    const double omega_theta1_ = -nu_dot_;
+    const double omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_;
+    const double omega_theta3_ = x1*x2;
+    const double u_ = -omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - omega_theta3_*theta3_hat - s_*k;
+    const double cse8_ = s_*gamma;
+    lg_u[0] = u_;
+    lg_xi_dot[0] = cse8_*omega_theta1_;
+    lg_xi_dot[1] = cse8_*omega_theta2_;
+    lg_xi_dot[2] = cse8_*omega_theta3_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void integral_chain2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -158,18 +194,18 @@ void integral_chain2_control_batch(size_t lg_count, const double *lg_x, const do
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void integral_chain2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                           double lg_dt, double *lg_u)
 {
-    integral_chain2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[INTEGRAL_CHAIN2_N_CONTROLLER_STATES], lg_k2[INTEGRAL_CHAIN2_N_CONTROLLER_STATES];
         double lg_k3[INTEGRAL_CHAIN2_N_CONTROLLER_STATES], lg_k4[INTEGRAL_CHAIN2_N_CONTROLLER_STATES];
         double lg_s[INTEGRAL_CHAIN2_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        integral_chain2_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        integral_chain2_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < INTEGRAL_CHAIN2_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         integral_chain2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

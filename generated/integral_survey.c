@@ -177,6 +177,71 @@ double integral_survey_lyapunov(const double *lg_x, const double *lg_xi, const d
     return V0_ + cse4_*lyapunov_b0_*lyapunov_b0_ + cse4_*lyapunov_b1_*lyapunov_b1_ + cse4_*lyapunov_b2_*lyapunov_b2_;
 }
 
+void integral_survey_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                 const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : integral_survey_default_gains;
+    const double x = lg_x[0];
+    const double theta1_hat = lg_xi[0];
+    const double theta2_hat = lg_xi[1];
+    const double theta3_hat = lg_xi[2];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double k = lg_g[0];
+    const double gamma = lg_g[1];
+    const double e_ = x - yr;
+    const double closed_loop_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x;
+    const double cse0_ = closed_loop_b0_*closed_loop_b0_;
+    const double cse1_ = 0.08003916427167321/(1.0 + cse0_);
+    const double closed_loop_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x;
+    const double cse2_ = closed_loop_b1_*closed_loop_b1_;
+    const double cse3_ = 0.08003916427167321/(1.0 + cse2_);
+    const double closed_loop_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr;
+    const double cse4_ = closed_loop_b2_*closed_loop_b2_;
+    const double cse5_ = 0.05346966299765953/(1.0 + cse4_);
+    const double closed_loop_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x;
+    const double cse6_ = closed_loop_b3_*closed_loop_b3_;
+    const double cse7_ = 0.05346966299765953/(1.0 + cse6_);
+    const double closed_loop_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x;
+    const double cse8_ = closed_loop_b4_*closed_loop_b4_;
+    const double cse9_ = 0.1167462682691773/(1.0 + cse8_);
+    const double closed_loop_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr;
+    const double cse10_ = closed_loop_b5_*closed_loop_b5_;
+    const double cse11_ = 0.1167462682691773/(1.0 + cse10_);
+    const double closed_loop_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x;
+    const double cse12_ = closed_loop_b6_*closed_loop_b6_;
+    const double cse13_ = 0.10158371336153287/(1.0 + cse12_);
+    const double closed_loop_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x;
+    const double cse14_ = closed_loop_b7_*closed_loop_b7_;
+    const double cse15_ = 0.10158371336153287/(1.0 + cse14_);
+    const double closed_loop_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x;
+    const double cse16_ = closed_loop_b8_*closed_loop_b8_;
+    const double cse17_ = 0.12457352290670134/(1.0 + cse16_);
+    const double closed_loop_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr;
+    const double cse18_ = closed_loop_b9_*closed_loop_b9_;
+    const double cse19_ = 0.12457352290670134/(1.0 + cse18_);
+    const double closed_loop_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x;
+    const double cse20_ = closed_loop_b10_*closed_loop_b10_;
+    const double cse21_ = 0.023587668193255706/(1.0 + cse20_);
+    const double closed_loop_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x;
+    const double cse22_ = closed_loop_b11_*closed_loop_b11_;
+    const double cse23_ = 0.023587668193255706/(1.0 + cse22_);
+    const double J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_;
+    const double J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_;
+    const double cse24_ = x*x;
+    const double alpha_ = exp(cse24_)/(1.0 + cse24_);
+    const double cse25_ = 1.0/alpha_;
+    const double cse26_ = cse25_*yr_d1;
+    const double omega_theta1_ = -J_theta1_*cse26_;
+    const double omega_theta2_ = -J_theta2_*cse26_;
+    const double u_ = -cse24_*theta3_hat - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - cse25_*e_*k;
+    const double cse27_ = alpha_*e_*gamma;
+    lg_u[0] = u_;
+    lg_xi_dot[0] = cse27_*omega_theta1_;
+    lg_xi_dot[1] = cse27_*omega_theta2_;
+    lg_xi_dot[2] = cse24_*cse27_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void integral_survey_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -210,18 +275,18 @@ void integral_survey_control_batch(size_t lg_count, const double *lg_x, const do
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void integral_survey_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                           double lg_dt, double *lg_u)
 {
-    integral_survey_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[INTEGRAL_SURVEY_N_CONTROLLER_STATES], lg_k2[INTEGRAL_SURVEY_N_CONTROLLER_STATES];
         double lg_k3[INTEGRAL_SURVEY_N_CONTROLLER_STATES], lg_k4[INTEGRAL_SURVEY_N_CONTROLLER_STATES];
         double lg_s[INTEGRAL_SURVEY_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        integral_survey_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        integral_survey_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < INTEGRAL_SURVEY_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         integral_survey_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -31,6 +31,8 @@ xi (..., 3), r (..., 2), theta (..., 3).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (131 ops against 247).
 
 Total ops: 285 (control 126, xi_dot 121, lyapunov 38)
 """
@@ -622,6 +624,231 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_arctan=np.arctan
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, cse4_, lg_w1)
     lg_add(lg_w3, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 1, "x", STATES)
+    lg_xi = _array(xi, 3, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 2, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 31, 4, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (4,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (1, 0), (1, 1), (1, 2), (2, 0), (2, 1))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    k = lg_g[0]
+    gamma = lg_g[1]
+    return (gamma, k)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    theta1_hat, theta2_hat, theta3_hat = lg_xi.tolist()
+    yr, yr_d1 = lg_r.tolist()
+    k, gamma = lg_g.tolist()
+    e_ = x - yr
+    closed_loop_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
+    cse0_ = closed_loop_b0_*closed_loop_b0_
+    cse1_ = 0.08003916427167321/(1.0 + cse0_)
+    closed_loop_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
+    cse2_ = closed_loop_b1_*closed_loop_b1_
+    cse3_ = 0.08003916427167321/(1.0 + cse2_)
+    closed_loop_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
+    cse4_ = closed_loop_b2_*closed_loop_b2_
+    cse5_ = 0.05346966299765953/(1.0 + cse4_)
+    closed_loop_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
+    cse6_ = closed_loop_b3_*closed_loop_b3_
+    cse7_ = 0.05346966299765953/(1.0 + cse6_)
+    closed_loop_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
+    cse8_ = closed_loop_b4_*closed_loop_b4_
+    cse9_ = 0.1167462682691773/(1.0 + cse8_)
+    closed_loop_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
+    cse10_ = closed_loop_b5_*closed_loop_b5_
+    cse11_ = 0.1167462682691773/(1.0 + cse10_)
+    closed_loop_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
+    cse12_ = closed_loop_b6_*closed_loop_b6_
+    cse13_ = 0.10158371336153287/(1.0 + cse12_)
+    closed_loop_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
+    cse14_ = closed_loop_b7_*closed_loop_b7_
+    cse15_ = 0.10158371336153287/(1.0 + cse14_)
+    closed_loop_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
+    cse16_ = closed_loop_b8_*closed_loop_b8_
+    cse17_ = 0.12457352290670134/(1.0 + cse16_)
+    closed_loop_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
+    cse18_ = closed_loop_b9_*closed_loop_b9_
+    cse19_ = 0.12457352290670134/(1.0 + cse18_)
+    closed_loop_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
+    cse20_ = closed_loop_b10_*closed_loop_b10_
+    cse21_ = 0.023587668193255706/(1.0 + cse20_)
+    closed_loop_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
+    cse22_ = closed_loop_b11_*closed_loop_b11_
+    cse23_ = 0.023587668193255706/(1.0 + cse22_)
+    J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
+    J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
+    cse24_ = x*x
+    alpha_ = math.exp(cse24_)/(1.0 + cse24_)
+    cse25_ = 1.0/alpha_
+    cse26_ = cse25_*yr_d1
+    omega_theta1_ = -J_theta1_*cse26_
+    omega_theta2_ = -J_theta2_*cse26_
+    u_ = -cse24_*theta3_hat - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - cse25_*e_*k
+    cse27_ = alpha_*e_*gamma
+    return [u_, cse27_*omega_theta1_, cse27_*omega_theta2_, cse24_*cse27_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_exp=np.exp, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 131 operations on 31 work rows."""
+    x, theta1_hat, theta2_hat, theta3_hat, yr, yr_d1 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27, lg_w28, lg_w29, lg_w30 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    gamma, k = lg_s
+    lg_multiply(x, x, lg_w0)
+    lg_multiply(lg_w0, theta3_hat, lg_w1)
+    lg_multiply(x, 0.31608425050090994, lg_w2)
+    lg_multiply(yr, 0.6839157494990901, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w2, lg_w2, lg_w2)
+    lg_add(lg_w2, 1.0, lg_w3)
+    lg_divide(0.1167462682691773, lg_w3, lg_w3)
+    lg_multiply(yr, 0.20634102285669131, lg_w4)
+    lg_multiply(x, 0.7936589771433087, lg_w5)
+    lg_add(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w4, lg_w4, lg_w4)
+    lg_add(lg_w4, 1.0, lg_w5)
+    lg_divide(0.10158371336153287, lg_w5, lg_w5)
+    lg_add(lg_w3, lg_w5, lg_w6)
+    lg_multiply(yr, 0.7936589771433087, lg_w7)
+    lg_multiply(x, 0.20634102285669126, lg_w8)
+    lg_add(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w7, lg_w7, lg_w7)
+    lg_add(lg_w7, 1.0, lg_w8)
+    lg_divide(0.10158371336153287, lg_w8, lg_w8)
+    lg_add(lg_w6, lg_w8, lg_w6)
+    lg_multiply(yr, 0.4373832957442656, lg_w9)
+    lg_multiply(x, 0.5626167042557344, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(lg_w9, lg_w9, lg_w9)
+    lg_add(lg_w9, 1.0, lg_w10)
+    lg_divide(0.12457352290670134, lg_w10, lg_w10)
+    lg_add(lg_w6, lg_w10, lg_w6)
+    lg_multiply(x, 0.43738329574426554, lg_w11)
+    lg_multiply(yr, 0.5626167042557345, lg_w12)
+    lg_add(lg_w11, lg_w12, lg_w11)
+    lg_multiply(lg_w11, lg_w11, lg_w11)
+    lg_add(lg_w11, 1.0, lg_w12)
+    lg_divide(0.12457352290670134, lg_w12, lg_w12)
+    lg_add(lg_w6, lg_w12, lg_w6)
+    lg_multiply(yr, 0.1150486629028477, lg_w13)
+    lg_multiply(x, 0.8849513370971523, lg_w14)
+    lg_add(lg_w13, lg_w14, lg_w13)
+    lg_multiply(lg_w13, lg_w13, lg_w13)
+    lg_add(lg_w13, 1.0, lg_w14)
+    lg_divide(0.08003916427167321, lg_w14, lg_w14)
+    lg_add(lg_w6, lg_w14, lg_w6)
+    lg_multiply(yr, 0.009219682876640406, lg_w15)
+    lg_multiply(x, 0.9907803171233596, lg_w16)
+    lg_add(lg_w15, lg_w16, lg_w15)
+    lg_multiply(lg_w15, lg_w15, lg_w15)
+    lg_add(lg_w15, 1.0, lg_w16)
+    lg_divide(0.023587668193255706, lg_w16, lg_w16)
+    lg_add(lg_w6, lg_w16, lg_w6)
+    lg_multiply(yr, 0.9907803171233596, lg_w17)
+    lg_multiply(x, 0.009219682876640378, lg_w18)
+    lg_add(lg_w17, lg_w18, lg_w17)
+    lg_multiply(lg_w17, lg_w17, lg_w17)
+    lg_add(lg_w17, 1.0, lg_w18)
+    lg_divide(0.023587668193255706, lg_w18, lg_w18)
+    lg_add(lg_w6, lg_w18, lg_w6)
+    lg_multiply(yr, 0.8849513370971523, lg_w19)
+    lg_multiply(x, 0.11504866290284765, lg_w20)
+    lg_add(lg_w19, lg_w20, lg_w19)
+    lg_multiply(lg_w19, lg_w19, lg_w19)
+    lg_add(lg_w19, 1.0, lg_w20)
+    lg_divide(0.08003916427167321, lg_w20, lg_w20)
+    lg_add(lg_w6, lg_w20, lg_w6)
+    lg_multiply(x, 0.0479413718147626, lg_w21)
+    lg_multiply(yr, 0.9520586281852375, lg_w22)
+    lg_add(lg_w21, lg_w22, lg_w21)
+    lg_multiply(lg_w21, lg_w21, lg_w21)
+    lg_add(lg_w21, 1.0, lg_w22)
+    lg_divide(0.05346966299765953, lg_w22, lg_w22)
+    lg_add(lg_w6, lg_w22, lg_w6)
+    lg_multiply(yr, 0.047941371814762504, lg_w23)
+    lg_multiply(x, 0.9520586281852375, lg_w24)
+    lg_add(lg_w23, lg_w24, lg_w23)
+    lg_multiply(lg_w23, lg_w23, lg_w23)
+    lg_add(lg_w23, 1.0, lg_w24)
+    lg_divide(0.05346966299765953, lg_w24, lg_w24)
+    lg_add(lg_w6, lg_w24, lg_w6)
+    lg_multiply(yr, 0.3160842505009099, lg_w25)
+    lg_multiply(x, 0.6839157494990901, lg_w26)
+    lg_add(lg_w25, lg_w26, lg_w25)
+    lg_multiply(lg_w25, lg_w25, lg_w25)
+    lg_add(lg_w25, 1.0, lg_w26)
+    lg_divide(0.1167462682691773, lg_w26, lg_w26)
+    lg_add(lg_w6, lg_w26, lg_w6)
+    lg_exp(lg_w0, lg_w27)
+    lg_add(lg_w0, 1.0, lg_w28)
+    lg_divide(lg_w27, lg_w28, lg_w27)
+    lg_divide(1.0, lg_w27, lg_w28)
+    lg_multiply(lg_w28, yr_d1, lg_w29)
+    lg_multiply(lg_w6, lg_w29, lg_w6)
+    lg_negative(lg_w6, lg_w6)
+    lg_multiply(lg_w6, theta1_hat, lg_w30)
+    lg_add(lg_w1, lg_w30, lg_w1)
+    lg_multiply(lg_w13, lg_w14, lg_w13)
+    lg_multiply(lg_w2, lg_w3, lg_w2)
+    lg_add(lg_w13, lg_w2, lg_w13)
+    lg_multiply(lg_w4, lg_w5, lg_w4)
+    lg_add(lg_w13, lg_w4, lg_w13)
+    lg_multiply(lg_w7, lg_w8, lg_w7)
+    lg_add(lg_w13, lg_w7, lg_w13)
+    lg_multiply(lg_w9, lg_w10, lg_w9)
+    lg_add(lg_w13, lg_w9, lg_w13)
+    lg_multiply(lg_w11, lg_w12, lg_w11)
+    lg_add(lg_w13, lg_w11, lg_w13)
+    lg_multiply(lg_w15, lg_w16, lg_w15)
+    lg_add(lg_w13, lg_w15, lg_w13)
+    lg_multiply(lg_w17, lg_w18, lg_w17)
+    lg_add(lg_w13, lg_w17, lg_w13)
+    lg_multiply(lg_w19, lg_w20, lg_w19)
+    lg_add(lg_w13, lg_w19, lg_w13)
+    lg_multiply(lg_w21, lg_w22, lg_w21)
+    lg_add(lg_w13, lg_w21, lg_w13)
+    lg_multiply(lg_w23, lg_w24, lg_w23)
+    lg_add(lg_w13, lg_w23, lg_w13)
+    lg_multiply(lg_w25, lg_w26, lg_w25)
+    lg_add(lg_w13, lg_w25, lg_w13)
+    lg_multiply(lg_w13, lg_w29, lg_w13)
+    lg_negative(lg_w13, lg_w13)
+    lg_multiply(lg_w13, theta2_hat, lg_w29)
+    lg_add(lg_w1, lg_w29, lg_w1)
+    lg_subtract(x, yr, lg_w29)
+    lg_multiply(lg_w28, lg_w29, lg_w28)
+    lg_multiply(lg_w28, k, lg_w28)
+    lg_add(lg_w1, lg_w28, lg_w1)
+    lg_negative(lg_w1, lg_o0)
+    lg_multiply(lg_w27, lg_w29, lg_w27)
+    lg_multiply(lg_w27, gamma, lg_w27)
+    lg_multiply(lg_w27, lg_w6, lg_o1)
+    lg_multiply(lg_w27, lg_w13, lg_o2)
+    lg_multiply(lg_w0, lg_w27, lg_o3)
 
 
 def plant_rhs(x, u, theta):

@@ -63,6 +63,18 @@ double lqr_double_integrator_lyapunov(const double *lg_x, const double *lg_xi, c
     return 1.7320508075689*x1*x1 + 1.7320508075689*x2*x2 + 2.0*x1*x2;
 }
 
+void lqr_double_integrator_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                       const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    (void)lg_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    lg_u[0] = -1.0*x1 - 1.7320508075689*x2;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void lqr_double_integrator_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

@@ -26,6 +26,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 2),
 xi (..., 0), r (..., 0), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (4 ops against 4).
 
 Total ops: 12 (control 4, xi_dot 0, lyapunov 8)
 """
@@ -227,6 +229,51 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(x1, x2, lg_w1)
     lg_multiply(lg_w1, 2.0, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 2, 1, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (1,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    return ()
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    return [-1.0*x1 - 1.7320508075689*x2]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative):
+    """One chunk: 4 operations on 2 work rows."""
+    x1, x2 = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x1, 1.0, lg_w0)
+    lg_multiply(x2, 1.7320508075689, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_negative(lg_w0, lg_o0)
 
 
 def plant_rhs(x, u, theta):

@@ -69,6 +69,21 @@ double lqr_planar_mass_lyapunov(const double *lg_x, const double *lg_xi, const d
     return 1.7320508075689*px*px + 1.7320508075689*py*py + 1.7320508075689*vx*vx + 1.7320508075689*vy*vy + 2.0*px*vx + 2.0*py*vy;
 }
 
+void lqr_planar_mass_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                 const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    (void)lg_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double px = lg_x[0];
+    const double py = lg_x[1];
+    const double vx = lg_x[2];
+    const double vy = lg_x[3];
+    lg_u[0] = -1.0*px - 1.7320508075689*vx;
+    lg_u[1] = -1.0*py - 1.7320508075689*vy;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void lqr_planar_mass_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

@@ -90,6 +90,32 @@ double mrac_nonlinear_lyapunov(const double *lg_x, const double *lg_xi, const do
     return 0.25*e2_*e2_ + 1.25*e1_*e1_ + lyapunov_b0_*lyapunov_b0_/gamma1 + lyapunov_b1_*lyapunov_b1_/gamma2 + 0.5*e1_*e2_;
 }
 
+void mrac_nonlinear_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : mrac_nonlinear_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x1_m = lg_xi[0];
+    const double x2_m = lg_xi[1];
+    const double theta1_hat = lg_xi[2];
+    const double theta2_hat = lg_xi[3];
+    const double r = lg_r[0];
+    const double gamma1 = lg_g[0];
+    const double gamma2 = lg_g[1];
+    const double e1_ = x1 - x1_m;
+    const double e2_ = x2 - x2_m;
+    const double ePb_ = 0.25*e1_ + 0.25*e2_;
+    const double phi_theta1_ = x1*x1*x1;
+    const double phi_theta2_ = x2*fabs(x2);
+    const double cse0_ = -2.0*r;
+    lg_u[0] = -cse0_ - 3.0*x2 - 2.0*x1 - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat;
+    lg_xi_dot[0] = x2_m;
+    lg_xi_dot[1] = -cse0_ - 3.0*x2_m - 2.0*x1_m;
+    lg_xi_dot[2] = ePb_*phi_theta1_*gamma1;
+    lg_xi_dot[3] = ePb_*phi_theta2_*gamma2;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void mrac_nonlinear_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -120,18 +146,18 @@ void mrac_nonlinear_control_batch(size_t lg_count, const double *lg_x, const dou
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void mrac_nonlinear_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                          double lg_dt, double *lg_u)
 {
-    mrac_nonlinear_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[MRAC_NONLINEAR_N_CONTROLLER_STATES], lg_k2[MRAC_NONLINEAR_N_CONTROLLER_STATES];
         double lg_k3[MRAC_NONLINEAR_N_CONTROLLER_STATES], lg_k4[MRAC_NONLINEAR_N_CONTROLLER_STATES];
         double lg_s[MRAC_NONLINEAR_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        mrac_nonlinear_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        mrac_nonlinear_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < MRAC_NONLINEAR_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         mrac_nonlinear_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -28,6 +28,8 @@ xi (..., 4), r (..., 1), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (28 ops against 29).
 
 Total ops: 47 (control 12, xi_dot 17, lyapunov 18)
 """
@@ -297,6 +299,88 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w2, lg_w0, lg_w2)
     lg_multiply(lg_w2, 0.5, lg_w2)
     lg_add(lg_w1, lg_w2, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 4, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 1, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 5, 5, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (5,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1), (1, 2), (1, 3), (2, 0))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    gamma1 = lg_g[0]
+    gamma2 = lg_g[1]
+    return (gamma1, gamma2)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    x1_m, x2_m, theta1_hat, theta2_hat = lg_xi.tolist()
+    r, = lg_r.tolist()
+    gamma1, gamma2 = lg_g.tolist()
+    e1_ = x1 - x1_m
+    e2_ = x2 - x2_m
+    ePb_ = 0.25*e1_ + 0.25*e2_
+    phi_theta1_ = x1*x1*x1
+    phi_theta2_ = x2*abs(x2)
+    cse0_ = -2.0*r
+    return [-cse0_ - 3.0*x2 - 2.0*x1 - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat, x2_m, -cse0_ - 3.0*x2_m - 2.0*x1_m, ePb_*phi_theta1_*gamma1, ePb_*phi_theta2_*gamma2]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 29 operations on 5 work rows."""
+    x1, x2, x1_m, x2_m, theta1_hat, theta2_hat, r = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4 = lg_o
+    gamma1, gamma2 = lg_s
+    lg_multiply(r, -2.0, lg_w0)
+    lg_multiply(x2, 3.0, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w1)
+    lg_multiply(x1, 2.0, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(x1, x1, lg_w2)
+    lg_multiply(lg_w2, x1, lg_w2)
+    lg_multiply(lg_w2, theta1_hat, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_absolute(x2, lg_w3)
+    lg_multiply(x2, lg_w3, lg_w3)
+    lg_multiply(lg_w3, theta2_hat, lg_w4)
+    lg_add(lg_w1, lg_w4, lg_w1)
+    lg_negative(lg_w1, lg_o0)
+    lg_multiply(x2_m, 3.0, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(x1_m, 2.0, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_negative(lg_w0, lg_o2)
+    lg_subtract(x1, x1_m, lg_w0)
+    lg_multiply(lg_w0, 0.25, lg_w0)
+    lg_subtract(x2, x2_m, lg_w1)
+    lg_multiply(lg_w1, 0.25, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_w0, lg_w2, lg_w2)
+    lg_multiply(lg_w2, gamma1, lg_o3)
+    lg_multiply(lg_w0, lg_w3, lg_w0)
+    lg_multiply(lg_w0, gamma2, lg_o4)
+    np.copyto(lg_o1, x2_m)
 
 
 def plant_rhs(x, u, theta):

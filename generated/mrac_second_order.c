@@ -92,6 +92,31 @@ double mrac_second_order_lyapunov(const double *lg_x, const double *lg_xi, const
     return 2.3333333333333*e2_*e2_ + 22.333333333333*e1_*e1_ + g*(cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) + 3.3333333333334*e1_*e2_;
 }
 
+void mrac_second_order_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                   const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : mrac_second_order_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x1_m = lg_xi[0];
+    const double x2_m = lg_xi[1];
+    const double k1_hat = lg_xi[2];
+    const double k2_hat = lg_xi[3];
+    const double kr_hat = lg_xi[4];
+    const double r = lg_r[0];
+    const double gamma = lg_g[0];
+    const double e1_ = x1 - x1_m;
+    const double e2_ = x2 - x2_m;
+    const double ePb_ = 1.6666666666667*e1_ + 2.3333333333333*e2_;
+    const double cse0_ = ePb_*gamma;
+    lg_u[0] = k1_hat*x1 + k2_hat*x2 + kr_hat*r;
+    lg_xi_dot[0] = x2_m;
+    lg_xi_dot[1] = -6.0*x1_m - 5.0*x2_m + 6.0*r;
+    lg_xi_dot[2] = -cse0_*x1;
+    lg_xi_dot[3] = -cse0_*x2;
+    lg_xi_dot[4] = -cse0_*r;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void mrac_second_order_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -123,18 +148,18 @@ void mrac_second_order_control_batch(size_t lg_count, const double *lg_x, const 
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void mrac_second_order_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                             double lg_dt, double *lg_u)
 {
-    mrac_second_order_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[MRAC_SECOND_ORDER_N_CONTROLLER_STATES], lg_k2[MRAC_SECOND_ORDER_N_CONTROLLER_STATES];
         double lg_k3[MRAC_SECOND_ORDER_N_CONTROLLER_STATES], lg_k4[MRAC_SECOND_ORDER_N_CONTROLLER_STATES];
         double lg_s[MRAC_SECOND_ORDER_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        mrac_second_order_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        mrac_second_order_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < MRAC_SECOND_ORDER_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         mrac_second_order_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

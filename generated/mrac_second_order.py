@@ -28,6 +28,8 @@ xi (..., 5), r (..., 1), theta (..., 3).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (22 ops against 22).
 
 Total ops: 52 (control 5, xi_dot 17, lyapunov 30)
 """
@@ -296,6 +298,79 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide
     lg_multiply(lg_w2, lg_w0, lg_w2)
     lg_multiply(lg_w2, 3.3333333333334, lg_w2)
     lg_add(lg_w1, lg_w2, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 5, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 1, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 2, 6, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (6,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    gamma = lg_g[0]
+    return (gamma,)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    x1_m, x2_m, k1_hat, k2_hat, kr_hat = lg_xi.tolist()
+    r, = lg_r.tolist()
+    gamma, = lg_g.tolist()
+    e1_ = x1 - x1_m
+    e2_ = x2 - x2_m
+    ePb_ = 1.6666666666667*e1_ + 2.3333333333333*e2_
+    cse0_ = ePb_*gamma
+    return [k1_hat*x1 + k2_hat*x2 + kr_hat*r, x2_m, -6.0*x1_m - 5.0*x2_m + 6.0*r, -cse0_*x1, -cse0_*x2, -cse0_*r]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 23 operations on 2 work rows."""
+    x1, x2, x1_m, x2_m, k1_hat, k2_hat, kr_hat, r = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5 = lg_o
+    gamma, = lg_s
+    lg_multiply(k1_hat, x1, lg_w0)
+    lg_multiply(k2_hat, x2, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(kr_hat, r, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)
+    lg_multiply(r, 6.0, lg_w1)
+    lg_multiply(x1_m, 6.0, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_w1)
+    lg_multiply(x2_m, 5.0, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_o2)
+    lg_subtract(x1, x1_m, lg_w0)
+    lg_multiply(lg_w0, 1.6666666666667, lg_w0)
+    lg_subtract(x2, x2_m, lg_w1)
+    lg_multiply(lg_w1, 2.3333333333333, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_w0, gamma, lg_w0)
+    lg_multiply(lg_w0, x1, lg_w1)
+    lg_negative(lg_w1, lg_o3)
+    lg_multiply(lg_w0, x2, lg_w1)
+    lg_negative(lg_w1, lg_o4)
+    lg_multiply(lg_w0, r, lg_w0)
+    lg_negative(lg_w0, lg_o5)
+    np.copyto(lg_o1, x2_m)
 
 
 def plant_rhs(x, u, theta):

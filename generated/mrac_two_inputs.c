@@ -119,6 +119,45 @@ double mrac_two_inputs_lyapunov(const double *lg_x, const double *lg_xi, const d
     return 2.5*e1_*e1_ + 1.6666666666667*e2_*e2_ + l1*(cse0_*kr1_2_hat*kr1_2_hat + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_) - l2*(cse0_*kr2_1_hat*kr2_1_hat + cse0_*lyapunov_b3_*lyapunov_b3_ + cse0_*lyapunov_b4_*lyapunov_b4_ + cse0_*lyapunov_b5_*lyapunov_b5_);
 }
 
+void mrac_two_inputs_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                 const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : mrac_two_inputs_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x1_m = lg_xi[0];
+    const double x2_m = lg_xi[1];
+    const double k1_1_hat = lg_xi[2];
+    const double k1_2_hat = lg_xi[3];
+    const double kr1_1_hat = lg_xi[4];
+    const double kr1_2_hat = lg_xi[5];
+    const double k2_1_hat = lg_xi[6];
+    const double k2_2_hat = lg_xi[7];
+    const double kr2_1_hat = lg_xi[8];
+    const double kr2_2_hat = lg_xi[9];
+    const double r1 = lg_r[0];
+    const double r2 = lg_r[1];
+    const double gamma = lg_g[0];
+    const double e1_ = x1 - x1_m;
+    const double e2_ = x2 - x2_m;
+    const double ePb1_ = 2.5*e1_;
+    const double ePb2_ = 1.6666666666667*e2_;
+    const double cse0_ = ePb1_*gamma;
+    const double cse1_ = ePb2_*gamma;
+    lg_u[0] = k1_1_hat*x1 + k1_2_hat*x2 + kr1_1_hat*r1 + kr1_2_hat*r2;
+    lg_u[1] = k2_1_hat*x1 + k2_2_hat*x2 + kr2_1_hat*r1 + kr2_2_hat*r2;
+    lg_xi_dot[0] = -2.0*x1_m + 2.0*r1;
+    lg_xi_dot[1] = -3.0*x2_m + 3.0*r2;
+    lg_xi_dot[2] = -cse0_*x1;
+    lg_xi_dot[3] = -cse0_*x2;
+    lg_xi_dot[4] = -cse0_*r1;
+    lg_xi_dot[5] = -cse0_*r2;
+    lg_xi_dot[6] = cse1_*x1;
+    lg_xi_dot[7] = cse1_*x2;
+    lg_xi_dot[8] = cse1_*r1;
+    lg_xi_dot[9] = cse1_*r2;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void mrac_two_inputs_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -159,18 +198,18 @@ void mrac_two_inputs_control_batch(size_t lg_count, const double *lg_x, const do
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void mrac_two_inputs_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                           double lg_dt, double *lg_u)
 {
-    mrac_two_inputs_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[MRAC_TWO_INPUTS_N_CONTROLLER_STATES], lg_k2[MRAC_TWO_INPUTS_N_CONTROLLER_STATES];
         double lg_k3[MRAC_TWO_INPUTS_N_CONTROLLER_STATES], lg_k4[MRAC_TWO_INPUTS_N_CONTROLLER_STATES];
         double lg_s[MRAC_TWO_INPUTS_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        mrac_two_inputs_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        mrac_two_inputs_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < MRAC_TWO_INPUTS_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         mrac_two_inputs_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

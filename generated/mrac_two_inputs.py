@@ -29,6 +29,8 @@ xi (..., 10), r (..., 2), theta (..., 4).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (38 ops against 38).
 
 Total ops: 90 (control 14, xi_dot 24, lyapunov 52)
 """
@@ -339,6 +341,96 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide
     lg_add(lg_w1, lg_w2, lg_w1)
     lg_multiply(l2, lg_w1, lg_w1)
     lg_subtract(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 10, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 2, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 2, 12, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (12,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (1, 5), (1, 6), (1, 7), (1, 8), (1, 9), (2, 0), (2, 1))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    gamma = lg_g[0]
+    return (gamma,)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    x1_m, x2_m, k1_1_hat, k1_2_hat, kr1_1_hat, kr1_2_hat, k2_1_hat, k2_2_hat, kr2_1_hat, kr2_2_hat = lg_xi.tolist()
+    r1, r2 = lg_r.tolist()
+    gamma, = lg_g.tolist()
+    e1_ = x1 - x1_m
+    e2_ = x2 - x2_m
+    ePb1_ = 2.5*e1_
+    ePb2_ = 1.6666666666667*e2_
+    cse0_ = ePb1_*gamma
+    cse1_ = ePb2_*gamma
+    return [k1_1_hat*x1 + k1_2_hat*x2 + kr1_1_hat*r1 + kr1_2_hat*r2, k2_1_hat*x1 + k2_2_hat*x2 + kr2_1_hat*r1 + kr2_2_hat*r2, -2.0*x1_m + 2.0*r1, -3.0*x2_m + 3.0*r2, -cse0_*x1, -cse0_*x2, -cse0_*r1, -cse0_*r2, cse1_*x1, cse1_*x2, cse1_*r1, cse1_*r2]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 38 operations on 2 work rows."""
+    x1, x2, x1_m, x2_m, k1_1_hat, k1_2_hat, kr1_1_hat, kr1_2_hat, k2_1_hat, k2_2_hat, kr2_1_hat, kr2_2_hat, r1, r2 = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5, lg_o6, lg_o7, lg_o8, lg_o9, lg_o10, lg_o11 = lg_o
+    gamma, = lg_s
+    lg_multiply(k1_1_hat, x1, lg_w0)
+    lg_multiply(k1_2_hat, x2, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(kr1_1_hat, r1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(kr1_2_hat, r2, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)
+    lg_multiply(k2_1_hat, x1, lg_w1)
+    lg_multiply(k2_2_hat, x2, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(kr2_1_hat, r1, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(kr2_2_hat, r2, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_o1)
+    lg_multiply(r1, 2.0, lg_w0)
+    lg_multiply(x1_m, 2.0, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_o2)
+    lg_multiply(r2, 3.0, lg_w1)
+    lg_multiply(x2_m, 3.0, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_o3)
+    lg_subtract(x1, x1_m, lg_w0)
+    lg_multiply(lg_w0, 2.5, lg_w0)
+    lg_multiply(lg_w0, gamma, lg_w0)
+    lg_multiply(lg_w0, x1, lg_w1)
+    lg_negative(lg_w1, lg_o4)
+    lg_multiply(lg_w0, x2, lg_w1)
+    lg_negative(lg_w1, lg_o5)
+    lg_multiply(lg_w0, r1, lg_w1)
+    lg_negative(lg_w1, lg_o6)
+    lg_multiply(lg_w0, r2, lg_w0)
+    lg_negative(lg_w0, lg_o7)
+    lg_subtract(x2, x2_m, lg_w0)
+    lg_multiply(lg_w0, 1.6666666666667, lg_w0)
+    lg_multiply(lg_w0, gamma, lg_w0)
+    lg_multiply(lg_w0, x1, lg_o8)
+    lg_multiply(lg_w0, x2, lg_o9)
+    lg_multiply(lg_w0, r1, lg_o10)
+    lg_multiply(lg_w0, r2, lg_o11)
 
 
 def plant_rhs(x, u, theta):

@@ -82,6 +82,26 @@ double redesign_adaptive_lyapunov(const double *lg_x, const double *lg_xi, const
     return 1.7320508075689*x1*x1 + 1.7320508075689*x2*x2 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma1) + lyapunov_b1_*lyapunov_b1_/(2.0*gamma2) + 2.0*x1*x2;
 }
 
+void redesign_adaptive_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                   const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : redesign_adaptive_default_gains;
+    (void)lg_r;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double theta1_hat = lg_xi[0];
+    const double theta2_hat = lg_xi[1];
+    const double gamma1 = lg_g[0];
+    const double gamma2 = lg_g[1];
+    const double u0_ = -x1 - 1.7320508075689*x2;
+    const double LgV0_ = 2.0*x1 + 3.4641016151378*x2;
+    const double omega_theta1_ = x1*x1;
+    const double omega_theta2_ = sin(x2);
+    lg_u[0] = u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat;
+    lg_xi_dot[0] = LgV0_*omega_theta1_*gamma1;
+    lg_xi_dot[1] = LgV0_*omega_theta2_*gamma2;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void redesign_adaptive_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -112,18 +132,18 @@ void redesign_adaptive_control_batch(size_t lg_count, const double *lg_x, const 
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void redesign_adaptive_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                             double lg_dt, double *lg_u)
 {
-    redesign_adaptive_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES], lg_k2[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES];
         double lg_k3[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES], lg_k4[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES];
         double lg_s[REDESIGN_ADAPTIVE_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        redesign_adaptive_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        redesign_adaptive_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < REDESIGN_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         redesign_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

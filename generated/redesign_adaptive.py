@@ -29,6 +29,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 2),
 xi (..., 2), r (..., 0), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (18 ops against 20).
 
 Total ops: 40 (control 10, xi_dot 10, lyapunov 20)
 """
@@ -276,6 +278,72 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(x1, x2, lg_w1)
     lg_multiply(lg_w1, 2.0, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 4, 3, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (3,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (1, 0), (1, 1))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    gamma1 = lg_g[0]
+    gamma2 = lg_g[1]
+    return (gamma1, gamma2)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    theta1_hat, theta2_hat = lg_xi.tolist()
+    gamma1, gamma2 = lg_g.tolist()
+    u0_ = -x1 - 1.7320508075689*x2
+    LgV0_ = 2.0*x1 + 3.4641016151378*x2
+    omega_theta1_ = x1*x1
+    omega_theta2_ = math.sin(x2)
+    return [u0_ - omega_theta1_*theta1_hat - omega_theta2_*theta2_hat, LgV0_*omega_theta1_*gamma1, LgV0_*omega_theta2_*gamma2]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 16 operations on 4 work rows."""
+    x1, x2, theta1_hat, theta2_hat = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, lg_o1, lg_o2 = lg_o
+    gamma1, gamma2 = lg_s
+    lg_multiply(x2, 1.7320508075689, lg_w0)
+    lg_add(x1, lg_w0, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(x1, x1, lg_w1)
+    lg_multiply(lg_w1, theta1_hat, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_w0)
+    lg_sin(x2, lg_w2)
+    lg_multiply(lg_w2, theta2_hat, lg_w3)
+    lg_subtract(lg_w0, lg_w3, lg_o0)
+    lg_multiply(x1, 2.0, lg_w3)
+    lg_multiply(x2, 3.4641016151378, lg_w0)
+    lg_add(lg_w3, lg_w0, lg_w3)
+    lg_multiply(lg_w3, lg_w1, lg_w1)
+    lg_multiply(lg_w1, gamma1, lg_o1)
+    lg_multiply(lg_w3, lg_w2, lg_w3)
+    lg_multiply(lg_w3, gamma2, lg_o2)
 
 
 def plant_rhs(x, u, theta):

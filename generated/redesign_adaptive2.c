@@ -92,6 +92,31 @@ double redesign_adaptive2_lyapunov(const double *lg_x, const double *lg_xi, cons
     return 1.7090762184295*px*px + 1.9749325994468*vy*vy + 1.6917795338015*vx*vx + 1.7786166381314*py*py + lyapunov_b0_*lyapunov_b0_/(2.0*gamma1) + lyapunov_b1_*lyapunov_b1_/(2.0*gamma2) + 2.182820625327*py*vy + 1.94028500029066*px*vx - 1.1326122625812*vx*vy - 0.27816167880734*px*py - 0.48507125007266*px*vy - 0.48507125007266*py*vx;
 }
 
+void redesign_adaptive2_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                    const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : redesign_adaptive2_default_gains;
+    (void)lg_r;
+    const double px = lg_x[0];
+    const double py = lg_x[1];
+    const double vx = lg_x[2];
+    const double vy = lg_x[3];
+    const double theta1_hat = lg_xi[0];
+    const double theta2_hat = lg_xi[1];
+    const double gamma1 = lg_g[0];
+    const double gamma2 = lg_g[1];
+    const double u0_fx_ = 0.5663061312906*vy + 0.24253562503633*py - 1.6917795338015*vx - 0.97014250014533*px;
+    const double u0_fy_ = -1.6917795338015*vy - 0.27958363561016*vx - 0.24253562503633*px - 0.97014250014533*py;
+    const double LgV0_fx_ = 3.383559067603*vx + 1.94028500029066*px - 1.1326122625812*vy - 0.48507125007266*py;
+    const double LgV0_fy_ = 0.5591672712203*vx + 3.383559067603*vy + 1.94028500029067*py + 0.48507125007267*px;
+    const double omega_fx_theta1_ = px*px;
+    const double omega_fy_theta2_ = sin(vy);
+    lg_u[0] = u0_fx_ - omega_fx_theta1_*theta1_hat;
+    lg_u[1] = u0_fy_ - omega_fy_theta2_*theta2_hat;
+    lg_xi_dot[0] = LgV0_fx_*omega_fx_theta1_*gamma1;
+    lg_xi_dot[1] = LgV0_fy_*omega_fy_theta2_*gamma2;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void redesign_adaptive2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -125,18 +150,18 @@ void redesign_adaptive2_control_batch(size_t lg_count, const double *lg_x, const
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void redesign_adaptive2_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                              double lg_dt, double *lg_u)
 {
-    redesign_adaptive2_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[REDESIGN_ADAPTIVE2_N_CONTROLLER_STATES], lg_k2[REDESIGN_ADAPTIVE2_N_CONTROLLER_STATES];
         double lg_k3[REDESIGN_ADAPTIVE2_N_CONTROLLER_STATES], lg_k4[REDESIGN_ADAPTIVE2_N_CONTROLLER_STATES];
         double lg_s[REDESIGN_ADAPTIVE2_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        redesign_adaptive2_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        redesign_adaptive2_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < REDESIGN_ADAPTIVE2_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         redesign_adaptive2_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

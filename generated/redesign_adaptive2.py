@@ -33,6 +33,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 4),
 xi (..., 2), r (..., 0), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (39 ops against 41).
 
 Total ops: 80 (control 21, xi_dot 20, lyapunov 39)
 """
@@ -326,6 +328,97 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(py, vx, lg_w1)
     lg_multiply(lg_w1, 0.48507125007266, lg_w1)
     lg_subtract(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 4, 4, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (4,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    gamma1 = lg_g[0]
+    gamma2 = lg_g[1]
+    return (gamma1, gamma2)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    px, py, vx, vy = lg_x.tolist()
+    theta1_hat, theta2_hat = lg_xi.tolist()
+    gamma1, gamma2 = lg_g.tolist()
+    u0_fx_ = 0.5663061312906*vy + 0.24253562503633*py - 1.6917795338015*vx - 0.97014250014533*px
+    u0_fy_ = -1.6917795338015*vy - 0.27958363561016*vx - 0.24253562503633*px - 0.97014250014533*py
+    LgV0_fx_ = 3.383559067603*vx + 1.94028500029066*px - 1.1326122625812*vy - 0.48507125007266*py
+    LgV0_fy_ = 0.5591672712203*vx + 3.383559067603*vy + 1.94028500029067*py + 0.48507125007267*px
+    omega_fx_theta1_ = px*px
+    omega_fy_theta2_ = math.sin(vy)
+    return [u0_fx_ - omega_fx_theta1_*theta1_hat, u0_fy_ - omega_fy_theta2_*theta2_hat, LgV0_fx_*omega_fx_theta1_*gamma1, LgV0_fy_*omega_fy_theta2_*gamma2]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 39 operations on 4 work rows."""
+    px, py, vx, vy, theta1_hat, theta2_hat = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    gamma1, gamma2 = lg_s
+    lg_multiply(vy, 0.5663061312906, lg_w0)
+    lg_multiply(py, 0.24253562503633, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(vx, 1.6917795338015, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
+    lg_multiply(px, 0.97014250014533, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
+    lg_multiply(px, px, lg_w1)
+    lg_multiply(lg_w1, theta1_hat, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_o0)
+    lg_multiply(vy, 1.6917795338015, lg_w2)
+    lg_multiply(vx, 0.27958363561016, lg_w0)
+    lg_add(lg_w2, lg_w0, lg_w2)
+    lg_multiply(px, 0.24253562503633, lg_w0)
+    lg_add(lg_w2, lg_w0, lg_w2)
+    lg_multiply(py, 0.97014250014533, lg_w0)
+    lg_add(lg_w2, lg_w0, lg_w2)
+    lg_negative(lg_w2, lg_w2)
+    lg_sin(vy, lg_w0)
+    lg_multiply(lg_w0, theta2_hat, lg_w3)
+    lg_subtract(lg_w2, lg_w3, lg_o1)
+    lg_multiply(vx, 3.383559067603, lg_w3)
+    lg_multiply(px, 1.94028500029066, lg_w2)
+    lg_add(lg_w3, lg_w2, lg_w3)
+    lg_multiply(vy, 1.1326122625812, lg_w2)
+    lg_subtract(lg_w3, lg_w2, lg_w3)
+    lg_multiply(py, 0.48507125007266, lg_w2)
+    lg_subtract(lg_w3, lg_w2, lg_w3)
+    lg_multiply(lg_w3, lg_w1, lg_w3)
+    lg_multiply(lg_w3, gamma1, lg_o2)
+    lg_multiply(vx, 0.5591672712203, lg_w3)
+    lg_multiply(vy, 3.383559067603, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_multiply(py, 1.94028500029067, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_multiply(px, 0.48507125007267, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_multiply(lg_w3, lg_w0, lg_w3)
+    lg_multiply(lg_w3, gamma2, lg_o3)
 
 
 def plant_rhs(x, u, theta):

@@ -67,6 +67,22 @@ double redesign_saturation_lyapunov(const double *lg_x, const double *lg_xi, con
     return 1.7320508075689*x1*x1 + 1.7320508075689*x2*x2 + 2.0*x1*x2;
 }
 
+void redesign_saturation_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                     const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    (void)lg_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double u0_ = -x1 - 1.7320508075689*x2;
+    const double LgV0_ = 2.0*x1 + 3.4641016151378*x2;
+    const double Delta_ = 0.5 + fabs(x1)/2.0;
+    const double LgV0_Delta_ = Delta_*LgV0_;
+    lg_u[0] = u0_ - Delta_*LgV0_Delta_/(0.05 + fabs(LgV0_Delta_));
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void redesign_saturation_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

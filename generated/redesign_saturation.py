@@ -31,6 +31,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 2),
 xi (..., 0), r (..., 0), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (19 ops against 19).
 
 Total ops: 29 (control 19, xi_dot 0, lyapunov 10)
 """
@@ -247,6 +249,66 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(x1, x2, lg_w1)
     lg_multiply(lg_w1, 2.0, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 4, 1, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (1,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    return ()
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    u0_ = -x1 - 1.7320508075689*x2
+    LgV0_ = 2.0*x1 + 3.4641016151378*x2
+    Delta_ = 0.5 + abs(x1)/2.0
+    LgV0_Delta_ = Delta_*LgV0_
+    return [u0_ - Delta_*LgV0_Delta_/(0.05 + abs(LgV0_Delta_))]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 15 operations on 4 work rows."""
+    x1, x2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x2, 1.7320508075689, lg_w0)
+    lg_add(x1, lg_w0, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_absolute(x1, lg_w1)
+    lg_multiply(lg_w1, 0.5, lg_w1)
+    lg_add(lg_w1, 0.5, lg_w1)
+    lg_multiply(x1, 2.0, lg_w2)
+    lg_multiply(x2, 3.4641016151378, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w1)
+    lg_absolute(lg_w2, lg_w2)
+    lg_add(lg_w2, 0.05, lg_w2)
+    lg_divide(lg_w1, lg_w2, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_o0)
 
 
 def plant_rhs(x, u, theta):

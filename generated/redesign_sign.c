@@ -65,6 +65,20 @@ double redesign_sign_lyapunov(const double *lg_x, const double *lg_xi, const dou
     return x2*x2 + 3.0*x1*x1/2.0 + x1*x2;
 }
 
+void redesign_sign_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                               const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    (void)lg_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double u0_ = -x1 - x2 + sin(x1);
+    const double LgV0_ = x1 + 2.0*x2;
+    lg_u[0] = u0_ - 2.0*((double)((LgV0_) > 0.0) - (double)((LgV0_) < 0.0))/5.0;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void redesign_sign_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

@@ -69,6 +69,22 @@ double robust_e1_lyapunov(const double *lg_x, const double *lg_xi, const double 
     return x1*x1/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma);
 }
 
+void robust_e1_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                           const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : robust_e1_default_gains;
+    (void)lg_r;
+    const double x1 = lg_x[0];
+    const double theta_hat = lg_xi[0];
+    const double c1 = lg_g[0];
+    const double gamma = lg_g[1];
+    const double nu = lg_g[2];
+    const double tau1_ = x1*x1;
+    const double alpha1_ = -theta_hat*x1 - x1*c1;
+    lg_u[0] = alpha1_;
+    lg_xi_dot[0] = gamma*(tau1_ - theta_hat*nu*fabs(x1));
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void robust_e1_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -98,18 +114,18 @@ void robust_e1_control_batch(size_t lg_count, const double *lg_x, const double *
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void robust_e1_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                     double lg_dt, double *lg_u)
 {
-    robust_e1_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[ROBUST_E1_N_CONTROLLER_STATES], lg_k2[ROBUST_E1_N_CONTROLLER_STATES];
         double lg_k3[ROBUST_E1_N_CONTROLLER_STATES], lg_k4[ROBUST_E1_N_CONTROLLER_STATES];
         double lg_s[ROBUST_E1_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        robust_e1_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        robust_e1_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < ROBUST_E1_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         robust_e1_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

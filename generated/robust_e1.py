@@ -25,6 +25,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 1),
 xi (..., 1), r (..., 0), theta (..., 1).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (10 ops against 10).
 
 Total ops: 17 (control 4, xi_dot 6, lyapunov 7)
 """
@@ -251,6 +253,65 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, lg_s0, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 1, "x", STATES)
+    lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 2, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (1, 0))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    c1 = lg_g[0]
+    gamma = lg_g[1]
+    nu = lg_g[2]
+    return (c1, gamma, nu)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, = lg_x.tolist()
+    theta_hat, = lg_xi.tolist()
+    c1, gamma, nu = lg_g.tolist()
+    tau1_ = x1*x1
+    alpha1_ = -theta_hat*x1 - x1*c1
+    return [alpha1_, gamma*(tau1_ - theta_hat*nu*abs(x1))]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 10 operations on 2 work rows."""
+    x1, theta_hat = lg_in
+    lg_w0, lg_w1 = lg_w
+    lg_o0, lg_o1 = lg_o
+    c1, gamma, nu = lg_s
+    lg_multiply(theta_hat, x1, lg_w0)
+    lg_multiply(x1, c1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_negative(lg_w0, lg_o0)
+    lg_multiply(x1, x1, lg_w0)
+    lg_absolute(x1, lg_w1)
+    lg_multiply(theta_hat, lg_w1, lg_w1)
+    lg_multiply(lg_w1, nu, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
+    lg_multiply(lg_w0, gamma, lg_o1)
 
 
 def plant_rhs(x, u, theta):

@@ -71,6 +71,24 @@ double robust_projection_lyapunov(const double *lg_x, const double *lg_xi, const
     return x1*x1/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma);
 }
 
+void robust_projection_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                   const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : robust_projection_default_gains;
+    (void)lg_r;
+    const double x1 = lg_x[0];
+    const double theta_hat = lg_xi[0];
+    const double c1 = lg_g[0];
+    const double gamma = lg_g[1];
+    const double tau1_ = x1*x1;
+    const double alpha1_ = -theta_hat*x1 - x1*c1;
+    const double cse0_ = 2.0*theta_hat;
+    const double theta_hat_up1_ = fmax(0.0, -6.0 + cse0_);
+    const double theta_hat_dn1_ = fmax(0.0, -4.0 - cse0_);
+    lg_u[0] = alpha1_;
+    lg_xi_dot[0] = gamma*(tau1_ - theta_hat_dn1_*fmin(0.0, tau1_) - theta_hat_up1_*fmax(0.0, tau1_));
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void robust_projection_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -100,18 +118,18 @@ void robust_projection_control_batch(size_t lg_count, const double *lg_x, const 
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void robust_projection_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                             double lg_dt, double *lg_u)
 {
-    robust_projection_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[ROBUST_PROJECTION_N_CONTROLLER_STATES], lg_k2[ROBUST_PROJECTION_N_CONTROLLER_STATES];
         double lg_k3[ROBUST_PROJECTION_N_CONTROLLER_STATES], lg_k4[ROBUST_PROJECTION_N_CONTROLLER_STATES];
         double lg_s[ROBUST_PROJECTION_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        robust_projection_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        robust_projection_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < ROBUST_PROJECTION_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         robust_projection_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

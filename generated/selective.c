@@ -66,6 +66,21 @@ double selective_lyapunov(const double *lg_x, const double *lg_xi, const double 
     return x*x/2.0;
 }
 
+void selective_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                           const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : selective_default_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double x = lg_x[0];
+    const double c1 = lg_g[0];
+    const double cse0_ = x*x*x;
+    const double f1_ = -cse0_ + 2.0*cos(x);
+    const double alpha1_ = -cse0_ - f1_ - x*c1;
+    lg_u[0] = alpha1_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void selective_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

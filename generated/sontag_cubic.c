@@ -65,6 +65,21 @@ double sontag_cubic_lyapunov(const double *lg_x, const double *lg_xi, const doub
     return x*x/2.0;
 }
 
+void sontag_cubic_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                              const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    (void)lg_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double x = lg_x[0];
+    const double LfV_ = -x*x*x*x;
+    const double LgV_sq_ = x*x;
+    const double cse0_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
+    const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse0_ - LfV_)) : ((LfV_ + cse0_)/LgV_sq_)));
+    lg_u[0] = -kappa_*x;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void sontag_cubic_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

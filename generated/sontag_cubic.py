@@ -25,6 +25,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 1),
 xi (..., 0), r (..., 0), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (15 ops against 15).
 
 Total ops: 17 (control 15, xi_dot 0, lyapunov 2)
 """
@@ -231,6 +233,62 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_multiply=np.multiply):
     lg_o0, = lg_o
     lg_multiply(x, x, lg_w0)
     lg_multiply(lg_w0, 0.5, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 1, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 4, 1, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (1,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0),)
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    return ()
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x, = lg_x.tolist()
+    LfV_ = -x*x*x*x
+    LgV_sq_ = x*x
+    cse0_ = math.sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_)
+    kappa_ = ((0.0) if (LgV_sq_ == 0.0) else ((LgV_sq_/(cse0_ - LfV_)) if (LfV_ <= 0.0) else ((LfV_ + cse0_)/LgV_sq_)))
+    return [-kappa_*x]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sqrt=np.sqrt):
+    """One chunk: 11 operations on 4 work rows."""
+    x, = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, = lg_o
+    lg_multiply(x, x, lg_w0)
+    lg_multiply(lg_w0, lg_w0, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(x, x, lg_w1)
+    lg_multiply(lg_w0, lg_w0, lg_w2)
+    lg_multiply(lg_w1, lg_w1, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_sqrt(lg_w2, lg_w2)
+    np.copyto(lg_w0, np.where(lg_w1 == 0.0, 0.0, np.where(lg_w0 <= 0.0, lg_w1/np.where(np.logical_and(np.logical_not((lg_w1 == 0.0)), lg_w0 <= 0.0), (lg_w2 - lg_w0), 1.0), (lg_w0 + lg_w2)/np.where(np.logical_not(np.logical_or((lg_w1 == 0.0), lg_w0 <= 0.0)), lg_w1, 1.0))))
+    lg_multiply(lg_w0, x, lg_w0)
+    lg_negative(lg_w0, lg_o0)
 
 
 def plant_rhs(x, u, theta):

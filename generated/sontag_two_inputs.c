@@ -70,6 +70,25 @@ double sontag_two_inputs_lyapunov(const double *lg_x, const double *lg_xi, const
     return x1*x1/2.0 + x2*x2/2.0;
 }
 
+void sontag_two_inputs_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                   const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    (void)lg_gains;
+    (void)lg_xi;
+    (void)lg_r;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double cse0_ = x1*x1;
+    const double LfV_ = cse0_*x2 + x2*sin(x1);
+    const double LgV_u2_ = x2*(1.0 + cse0_);
+    const double LgV_sq_ = LgV_u2_*LgV_u2_ + x1*x1;
+    const double cse1_ = sqrt(LfV_*LfV_ + LgV_sq_*LgV_sq_);
+    const double kappa_ = ((LgV_sq_ == 0.0) ? (0.0) : ((LfV_ <= 0.0) ? (LgV_sq_/(cse1_ - LfV_)) : ((LfV_ + cse1_)/LgV_sq_)));
+    lg_u[0] = -kappa_*x1;
+    lg_u[1] = -LgV_u2_*kappa_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void sontag_two_inputs_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

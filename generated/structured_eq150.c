@@ -80,6 +80,25 @@ double structured_eq150_lyapunov(const double *lg_x, const double *lg_xi, const 
     return z2_*z2_/2.0 + weight2*x1*x1/2.0 + lyapunov_b0_*lyapunov_b0_/(2.0*gamma);
 }
 
+void structured_eq150_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                  const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : structured_eq150_default_gains;
+    (void)lg_r;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double theta_hat = lg_xi[0];
+    const double c = lg_g[0];
+    const double weight2 = lg_g[1];
+    const double gamma = lg_g[2];
+    const double alpha1_ = x1*c;
+    const double z2_ = x2 - alpha1_;
+    const double q1_ = -weight2 - c*(1.0 - c);
+    const double u_ = -q1_*theta_hat;
+    lg_u[0] = u_;
+    lg_xi_dot[0] = -q1_*x1*z2_*gamma;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void structured_eq150_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -110,18 +129,18 @@ void structured_eq150_control_batch(size_t lg_count, const double *lg_x, const d
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void structured_eq150_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                            double lg_dt, double *lg_u)
 {
-    structured_eq150_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[STRUCTURED_EQ150_N_CONTROLLER_STATES], lg_k2[STRUCTURED_EQ150_N_CONTROLLER_STATES];
         double lg_k3[STRUCTURED_EQ150_N_CONTROLLER_STATES], lg_k4[STRUCTURED_EQ150_N_CONTROLLER_STATES];
         double lg_s[STRUCTURED_EQ150_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        structured_eq150_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        structured_eq150_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < STRUCTURED_EQ150_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         structured_eq150_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -27,6 +27,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 2),
 xi (..., 1), r (..., 0), theta (..., 1).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (12 ops against 16).
 
 Total ops: 29 (control 6, xi_dot 10, lyapunov 13)
 """
@@ -264,6 +266,65 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w1, lg_w1, lg_w1)
     lg_multiply(lg_w1, lg_s1, lg_w1)
     lg_add(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 2, "x", STATES)
+    lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 1, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (1, 0))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    c = lg_g[0]
+    weight2 = lg_g[1]
+    gamma = lg_g[2]
+    q1_ = -weight2 - c*(1.0 - c)
+    lg_s0 = -q1_
+    lg_s1 = -q1_*gamma
+    return (c, lg_s0, lg_s1)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2 = lg_x.tolist()
+    theta_hat, = lg_xi.tolist()
+    c, weight2, gamma = lg_g.tolist()
+    alpha1_ = x1*c
+    z2_ = x2 - alpha1_
+    q1_ = -weight2 - c*(1.0 - c)
+    u_ = -q1_*theta_hat
+    return [u_, -q1_*x1*z2_*gamma]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 5 operations on 1 work rows."""
+    x1, x2, theta_hat = lg_in
+    lg_w0, = lg_w
+    lg_o0, lg_o1 = lg_o
+    c, lg_s0, lg_s1 = lg_s
+    lg_multiply(theta_hat, lg_s0, lg_o0)
+    lg_multiply(x1, c, lg_w0)
+    lg_subtract(x2, lg_w0, lg_w0)
+    lg_multiply(x1, lg_w0, lg_w0)
+    lg_multiply(lg_w0, lg_s1, lg_o1)
 
 
 def plant_rhs(x, u, theta):

@@ -112,6 +112,48 @@ double triangular2_lyapunov(const double *lg_x, const double *lg_xi, const doubl
     return z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0 + z4_*z4_/2.0;
 }
 
+void triangular2_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                             const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : triangular2_default_gains;
+    (void)lg_xi;
+    (void)lg_xi_dot;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double x4 = lg_x[3];
+    const double yr1 = lg_r[0];
+    const double yr1_d1 = lg_r[1];
+    const double yr1_d2 = lg_r[2];
+    const double yr2 = lg_r[3];
+    const double yr2_d1 = lg_r[4];
+    const double yr2_d2 = lg_r[5];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double c4 = lg_g[3];
+    const double f1_ = sin(x1)/2.0;
+    const double f2_ = x1*x3;
+    const double cse0_ = cos(x1);
+    const double g2_ = 2.0 + cse0_;
+    const double f3_ = x3*x3;
+    const double z1_ = x1 - yr1;
+    const double alpha1_ = yr1_d1 - f1_ - z1_*c1;
+    const double z2_ = x2 - alpha1_;
+    const double df1_dx1_ = cse0_/2.0;
+    const double dalpha1_dx1_ = -df1_dx1_ - c1;
+    const double alpha2_ = (yr1_d2 - f2_ - z1_ + dalpha1_dx1_*(f1_ + x2) + yr1_d1*c1 - z2_*c2)/g2_;
+    const double z3_ = x3 - yr2;
+    const double alpha3_ = yr2_d1 - f3_ - z3_*c3;
+    const double z4_ = x4 - alpha3_;
+    const double f4_ = alpha2_*x1 + x2*x4;
+    const double df3_dx3_ = 2.0*x3;
+    const double dalpha3_dx3_ = -df3_dx3_ - c3;
+    const double alpha4_ = yr2_d2 - f4_ - z3_ + dalpha3_dx3_*(f3_ + x4) + yr2_d1*c3 - z4_*c4;
+    lg_u[0] = alpha2_;
+    lg_u[1] = alpha4_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void triangular2_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,

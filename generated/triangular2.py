@@ -25,6 +25,8 @@ xi (..., 0), r (..., 6), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (44 ops against 44).
 
 Total ops: 68 (control 44, xi_dot 0, lyapunov 24)
 """
@@ -320,6 +322,116 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w0, lg_w0, lg_w0)
     lg_multiply(lg_w0, 0.5, lg_w0)
     lg_add(lg_w1, lg_w0, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 6, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 4, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    c1 = lg_g[0]
+    c2 = lg_g[1]
+    c3 = lg_g[2]
+    c4 = lg_g[3]
+    lg_s0 = -c1
+    lg_s1 = -c3
+    return (c1, c2, c3, c4, lg_s0, lg_s1)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3, x4 = lg_x.tolist()
+    yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2 = lg_r.tolist()
+    c1, c2, c3, c4 = lg_g.tolist()
+    f1_ = math.sin(x1)/2.0
+    f2_ = x1*x3
+    cse0_ = math.cos(x1)
+    g2_ = 2.0 + cse0_
+    f3_ = x3*x3
+    z1_ = x1 - yr1
+    alpha1_ = yr1_d1 - f1_ - z1_*c1
+    z2_ = x2 - alpha1_
+    df1_dx1_ = cse0_/2.0
+    dalpha1_dx1_ = -df1_dx1_ - c1
+    alpha2_ = (yr1_d2 - f2_ - z1_ + dalpha1_dx1_*(f1_ + x2) + yr1_d1*c1 - z2_*c2)/g2_
+    z3_ = x3 - yr2
+    alpha3_ = yr2_d1 - f3_ - z3_*c3
+    z4_ = x4 - alpha3_
+    f4_ = alpha2_*x1 + x2*x4
+    df3_dx3_ = 2.0*x3
+    dalpha3_dx3_ = -df3_dx3_ - c3
+    alpha4_ = yr2_d2 - f4_ - z3_ + dalpha3_dx3_*(f3_ + x4) + yr2_d1*c3 - z4_*c4
+    return [alpha2_, alpha4_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 42 operations on 4 work rows."""
+    x1, x2, x3, x4, yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
+    lg_o0, lg_o1 = lg_o
+    c1, c2, c3, c4, lg_s0, lg_s1 = lg_s
+    lg_cos(x1, lg_w0)
+    lg_multiply(lg_w0, 0.5, lg_w1)
+    lg_subtract(lg_s0, lg_w1, lg_w1)
+    lg_sin(x1, lg_w2)
+    lg_multiply(lg_w2, 0.5, lg_w2)
+    lg_add(lg_w2, x2, lg_w3)
+    lg_multiply(lg_w1, lg_w3, lg_w1)
+    lg_add(yr1_d2, lg_w1, lg_w1)
+    lg_multiply(yr1_d1, c1, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_multiply(x1, x3, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_subtract(x1, yr1, lg_w3)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_subtract(yr1_d1, lg_w2, lg_w2)
+    lg_multiply(lg_w3, c1, lg_w3)
+    lg_subtract(lg_w2, lg_w3, lg_w2)
+    lg_subtract(x2, lg_w2, lg_w2)
+    lg_multiply(lg_w2, c2, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_add(lg_w0, 2.0, lg_w0)
+    lg_divide(lg_w1, lg_w0, lg_o0)
+    lg_multiply(x3, 2.0, lg_w0)
+    lg_subtract(lg_s1, lg_w0, lg_w0)
+    lg_multiply(x3, x3, lg_w1)
+    lg_add(lg_w1, x4, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_add(yr2_d2, lg_w0, lg_w0)
+    lg_multiply(yr2_d1, c3, lg_w2)
+    lg_add(lg_w0, lg_w2, lg_w0)
+    lg_multiply(lg_o0, x1, lg_w2)
+    lg_multiply(x2, x4, lg_w3)
+    lg_add(lg_w2, lg_w3, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_w0)
+    lg_subtract(x3, yr2, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_w0)
+    lg_subtract(yr2_d1, lg_w1, lg_w1)
+    lg_multiply(lg_w2, c3, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_subtract(x4, lg_w1, lg_w1)
+    lg_multiply(lg_w1, c4, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_o1)
 
 
 def plant_rhs(x, u, theta):

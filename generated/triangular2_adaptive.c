@@ -146,6 +146,54 @@ double triangular2_adaptive_lyapunov(const double *lg_x, const double *lg_xi, co
     return x3*x3/2.0 + z1_*z1_/2.0 + z2_*z2_/2.0 + z4_*z4_/2.0 + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_ + cse0_*lyapunov_b2_*lyapunov_b2_ + cse0_*lyapunov_b3_*lyapunov_b3_;
 }
 
+void triangular2_adaptive_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                      const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : triangular2_adaptive_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double x4 = lg_x[3];
+    const double a_hat1 = lg_xi[0];
+    const double a_hat2 = lg_xi[1];
+    const double b_hat3 = lg_xi[2];
+    const double b_hat4 = lg_xi[3];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double yr_d2 = lg_r[2];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double c4 = lg_g[3];
+    const double gamma = lg_g[4];
+    const double phi1_a_ = x1*x1;
+    const double f30_ = x2/2.0;
+    const double cse0_ = x3*x3;
+    const double beta4_ = 1.0 + cse0_;
+    const double z1_ = x1 - yr;
+    const double alpha1_ = -a_hat1*phi1_a_ - z1_*c1;
+    const double z2_ = x2 - alpha1_ - yr_d1;
+    const double dphi1_a_dx1_ = 2.0*x1;
+    const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
+    const double w2_a_ = -dalpha1_dx1_*phi1_a_;
+    const double dalpha1_da_hat1_ = -phi1_a_;
+    const double alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2 + dalpha1_da_hat1_*phi1_a_*z1_*gamma;
+    const double u1_ = alpha2_ + yr_d2;
+    const double alpha3_ = -f30_ - b_hat3*x3 - x3*c3;
+    const double z4_ = x4 - alpha3_;
+    const double dalpha3_dx3_ = -b_hat3 - c3;
+    const double w4_b_ = -dalpha3_dx3_*x3;
+    const double dalpha3_db_hat3_ = -x3;
+    const double alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma;
+    const double u2_ = alpha4_/beta4_;
+    lg_u[0] = u1_;
+    lg_u[1] = u2_;
+    lg_xi_dot[0] = phi1_a_*z1_*gamma;
+    lg_xi_dot[1] = w2_a_*z2_*gamma;
+    lg_xi_dot[2] = cse0_*gamma;
+    lg_xi_dot[3] = w4_b_*z4_*gamma;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void triangular2_adaptive_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -191,18 +239,18 @@ void triangular2_adaptive_control_batch(size_t lg_count, const double *lg_x, con
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void triangular2_adaptive_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                                double lg_dt, double *lg_u)
 {
-    triangular2_adaptive_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES], lg_k2[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES];
         double lg_k3[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES], lg_k4[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES];
         double lg_s[TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        triangular2_adaptive_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        triangular2_adaptive_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < TRIANGULAR2_ADAPTIVE_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         triangular2_adaptive_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

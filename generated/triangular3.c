@@ -225,6 +225,86 @@ double triangular3_lyapunov(const double *lg_x, const double *lg_xi, const doubl
     return x5*x5/2.0 + z1_*z1_/2.0 + z2_*z2_/2.0 + z3_*z3_/2.0 + z4_*z4_/2.0 + z6_*z6_/2.0 + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_;
 }
 
+void triangular3_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                             const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : triangular3_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double x4 = lg_x[3];
+    const double x5 = lg_x[4];
+    const double x6 = lg_x[5];
+    const double a_hat = lg_xi[0];
+    const double b_hat = lg_xi[1];
+    const double yr1 = lg_r[0];
+    const double yr1_d1 = lg_r[1];
+    const double yr1_d2 = lg_r[2];
+    const double yr2 = lg_r[3];
+    const double yr2_d1 = lg_r[4];
+    const double yr2_d2 = lg_r[5];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double c4 = lg_g[3];
+    const double c5 = lg_g[4];
+    const double c6 = lg_g[5];
+    const double gamma = lg_g[6];
+    const double phi1_a_ = x1*x1;
+    const double phi2_b_ = x1*x2;
+    const double phi3_a_ = sin(x3);
+    const double cse0_ = cos(x3);
+    const double beta4_ = 2.0 + cse0_;
+    const double z1_ = x1 - yr1;
+    const double tau1_a_ = phi1_a_*z1_;
+    const double alpha1_ = -a_hat*phi1_a_ - z1_*c1;
+    const double z2_ = x2 - alpha1_ - yr1_d1;
+    const double dphi1_a_dx1_ = 2.0*x1;
+    const double dalpha1_dx1_ = -c1 - a_hat*dphi1_a_dx1_;
+    const double w2_a_ = -dalpha1_dx1_*phi1_a_;
+    const double tau2_a_ = tau1_a_ + w2_a_*z2_;
+    const double tau2_b_ = phi2_b_*z2_;
+    const double dalpha1_da_hat_ = -phi1_a_;
+    const double alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr1_d1*c1 - a_hat*w2_a_ - b_hat*phi2_b_ - z2_*c2 + dalpha1_da_hat_*tau2_a_*gamma;
+    const double u1_ = alpha2_ + yr1_d2;
+    const double z3_ = x3 - yr2;
+    const double tau3_a_ = tau2_a_ + phi3_a_*z3_;
+    const double alpha3_ = -a_hat*phi3_a_ - z3_*c3 + dalpha1_da_hat_*phi3_a_*z2_*gamma;
+    const double z4_ = x4 - alpha3_ - yr2_d1;
+    const double f40_ = u1_*x1;
+    const double phi4_b_ = x4*x4;
+    const double dalpha1_dx1_da_hat_ = -dphi1_a_dx1_;
+    const double dz2_dx1_ = -dalpha1_dx1_;
+    const double cse1_ = dalpha1_da_hat_*gamma;
+    const double cse2_ = cse1_*phi3_a_;
+    const double dalpha3_dx1_ = cse2_*dz2_dx1_ + dalpha1_dx1_da_hat_*phi3_a_*z2_*gamma;
+    const double dalpha3_dx3_ = -c3 + cse0_*(-a_hat + dalpha1_da_hat_*z2_*gamma);
+    const double w4_a_ = -dalpha3_dx1_*phi1_a_ - dalpha3_dx3_*phi3_a_;
+    const double w4_b_ = phi4_b_ - cse2_*phi2_b_;
+    const double dz2_dyr1_ = -c1;
+    const double dalpha3_dyr1_ = cse2_*dz2_dyr1_;
+    const double dalpha3_dyr1_d1_ = -cse2_;
+    const double tau4_a_ = tau3_a_ + w4_a_*z4_;
+    const double tau4_b_ = tau2_b_ + w4_b_*z4_;
+    const double dz2_da_hat_ = -dalpha1_da_hat_;
+    const double dalpha3_da_hat_ = -phi3_a_ + cse2_*dz2_da_hat_;
+    const double alpha4_ = -f40_ - z3_ + cse2_*u1_ + dalpha3_dx1_*x2 + dalpha3_dx3_*x4 + dalpha3_dyr1_*yr1_d1 + dalpha3_dyr1_d1_*yr1_d2 + yr2_d1*c3 - a_hat*w4_a_ - b_hat*w4_b_ - z4_*c4 + cse1_*w4_a_*z2_ + dalpha3_da_hat_*tau4_a_*gamma;
+    const double u2_ = (alpha4_ + yr2_d2)/beta4_;
+    const double alpha5_ = -x5*c5;
+    const double z6_ = x6 - alpha5_;
+    const double f60_ = u1_*u2_;
+    const double phi6_a_ = x1*x5;
+    const double dalpha5_dx5_ = -c5;
+    const double tau6_a_ = tau4_a_ + phi6_a_*z6_;
+    const double tau6_b_ = tau4_b_ + u2_*z6_;
+    const double alpha6_ = -f60_ - x5 + dalpha5_dx5_*x6 - a_hat*phi6_a_ - b_hat*u2_ - z6_*c6 + dalpha1_da_hat_*phi6_a_*z2_*gamma + dalpha3_da_hat_*phi6_a_*z4_*gamma;
+    lg_u[0] = u1_;
+    lg_u[1] = u2_;
+    lg_u[2] = alpha6_;
+    lg_xi_dot[0] = tau6_a_*gamma;
+    lg_xi_dot[1] = tau6_b_*gamma;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void triangular3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -277,18 +357,18 @@ void triangular3_control_batch(size_t lg_count, const double *lg_x, const double
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void triangular3_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                       double lg_dt, double *lg_u)
 {
-    triangular3_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[TRIANGULAR3_N_CONTROLLER_STATES], lg_k2[TRIANGULAR3_N_CONTROLLER_STATES];
         double lg_k3[TRIANGULAR3_N_CONTROLLER_STATES], lg_k4[TRIANGULAR3_N_CONTROLLER_STATES];
         double lg_s[TRIANGULAR3_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        triangular3_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        triangular3_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < TRIANGULAR3_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         triangular3_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

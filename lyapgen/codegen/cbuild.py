@@ -75,6 +75,9 @@ class CController:
             f = getattr(self.lib, f"{name}_{fn}")
             f.argtypes = [dp, dp, dp, dp, dp]
             f.restype = None
+        f = getattr(self.lib, f"{name}_closed_loop")
+        f.argtypes = [dp, dp, dp, dp, dp, dp]
+        f.restype = None
         f = getattr(self.lib, f"{name}_control_batch")
         f.argtypes = [ctypes.c_size_t, dp, dp, dp, dp, dp]
         f.restype = None
@@ -82,29 +85,36 @@ class CController:
         f.argtypes = [dp, dp, dp, dp, dp]
         f.restype = ctypes.c_double
 
-    def closed_loop(self, x, xi, r):
-        """(u, ξ') of one state from 1-D arrays, default gains: the two C functions called
-        on preallocated buffers (no per-call pointer conversion)."""
-        b = self._buffers
-        if b is None:
-            b = self._buffers = self._make_buffers()
-        X, XI, R, U, XD, px, pxi, pr, pu, pxd, fc, fx = b
-        X[:] = x
-        XI[:] = xi
-        R[:] = r
-        fc(px, pxi, pr, None, pu)
-        if XD.size:
-            fx(px, pxi, pr, None, pxd)
-        return U.copy(), XD.copy()
+    def closed_loop(self, x, xi, r, gains=None):
+        """(u, ξ') from one ``<name>_closed_loop`` call per state. One state from 1-D arrays
+        with the default gains runs on preallocated buffers (no per-call pointer conversion);
+        a batch broadcasts as the NumPy module's ``closed_loop`` does."""
+        n = self.n
+        if gains is None and np.ndim(x) == 1 and np.ndim(xi) == 1 and np.ndim(r) == 1:
+            b = self._buffers
+            if b is None:
+                b = self._buffers = self._make_buffers()
+            X, XI, R, U, XD, px, pxi, pr, pu, pxd, fn = b
+            X[:] = x
+            XI[:] = xi
+            R[:] = r
+            fn(px, pxi, pr, None, pu, pxd)
+            return U.copy(), XD.copy()
+        shape, count, (X, XI, R) = self._prepare((x, xi, r), (n["x"], n["xi"], n["r"]))
+        g = self._ptr(self._gains(gains))
+        U, XD = np.empty((count, n["u"])), np.empty((count, n["xi"]))
+        fn = getattr(self.lib, f"{self.name}_closed_loop")
+        for i in range(count):
+            fn(self._ptr(X[i]), self._ptr(XI[i]), self._ptr(R[i]), g, self._ptr(U[i]),
+               self._ptr(XD[i]) if n["xi"] else None)
+        return U.reshape(shape + (n["u"],)), XD.reshape(shape + (n["xi"],))
 
     def _make_buffers(self):
         n = self.n
         arrs = [np.zeros(max(n[k], 1)) for k in ("x", "xi", "r", "u", "xi")]
         views = [a[:n[k]] for a, k in zip(arrs, ("x", "xi", "r", "u", "xi"))]
         ptrs = [self._ptr(a) for a in arrs]
-        fc = getattr(self.lib, f"{self.name}_control")
-        fx = getattr(self.lib, f"{self.name}_xi_dot")
-        return (*views, *ptrs, fc, fx)
+        return (*views, *ptrs, getattr(self.lib, f"{self.name}_closed_loop"))
 
     def _gains(self, gains):
         if gains is None:

@@ -56,6 +56,8 @@ _DOCS = {
     "control": "The control law u, shape (..., len(INPUTS)).",
     "xi_dot": "The controller-state derivative xi', shape (..., len(CONTROLLER_STATES)).",
     "lyapunov": "The Lyapunov function V, shape (...,); theta holds the true PARAMETERS.",
+    "closed_loop": ("(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation "
+                    "that computes what they share once."),
 }
 
 
@@ -68,6 +70,7 @@ def _unpack(names, source) -> str:
 
 # the argument arrays of each generated NumPy function, in order
 _NUMPY_ARRAYS = {"control": ["x", "xi", "r"], "xi_dot": ["x", "xi", "r"],
+                 "closed_loop": ["x", "xi", "r"],
                  "lyapunov": ["x", "xi", "r", "theta"], "plant_rhs": ["x", "u", "theta"],
                  "reference": ["t"]}
 _NUMPY_SIGNATURES = {"lyapunov": "lyapunov(x, xi, r, theta, gains=None)",
@@ -117,15 +120,18 @@ def _tuple_text(names) -> str:
     return "(" + ", ".join(names) + ("," if len(names) == 1 else "") + ")"
 
 
-def render_numpy(ir: ControllerIR) -> str:
+def render_numpy(ir: ControllerIR, closed_loop: FunctionIR | None = None) -> str:
+    """The NumPy module; ``closed_loop`` (control and xi_dot as one FunctionIR, see
+    :func:`lyapgen.codegen.closed_loop_function`) adds ``closed_loop(x, xi, r, gains)``."""
     env = environment()
     tpl = "numpy/controller.py.jinja"
     gains = "{" + ", ".join(f"{n!r}: {number_literal(v)}" for n, v in ir.gains) + "}"
     funcs = [_numpy_function(ir, f) for f in ir.functions]
+    combined = [_numpy_function(ir, closed_loop)] if closed_loop is not None else []
     model = [_numpy_function(ir, f) for f in ir.model]
     return env.get_template(tpl).render(
-        ir=ir, header=header(ir, tpl, "#"), functions=funcs, model=model, gains_repr=gains,
-        chunk=NUMPY_CHUNK,
+        ir=ir, header=header(ir, tpl, "#"), functions=funcs, combined=combined, model=model,
+        closed_loop=closed_loop, gains_repr=gains, chunk=NUMPY_CHUNK,
         tuple_repr=_tuple_repr, float_tuple=_float_tuple)
 
 
@@ -145,7 +151,13 @@ def _float_tuple(items) -> str:
 
 def _c_function(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
     params = {"x": "lg_x", "xi": "lg_xi", "r": "lg_r", "theta": "lg_theta"}
-    if f.name == "lyapunov":
+    m = len(ir.inputs)
+    if f.name == "closed_loop":
+        sig = (f"void {p}_closed_loop(const {T} *lg_x, const {T} *lg_xi, const {T} *lg_r,\n"
+               f"{' ' * (len(p) + 18)}const {T} *lg_gains, {T} *lg_u, {T} *lg_xi_dot)")
+        used_arrays = ["x", "xi", "r"]
+        out = None
+    elif f.name == "lyapunov":
         sig = (f"{T} {p}_lyapunov(const {T} *lg_x, const {T} *lg_xi, const {T} *lg_r,\n"
                f"{' ' * (len(p) + len(T) + 12)}const {T} *lg_theta, const {T} *lg_gains)")
         used_arrays = ["x", "xi", "r", "theta"]
@@ -163,7 +175,9 @@ def _c_function(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
         items = f.reads.get(arr, [])
         if not items:
             prologue.append(f"(void){params[arr]};")
-    if f.name != "lyapunov" and not f.outputs:
+    if f.name == "closed_loop" and len(f.outputs) == m:
+        prologue.append("(void)lg_xi_dot;")
+    elif f.name != "lyapunov" and not f.outputs:
         prologue.append(f"(void){out};")
     for arr in used_arrays:
         for i, name in f.reads.get(arr, []):
@@ -188,6 +202,9 @@ def _c_function(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
     body = [f"const {T} {a.name} = {pr.doprint(a.expr)};" for a in f.assignments]
     if f.name == "lyapunov":
         outputs = [f"return {pr.doprint(f.outputs[0])};"]
+    elif f.name == "closed_loop":
+        outputs = [f"lg_u[{i}] = {pr.doprint(e)};" if i < m else
+                   f"lg_xi_dot[{i - m}] = {pr.doprint(e)};" for i, e in enumerate(f.outputs)]
     else:
         outputs = [f"{out}[{i}] = {pr.doprint(e)};" for i, e in enumerate(f.outputs)]
     return dict(signature=sig, prologue=prologue, body=body, outputs=outputs, parts=[])
@@ -381,8 +398,11 @@ def _c_batch(ir: ControllerIR, f: FunctionIR, p: str, T: str, plan=None) -> dict
 PRECISIONS = ("double", "single")
 
 
-def render_c(ir: ControllerIR, precision: str = "double") -> tuple:
-    """(source, header) in ``double`` or, with ``precision="single"``, ``float``."""
+def render_c(ir: ControllerIR, precision: str = "double",
+             closed_loop: FunctionIR | None = None) -> tuple:
+    """(source, header) in ``double`` or, with ``precision="single"``, ``float``;
+    ``closed_loop`` (as for :func:`render_numpy`) adds ``<name>_closed_loop``, which
+    ``<name>_step`` then uses for u and the first RK4 stage."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     env = environment()
@@ -394,13 +414,17 @@ def render_c(ir: ControllerIR, precision: str = "double") -> tuple:
     ctx = dict(ir=ir, p=p, P=P, T=T, guard=f"LYAPGEN_{P}_H", precision=precision,
                pad=" " * (len(p) + 14), pad2=" " * (len(p) + 13), pad3=" " * (len(p) + 20),
                pad4=" " * (len(p) + 17 + w), pad5=" " * (len(p) + 11),
+               pad6=" " * (len(p) + 18),
                number=pr.number,
                default_gains=", ".join(pr.number(v) for _, v in ir.gains) or pr.number(0),
                xi0=", ".join(pr.number(v) for v in ir.xi0) or pr.number(0),
                half=pr.number(0.5), two=pr.number(2))
+    ctx["closed_loop"] = closed_loop is not None
     h = env.get_template("c/controller.h.jinja").render(
         header=header(ir, "c/controller.h.jinja", "/*"), **ctx)
     funcs = [_c_function(ir, f, p, pr, T) for f in ir.functions]
+    if closed_loop is not None:
+        funcs.append(_c_function(ir, closed_loop, p, pr, T))
     control = ir.function("control")
     row = _c_row(ir, control, p, pr, T)
     batch = _c_batch(ir, control, p, T, row["plan"])

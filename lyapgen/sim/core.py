@@ -177,14 +177,14 @@ class TruePlant:
             raise _sim_error(design, "", "the plant model still contains " + ", ".join(extra)
                              + " after substituting the simulation block; give their values")
         self.n = len(design.states)
-        self.m = len(design.inputs)
+        self.n_inputs = len(design.inputs)
         self.p = len(design.parameters)
         self.rhs = rhs                 # the expressions (lyapgen.sim.compiled prints them to C)
         args = list(design.states) + list(design.inputs) + list(design.parameters) + [t]
         self._f = _columns(rhs, args, lambda cols: len(cols[-1]))
 
     def __call__(self, x, u, theta, t):
-        cols = [x[:, i] for i in range(self.n)] + [u[:, i] for i in range(self.m)] \
+        cols = [x[:, i] for i in range(self.n)] + [u[:, i] for i in range(self.n_inputs)] \
             + [theta[:, i] for i in range(self.p)] + [t]
         return self._f(*cols)
 
@@ -308,30 +308,21 @@ class References:
 class Controller:
     """A generated controller as the harness uses it.
 
-    ``control`` and ``xi_dot`` come from the chosen target (the NumPy module or
-    the compiled C library); ``lyapunov`` and the metadata always come from the
-    generated NumPy module (the C interface has no V)."""
+    ``control``, ``xi_dot`` and ``closed_loop`` come from the chosen target (the NumPy
+    module or the compiled C library); the loop calls ``closed_loop`` (u and ξ' from one
+    evaluation). ``lyapunov`` and the metadata always come from the generated NumPy
+    module: V is evaluated once over the output grid, not inside the loop, so the C
+    library's ``<name>_lyapunov`` (tested against the NumPy one) is not needed here."""
 
     kind: str                      # "numpy" | "c"
     module: object                 # the generated Python module
     control: object
     xi_dot: object
+    closed_loop: object            # (x, xi, r) -> (u, xi'), 1-D arrays or a batch
     lyapunov: object
     files: list
     workdir: Optional[Path] = None
     keep: object = None            # keeps a C library object alive
-    closed_loop: object = None     # (x, xi, r) -> (u, xi') on 1-D arrays, one call
-
-    def __post_init__(self):
-        if self.closed_loop is None:
-            own = getattr(self.keep if self.kind == "c" else self.module, "closed_loop", None)
-            if own is not None:
-                self.closed_loop = own
-            else:
-                control, xi_dot, m = self.control, self.xi_dot, len(self.module.CONTROLLER_STATES)
-                empty = np.zeros(0)
-                self.closed_loop = (lambda x, xi, r: (control(x, xi, r), xi_dot(x, xi, r))) if m \
-                    else (lambda x, xi, r: (control(x, xi, r), empty))
 
     @property
     def name(self) -> str:
@@ -362,12 +353,12 @@ def generate_controller(design: Design, kind: str = "numpy", workdir=None, edit=
             target.write_text(edit(target.read_text()))
         module = codegen.load_module(py)
         if kind == "numpy":
-            return Controller("numpy", module, module.control, module.xi_dot, module.lyapunov,
-                              files, workdir)
+            return Controller("numpy", module, module.control, module.xi_dot,
+                              module.closed_loop, module.lyapunov, files, workdir)
         from ..codegen import cbuild
         lib = cbuild.load_c(by_ext[".c"], by_ext[".h"])
-        return Controller("c", module, lib.control, lib.xi_dot, module.lyapunov, files, workdir,
-                          keep=lib)
+        return Controller("c", module, lib.control, lib.xi_dot, lib.closed_loop,
+                          module.lyapunov, files, workdir, keep=lib)
     finally:
         # the module is imported and the C library is loaded; the files are not needed
         if own:
@@ -383,7 +374,7 @@ class Setup:
     plant: TruePlant
     refs: References
     x0: np.ndarray                 # (n,)
-    xi0: np.ndarray                # (m,)
+    xi0: np.ndarray                # (n_xi,)
     theta: np.ndarray              # (p,) true parameters, PARAMETERS order
     t_final: float
     state_names: tuple
@@ -399,8 +390,14 @@ class Setup:
         return len(self.state_names)
 
     @property
-    def m(self) -> int:
+    def n_xi(self) -> int:
+        """The number of controller states ξ (not of inputs: that is ``len(input_names)``)."""
         return len(self.xi_names)
+
+    @property
+    def m(self) -> int:
+        """Old name of :attr:`n_xi`, still read by sim/compiled.py and sim/sweep.py."""
+        return self.n_xi
 
 
 def make_setup(design: Design, controller: str | Controller = "numpy") -> Setup:
@@ -455,11 +452,12 @@ class ClosedLoop:
         x = Y[:, :n]
         xi = Y[:, n:]
         r = s.refs(t)
-        u = np.asarray(s.controller.control(x, xi, r), dtype=float)
         out = np.empty_like(Y)
-        out[:, :n] = s.plant(x, u, self.theta[members], t)
-        if s.m:
-            out[:, n:] = s.controller.xi_dot(x, xi, r)
+        if s.n_xi:
+            u, out[:, n:] = s.controller.closed_loop(x, xi, r)
+        else:
+            u = s.controller.control(x, xi, r)
+        out[:, :n] = s.plant(x, np.asarray(u, dtype=float), self.theta[members], t)
         self.calls += 1
         self.rows += len(t)
         return out
@@ -468,15 +466,15 @@ class ClosedLoop:
         """The right-hand side ``(t, y) -> y'`` of one member on 1-D arrays.
 
         The generated controller is called on 1-D x, ξ, r (its single-state path, Python
-        floats), once per evaluation through ``closed_loop`` where the controller has it
-        (u and ξ' together); the plant and the references are evaluated in floats.
+        floats), once per evaluation through ``closed_loop`` (u and ξ' together); the plant
+        and the references are evaluated in floats.
         """
         s = self.s
-        n, m = s.n, s.m
+        n, n_xi = s.n, s.n_xi
         theta = [float(v) for v in self.theta[member]]
         refs, plant = s.refs.point, s.plant.point
         both = s.controller.closed_loop
-        out = np.empty(n + m)
+        out = np.empty(n + n_xi)
 
         def rhs(t, y):
             x, xi = y[:n], y[n:]
@@ -484,7 +482,7 @@ class ClosedLoop:
             u, xd = both(x, xi, r)
             res = out.copy()
             res[:n] = plant(x, np.asarray(u, dtype=float), theta, t)
-            if m:
+            if n_xi:
                 res[n:] = xd
             self.calls += 1
             self.rows += 1

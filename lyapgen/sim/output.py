@@ -70,7 +70,7 @@ def figure(run: Run, member: int = 0):
     t = run.t
     tracking = run.y is not None or (s.design.plant.kind == "mechanical" and s.design.reference)
     panels = ["output"] + (["tracking error"] if tracking else []) + ["states", "control"]
-    if s.m:
+    if s.n_xi:
         panels.append("xi")
     panels.append("V")
     fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 2.2 * len(panels) + 0.6))

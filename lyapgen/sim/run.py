@@ -29,7 +29,7 @@ class Run:
     setup: Setup
     t: np.ndarray          # (T,)
     x: np.ndarray          # (N, T, n)
-    xi: np.ndarray         # (N, T, m)
+    xi: np.ndarray         # (N, T, n_xi)
     u: np.ndarray          # (N, T, n_inputs)
     r: np.ndarray          # (T, n_reference)
     V: np.ndarray          # (N, T)
@@ -89,7 +89,7 @@ def simulate(setup: Setup, x0: Optional[np.ndarray] = None, theta: Optional[np.n
     N = x0.shape[0]
     theta = np.broadcast_to(np.atleast_2d(setup.theta if theta is None else theta),
                             (N, len(setup.theta))).copy()
-    xi0 = np.broadcast_to(setup.xi0 if xi0 is None else np.asarray(xi0, float), (N, setup.m))
+    xi0 = np.broadcast_to(setup.xi0 if xi0 is None else np.asarray(xi0, float), (N, setup.n_xi))
     Y0 = np.concatenate([x0, xi0], axis=1)
     method = method or default_method(setup, N > 1)
     T = samples or (SAMPLES_SINGLE if N == 1 else SAMPLES_BATCH)
@@ -138,7 +138,7 @@ def _stack(sols) -> BatchSolution:
 
 def collect(setup: Setup, sol: BatchSolution, theta: np.ndarray, x0: np.ndarray) -> Run:
     """Evaluate u, V, r and the error along the sampled trajectories."""
-    n, m = setup.n, setup.m
+    n, n_xi = setup.n, setup.n_xi
     N, T, _ = sol.y.shape
     x = sol.y[:, :, :n]
     xi = sol.y[:, :, n:]
@@ -147,7 +147,7 @@ def collect(setup: Setup, sol: BatchSolution, theta: np.ndarray, x0: np.ndarray)
     rb = np.broadcast_to(r, (N,) + r.shape)
     ctl = setup.controller
     with np.errstate(all="ignore"):
-        u = np.asarray(ctl.control(x.reshape(N * T, n), xi.reshape(N * T, m),
+        u = np.asarray(ctl.control(x.reshape(N * T, n), xi.reshape(N * T, n_xi),
                                    rb.reshape(N * T, r.shape[1])), dtype=float).reshape(N, T, -1)
         thb = np.broadcast_to(theta[:, None, :], (N, T, theta.shape[1]))
         V = np.asarray(ctl.lyapunov(x, xi, rb, thb), dtype=float).reshape(N, T)

@@ -127,6 +127,34 @@ def test_c_equals_numpy(built):
                                    rtol=1e-12, atol=1e-13)
 
 
+def test_closed_loop_equals_control_and_xi_dot(built):
+    """closed_loop (one evaluation of the shared prefix) gives control and xi_dot, in NumPy
+    and C, for a batch, leading batch dimensions, other gains and single states."""
+    d, mod, out = built
+    c = load_c(out / f"{d.plant.name}.c")
+    x, xi, r, _ = _batch(d, 400, 4)
+    m, n_xi = len(d.inputs), len(d.controller_states)
+    gains = [None] + ([{g.name: float(g.default) * 1.5 for g in d.gains}] if d.gains else [])
+    for lib in (mod, c):
+        for g in gains:
+            u, xd = lib.closed_loop(x, xi, r, g)
+            assert u.shape == (400, m) and xd.shape == (400, n_xi)
+            np.testing.assert_allclose(u, mod.control(x, xi, r, g), rtol=1e-12, atol=1e-13)
+            np.testing.assert_allclose(xd, mod.xi_dot(x, xi, r, g), rtol=1e-12, atol=1e-13)
+        u, xd = lib.closed_loop(x.reshape(20, 20, -1), xi.reshape(20, 20, -1),
+                                r.reshape(20, 20, -1))
+        assert u.shape == (20, 20, m) and xd.shape == (20, 20, n_xi)
+        np.testing.assert_allclose(u.reshape(400, m), mod.control(x, xi, r), rtol=1e-12,
+                                   atol=1e-13)
+        for i in (0, 7, 399):
+            u, xd = lib.closed_loop(x[i], xi[i], r[i])
+            assert u.shape == (m,) and xd.shape == (n_xi,)
+            np.testing.assert_allclose(u, mod.control(x[i], xi[i], r[i]), rtol=1e-12,
+                                       atol=1e-13)
+            np.testing.assert_allclose(xd, mod.xi_dot(x[i], xi[i], r[i]), rtol=1e-12,
+                                       atol=1e-13)
+
+
 def test_module_constants_follow_the_design(built):
     d, mod, _ = built
     assert mod.STATES == tuple(s.name for s in d.states)

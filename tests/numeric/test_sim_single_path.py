@@ -22,7 +22,7 @@ def test_single_rhs_equals_batch_rhs(example, controller):
     rng = np.random.default_rng(3)
     for _ in range(5):
         t = float(rng.uniform(0, setup.t_final))
-        y = np.concatenate([setup.x0, setup.xi0]) + rng.normal(0, 0.3, setup.n + setup.m)
+        y = np.concatenate([setup.x0, setup.xi0]) + rng.normal(0, 0.3, setup.n + setup.n_xi)
         want = loop(np.array([t]), y[None, :], np.array([0]))[0]
         assert np.allclose(f1(t, y), want, rtol=1e-13, atol=1e-13)
 
