@@ -22,6 +22,9 @@ state x_m is integrated by the controller: ξ = (x_m, θ̂); REFERENCE = (r,).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable, Optional
+
 import sympy as sp
 
 from ..plant.model import Plant
@@ -45,14 +48,34 @@ from .structure_matched import companion
 DEFAULT_GAMMA = 1
 
 
-def reference_model(options: MracOptions, n: int):
-    """(a_m = (a_m1..a_mn), g_m, A_m, key) from the ``reference_model`` option.
+@dataclass(frozen=True)
+class ReferenceModel:
+    """x_m' = A x_m + B r, read once for both forms of ``reference_model``."""
 
-    ``{poles: [p_1..p_n]}`` (real, negative): s^n + a_mn s^(n−1) + … + a_m1 = Π(s − p_i);
-    ``{coefficients: [a_m1, …, a_mn]}``: the last row of A_m is (−a_m1 … −a_mn).
-    ``gain: g_m`` (default a_m1: unit steady-state gain from r to x_1).
+    A: sp.Matrix                   # n×n
+    B: sp.Matrix                   # n×k, k commands
+    a: Optional[tuple]             # (a_m1..a_mn) of the canonical form; None for {A, B}
+    g: Optional[sp.Expr]           # g_m of the canonical form (B = g_m e_n); None for {A, B}
+    key: str
+
+
+def reference_model(options: MracOptions, n: int) -> ReferenceModel:
+    """The reference model of the ``reference_model`` option, for n states.
+
+    ``{A: A_m, B: B_m}``: the matrices (A n×n, B with n rows). ``{poles: [p_1..p_n]}``
+    (real, negative): s^n + a_mn s^(n−1) + … + a_m1 = Π(s − p_i);
+    ``{coefficients: [a_m1, …, a_mn]}``: the last row of A_m is (−a_m1 … −a_mn); with
+    ``gain: g_m`` (default a_m1: unit steady-state gain from r to x_1), B_m = g_m e_n.
     """
     rm = options.reference_model
+    if rm.A is not None:
+        A_m, B_m = sp.Matrix(rm.A), sp.Matrix(rm.B)
+        if A_m.shape != (n, n):
+            raise rm.error(f"A must be {n}x{n} (one row and column per state), got "
+                           f"{A_m.rows}x{A_m.cols}", "A")
+        if B_m.rows != n:
+            raise rm.error(f"B must have {n} rows (one per state), got {B_m.rows}", "B")
+        return ReferenceModel(A_m, B_m, None, None, rm.key)
     if rm.poles is not None:
         if len(rm.poles) != n:
             raise rm.error(f"the reference model needs {n} poles (one per state), got "
@@ -75,16 +98,60 @@ def reference_model(options: MracOptions, n: int):
         A_m[i, i + 1] = 1
     for j in range(n):
         A_m[n - 1, j] = -a_m[j]
-    return a_m, g_m, A_m, rm.key
+    B_m = sp.zeros(n, 1)
+    B_m[n - 1] = g_m
+    return ReferenceModel(A_m, B_m, a_m, g_m, rm.key)
 
 
-def _unique(plant: Plant, base: str, taken: set) -> str:
-    name, k = base, 2
-    while name in taken:
-        name = f"{base}{k}"
-        k += 1
-    taken.add(name)
-    return name
+@dataclass(frozen=True)
+class ModelLoop:
+    """What both MRAC designs build around the reference model: fresh names, the commands
+    r (r1, r2, … for several), their rates, the model states x_m and x_m' = A_m x_m + B_m r,
+    the graph over (x, x_m, r) with the errors e_i = x_i − x_mi, P of P A_m + A_mᵀP = −Q
+    (the emitted floats) and Q̂ = −(P A_m + A_mᵀP) ≻ 0 exact from the emitted P."""
+
+    fresh: Callable                # base name -> a real Symbol that no other name takes
+    r: tuple
+    r_rates: tuple
+    xm: tuple
+    xm_dot: tuple
+    graph: Graph
+    e: tuple
+    P: sp.Matrix                   # the emitted floats
+    Pe: sp.Matrix                  # their exact values
+    Qhat: sp.Matrix
+    residual: float                # ‖Q̂ − Q‖_max
+
+
+def model_loop(plant: Plant, options: MracOptions, rm: ReferenceModel, what: str) -> ModelLoop:
+    """The :class:`ModelLoop` of ``rm`` (``what`` names A_m if the Lyapunov equation fails)."""
+    x = plant.states
+    n = len(x)
+    Q = weight_matrix(options.Q, n, definite="pd")
+    P = float_matrix(solve_lyapunov(plant, rm.key, rm.A, Q, what))
+    Pe = exact_matrix(P)
+    Qhat = -(Pe * rm.A + rm.A.T * Pe)
+    if ldl_pivots(Pe) is None or ldl_pivots(Qhat) is None:
+        raise _err(plant, "design.Q", "the rounded Lyapunov solution fails the exact test "
+                                      "P ≻ 0, Q̂ = −(P A_m + A_mᵀP) ≻ 0")
+    residual = float(max(abs(v) for v in (Qhat - Q)))
+    taken = {s.name for s in list(x) + list(plant.inputs)} | {p.name for p in plant.parameters}
+
+    def fresh(base):
+        name, i = base, 2
+        while name in taken:
+            name, i = f"{base}{i}", i + 1
+        taken.add(name)
+        return sp.Symbol(name, real=True)
+    k = rm.B.cols
+    r = [fresh("r" if k == 1 else f"r{q + 1}") for q in range(k)]
+    r_rates = [fresh(f"{s.name}_d1") for s in r]
+    xm = [fresh(f"{s.name}_m") for s in x]
+    G = Graph(list(x) + xm + r)
+    e = [G.define(f"e{i + 1}", x[i] - xm[i], keep=True) for i in range(n)]
+    xm_dot = rm.A * sp.Matrix(xm) + rm.B * sp.Matrix(r)
+    return ModelLoop(fresh, tuple(r), tuple(r_rates), tuple(xm), tuple(xm_dot), G, tuple(e),
+                     P, Pe, Qhat, residual)
 
 
 def mrac(plant: Plant, options: MracOptions) -> Design:
@@ -124,36 +191,21 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
     if plant.output is not None and plant.output != x[0]:
         raise _err(plant, "output", f"mrac makes every state follow the reference model; output "
                                     f"must be {x[0].name} or omitted")
-    a_m, g_m, A_m, key = reference_model(options, n)
-    Q = weight_matrix(options.Q, n, definite="pd")
-    Pn = solve_lyapunov(plant, key, A_m, Q, "the reference model matrix A_m")
-    P = float_matrix(Pn)
-    Pe = exact_matrix(P)
-    Qhat = -(Pe * A_m + A_m.T * Pe)
-    if ldl_pivots(Pe) is None or ldl_pivots(Qhat) is None:
-        raise _err(plant, "design.Q", "the rounded Lyapunov solution fails the exact test "
-                                      "P ≻ 0, Q̂ = −(P A_m + A_mᵀP) ≻ 0")
-    residual = float(max(abs(v) for v in (Qhat - Q)))
-
-    taken = {s.name for s in list(x) + list(plant.inputs)} | {p.name for p in plant.parameters}
-    r = sp.Symbol(_unique(plant, "r", taken), real=True)
-    r_rate = sp.Symbol(_unique(plant, f"{r.name}_d1", taken), real=True)
-    xm = tuple(sp.Symbol(_unique(plant, f"{s.name}_m", taken), real=True) for s in x)
-    G = Graph(list(x) + list(xm) + [r])
-    e = [G.define(f"e{i + 1}", x[i] - xm[i], keep=True) for i in range(n)]
+    rm = reference_model(options, n)
+    a_m, g_m = rm.a, rm.g
+    loop = model_loop(plant, options, rm, "the reference model matrix A_m")
+    fresh, r, xm, G, e = loop.fresh, loop.r[0], loop.xm, loop.graph, list(loop.e)
+    P, Pe, Qhat = loop.P, loop.Pe, loop.Qhat
     ePb = G.define("ePb", sp.Add(*[e[i] * P[i, n - 1] for i in range(n)]), keep=True)
-    xm_dot = [xm[i + 1] for i in range(n - 1)]
-    xm_dot.append(-sp.Add(*[a_m[j] * xm[j] for j in range(n)]) + g_m * r)
     V_e = quadratic_form(e, P)
     summary = [f"reference model: a_m = ({', '.join(str(v) for v in a_m)}), g_m = {g_m}",
                f"P (Lyapunov, A_mᵀP + PA_m = -Q): exact Q̂ = -(PA_m + A_mᵀP) ≻ 0 (LDLᵀ), "
-               f"‖Q̂ − Q‖_max = {residual:.2e}"]
+               f"‖Q̂ − Q‖_max = {loop.residual:.2e}"]
     theta = plant.unknowns
     nominal = {p.symbol: p.nominal for p in plant.unknown_parameters}
     if comp.lti:
-        k_hat = tuple(sp.Symbol(_unique(plant, f"k{i + 1}_hat", taken), real=True)
-                      for i in range(n))
-        kr_hat = sp.Symbol(_unique(plant, "kr_hat", taken), real=True)
+        k_hat = tuple(fresh(f"k{i + 1}_hat") for i in range(n))
+        kr_hat = fresh("kr_hat")
         TH = sp.Matrix(list(k_hat) + [kr_hat])
         phi = sp.Matrix(list(x) + [r])
         Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", n + 1, DEFAULT_GAMMA)
@@ -181,8 +233,7 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
         text = "V' = -eᵀQ̂e, Q̂ = -(P A_m + A_mᵀP) ≻ 0 (exact, from the emitted P)"
     else:
         p = len(comp.theta)
-        th_hat = tuple(sp.Symbol(_unique(plant, f"{t.name}_hat", taken), real=True)
-                       for t in comp.theta)
+        th_hat = tuple(fresh(f"{t.name}_hat") for t in comp.theta)
         TH = sp.Matrix(th_hat)
         Gamma, ggains, gsubs = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
         phi_syms = [G.define("phi" + (f"_{t.name}" if p > 1 else ""), ph)
@@ -216,10 +267,10 @@ def mrac(plant: Plant, options: MracOptions) -> Design:
     ggains = list(ggains) + list(extra)
     xi = tuple(xm) + tuple(est)
     xi0 = tuple([sp.Integer(0)] * n) + tuple(th0)
-    xi_dot = tuple(xm_dot) + tuple(upd)
+    xi_dot = loop.xm_dot + tuple(upd)
     return Design(
         method="mrac", plant=plant, states=x, inputs=plant.inputs, controller_states=xi,
-        xi0=xi0, reference=(r,), reference_rates=(r_rate,), reference_map=((0, 0),),
+        xi0=xi0, reference=loop.r, reference_rates=loop.r_rates, reference_map=((0, 0),),
         parameters=tuple(theta), gains=tuple(ggains), graph=G, control=control,
         xi_dot=xi_dot, lyapunov=V, claim=claim, plant_rhs=plant.dynamics,
         quantities=quantities, summary=tuple(summary), error=tuple(e), ultimate_bound=bound,

@@ -23,15 +23,8 @@ from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import MracOptions
 from .gains import matrix_gain
-from .graph import Graph
-from .lyap import (
-    exact_matrix,
-    float_matrix,
-    ldl_pivots,
-    quadratic_form,
-    solve_lyapunov,
-    weight_matrix,
-)
+from .lyap import quadratic_form
+from .mrac import model_loop, reference_model
 from .result import Claim, Design
 
 DEFAULT_GAMMA = 1
@@ -96,16 +89,11 @@ def _linear(plant: Plant):
 def mrac_matrix(plant: Plant, options: MracOptions) -> Design:
     """MRAC for x' = Ax + BΛu and the reference model {A, B} (module docstring)."""
     options.refuse("cancellation", "adaptation")
-    rm = options.reference_model
     x, u = plant.states, plant.inputs
     n, m = len(x), len(u)
-    A_m, B_m = sp.Matrix(rm.A), sp.Matrix(rm.B)
-    if A_m.shape != (n, n):
-        raise rm.error(f"A must be {n}x{n} (one row and column per state), got "
-                       f"{A_m.rows}x{A_m.cols}", "A")
+    rm = reference_model(options, n)
+    A_m, B_m = rm.A, rm.B
     k = B_m.cols
-    if B_m.rows != n:
-        raise rm.error(f"B must have {n} rows (one per state), got {B_m.rows}", "B")
     outputs = plant.outputs or ((plant.output,) if plant.output is not None else ())
     if outputs and len(outputs) != k:
         raise _err(plant, "output", f"the reference model has {k} command(s) (columns of B); "
@@ -121,34 +109,16 @@ def mrac_matrix(plant: Plant, options: MracOptions) -> Design:
         off = (Pi * M).applyfunc(sp.simplify)
         if any(v != 0 for v in off):
             i = next(i for i in range(n) if any(v != 0 for v in off.row(i)))
-            raise rm.error(f"the matching condition fails: {what} has components outside the "
-                           f"range of B = {B.tolist()} (in the {x[i].name} row: "
-                           f"{list(off.row(i))}); no gains K*, K_r* exist", key)
+            raise options.reference_model.error(
+                f"the matching condition fails: {what} has components outside the range of "
+                f"B = {B.tolist()} (in the {x[i].name} row: {list(off.row(i))}); no gains K*, "
+                "K_r* exist", key)
     Lam_inv = sp.diag(*[1 / lam for lam, _, _ in cols])
     K_star = Lam_inv * Bp * (A_m - A)
     Kr_star = Lam_inv * Bp * B_m
-    Q = weight_matrix(options.Q, n, definite="pd")
-    Pn = solve_lyapunov(plant, "design.reference_model", A_m, Q, "the reference model matrix A")
-    P = float_matrix(Pn)
-    Pe = exact_matrix(P)
-    Qhat = -(Pe * A_m + A_m.T * Pe)
-    if ldl_pivots(Pe) is None or ldl_pivots(Qhat) is None:
-        raise _err(plant, "design.Q", "the rounded Lyapunov solution fails the exact test "
-                                      "P ≻ 0, Q̂ = −(P A_m + A_mᵀP) ≻ 0")
-    residual = float(max(abs(v) for v in (Qhat - Q)))
-    taken = {s.name for s in list(x) + list(u)} | {p.name for p in plant.parameters}
-
-    def fresh(base):
-        name, i = base, 2
-        while name in taken:
-            name, i = f"{base}{i}", i + 1
-        taken.add(name)
-        return sp.Symbol(name, real=True)
-    r = [fresh("r" if k == 1 else f"r{q + 1}") for q in range(k)]
-    r_rates = [fresh(f"{s.name}_d1") for s in r]
-    xm = [fresh(f"{s.name}_m") for s in x]
-    G = Graph(list(x) + xm + r)
-    e = [G.define(f"e{i + 1}", x[i] - xm[i], keep=True) for i in range(n)]
+    loop = model_loop(plant, options, rm, "the reference model matrix A")
+    fresh, r, xm, G, e = loop.fresh, list(loop.r), list(loop.xm), loop.graph, list(loop.e)
+    P, Qhat = loop.P, loop.Qhat
     phi = sp.Matrix(list(x) + r)
     Gamma, gains, gsubs = matrix_gain(options.gains, "gamma", n + k, DEFAULT_GAMMA)
     Ginv = Gamma.inv()
@@ -170,7 +140,6 @@ def mrac_matrix(plant: Plant, options: MracOptions) -> Design:
         ok = lam0 != 0 and (lam0 > 0) == (sgn > 0)
         est.extend(hat)
         est0.extend(sp.nsimplify(v.xreplace(nominal)) if ok else sp.Integer(0) for v in star)
-    xm_dot = list(A_m * sp.Matrix(xm) + B_m * sp.Matrix(r))
     V_dot = -quadratic_form(e, Qhat)
     claim = Claim(V_dot, "V' = -eᵀQ̂e, Q̂ = -(P A_m + A_mᵀP) ≻ 0 (exact, from the emitted P)",
                   assumptions=("Γ = Γᵀ > 0", "signs of the input gains λ_j known",
@@ -182,13 +151,14 @@ def mrac_matrix(plant: Plant, options: MracOptions) -> Design:
     summary = (f"x' = Ax + BΛu with B = {B.tolist()}, {lam_txt}",
                f"matching: K* = Λ⁻¹B⁺(A_m − A) = {K_star.tolist()}, K_r* = Λ⁻¹B⁺B_m = "
                f"{Kr_star.tolist()}",
-               f"P (A_mᵀP + PA_m = -Q): exact Q̂ ≻ 0 (LDLᵀ), ‖Q̂ − Q‖_max = {residual:.2e}")
+               f"P (A_mᵀP + PA_m = -Q): exact Q̂ ≻ 0 (LDLᵀ), ‖Q̂ − Q‖_max = "
+               f"{loop.residual:.2e}")
     return Design(
         method="mrac", plant=plant, states=x, inputs=u, controller_states=tuple(xm + est),
         xi0=tuple([sp.Integer(0)] * n + est0), reference=tuple(r),
-        reference_rates=tuple(r_rates), reference_map=tuple((q, 0) for q in range(k)),
+        reference_rates=loop.r_rates, reference_map=tuple((q, 0) for q in range(k)),
         parameters=tuple(plant.unknowns), gains=tuple(gains), graph=G,
-        control=tuple(control), xi_dot=tuple(xm_dot + upd), lyapunov=V, claim=claim,
+        control=tuple(control), xi_dot=loop.xm_dot + tuple(upd), lyapunov=V, claim=claim,
         plant_rhs=plant.dynamics,
         quantities={"K_star": tuple(K_star), "Kr_star": tuple(Kr_star), "e": tuple(e),
                     "P": tuple(P), "Q_hat": tuple(Qhat)},

@@ -168,6 +168,20 @@ def split_equation(plant: Plant, key: str, xi, e, nxt, gi, theta, variables, *, 
     return fi, phi, (sp.expand(f0i) if sp.count_ops(f0i) < 200 else f0i)
 
 
+def unknowns_for(plant: Plant, method: str, adaptive: bool) -> tuple:
+    """The plant's unknown parameters, refused for a method that does not estimate them
+    (and none for one that does)."""
+    theta = plant.unknowns
+    if theta and not adaptive:
+        raise _err(plant, f"parameters.{theta[0].name}",
+                   f"unknown parameter {theta[0].name} with method {method}: "
+                   "use adaptive_backstepping or tuning_functions")
+    if adaptive and not theta:
+        raise _err(plant, "parameters", f"method {method} estimates unknown parameters, but none "
+                                        "is declared unknown; use backstepping")
+    return theta
+
+
 def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedback:
     """Decompose a plant in (parametric) strict-feedback form.
 
@@ -179,14 +193,7 @@ def strict_feedback(plant: Plant, *, method: str, adaptive: bool) -> StrictFeedb
     x = plant.states
     n = len(x)
     u = single_input(plant, method)
-    theta = plant.unknowns
-    if theta and not adaptive:
-        raise _err(plant, f"parameters.{theta[0].name}",
-                   f"unknown parameter {theta[0].name} with method {method}: "
-                   "use adaptive_backstepping or tuning_functions")
-    if adaptive and not theta:
-        raise _err(plant, "parameters", f"method {method} estimates unknown parameters, but none "
-                                        "is declared unknown; use backstepping")
+    theta = unknowns_for(plant, method, adaptive)
     f, g, phi, f0 = [], [], [], []
     for i, (xi, e) in enumerate(zip(x, plant.dynamics)):
         key = f"dynamics.{xi.name}"

@@ -43,7 +43,7 @@ from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .strict_feedback import DEFAULT_C, DEFAULT_GAMMA, _selective_terms
-from .structure import split_equation
+from .structure import split_equation, unknowns_for
 
 # -- structure --------------------------------------------------------------------
 
@@ -144,14 +144,7 @@ def find_chains(plant: Plant, *, method: str, adaptive: bool) -> Triangular:
         Naming the equation and the term that breaks the triangular form.
     """
     x = plant.states
-    theta = plant.unknowns
-    if theta and not adaptive:
-        raise _err(plant, f"parameters.{theta[0].name}",
-                   f"unknown parameter {theta[0].name} with method {method}: use "
-                   "adaptive_backstepping or tuning_functions")
-    if adaptive and not theta:
-        raise _err(plant, "parameters", f"method {method} estimates unknown parameters, but none "
-                                        "is declared unknown; use backstepping")
+    theta = unknowns_for(plant, method, adaptive)
     order = _order_inputs(plant)
     ends = {end for _, end in order}
     taken: dict = {}
