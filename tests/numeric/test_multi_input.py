@@ -33,13 +33,21 @@ def test_each_output_tracks_its_reference_and_V_never_increases(name):
 
 
 def _flip(index):
+    """Negate input ``index`` in every evaluation path of the module (control and the
+    closed_loop the harness integrates)."""
     def edit(text):
         return text + (
             "\n\n_lg_unflipped_control = control\n\n\n"
             "def control(x, xi, r, gains=None):\n"
             "    u = np.array(_lg_unflipped_control(x, xi, r, gains), dtype=float)\n"
             f"    u[..., {index}] = -u[..., {index}]\n"
-            "    return u\n")
+            "    return u\n"
+            "\n\n_lg_unflipped_closed_loop = closed_loop\n\n\n"
+            "def closed_loop(x, xi, r, gains=None):\n"
+            "    u, xd = _lg_unflipped_closed_loop(x, xi, r, gains)\n"
+            "    u = np.array(u, dtype=float)\n"
+            f"    u[..., {index}] = -u[..., {index}]\n"
+            "    return u, xd\n")
     return edit
 
 

@@ -61,12 +61,19 @@ def test_example_passes_its_checks_with_numpy_and_c_and_they_agree(path):
 def _flip_control_sign(text: str) -> str:
     """Negate the first control output of the generated module (every evaluation path)."""
     assert "\ndef control(x, xi, r, gains=None):" in text, "generated module layout changed"
+    assert "\ndef closed_loop(x, xi, r, gains=None):" in text, "generated module layout changed"
     return text + (
         "\n\n_lg_unflipped_control = control\n\n\n"
         "def control(x, xi, r, gains=None):\n"
         "    u = np.array(_lg_unflipped_control(x, xi, r, gains), dtype=float)\n"
         "    u[..., 0] = -u[..., 0]\n"
-        "    return u\n")
+        "    return u\n"
+        "\n\n_lg_unflipped_closed_loop = closed_loop\n\n\n"
+        "def closed_loop(x, xi, r, gains=None):\n"
+        "    u, xd = _lg_unflipped_closed_loop(x, xi, r, gains)\n"
+        "    u = np.array(u, dtype=float)\n"
+        "    u[..., 0] = -u[..., 0]\n"
+        "    return u, xd\n")
 
 
 @pytest.mark.parametrize("name", ["lqr_double_integrator", "adaptive2"])
