@@ -145,10 +145,11 @@ void adaptive2_closed_loop(const double *lg_x, const double *lg_xi, const double
     const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
     const double w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_;
     const double dalpha1_da_hat1_ = -phi1_a_;
-    const double alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1;
     const double cse0_ = phi1_a_*x1;
+    const double cse1_ = cse0_*gamma_1_1;
+    const double alpha2_ = -x1 + cse1_*dalpha1_da_hat1_ + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2;
     lg_u[0] = alpha2_;
-    lg_xi_dot[0] = cse0_*gamma_1_1;
+    lg_xi_dot[0] = cse1_;
     lg_xi_dot[1] = cse0_*gamma_2_1;
     lg_xi_dot[2] = z2_*(gamma_1_1*w2_a_ + gamma_1_2*phi2_b_);
     lg_xi_dot[3] = z2_*(gamma_2_1*w2_a_ + gamma_2_2*phi2_b_);

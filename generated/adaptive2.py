@@ -23,7 +23,7 @@ xi (..., 4), r (..., 0), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (38 ops against 52).
+that computes what they share once (36 ops against 52).
 
 Total ops: 98 (control 27, xi_dot 25, lyapunov 46)
 """
@@ -416,54 +416,53 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_
     w2_a_ = phi2_a_ - dalpha1_dx1_*phi1_a_
     dalpha1_da_hat1_ = -phi1_a_
-    alpha2_ = -x1 + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2 + dalpha1_da_hat1_*gamma_1_1*phi1_a_*x1
     cse0_ = phi1_a_*x1
-    return [alpha2_, cse0_*gamma_1_1, cse0_*gamma_2_1, z2_*(gamma_1_1*w2_a_ + gamma_1_2*phi2_b_), z2_*(gamma_2_1*w2_a_ + gamma_2_2*phi2_b_)]
+    cse1_ = cse0_*gamma_1_1
+    alpha2_ = -x1 + cse1_*dalpha1_da_hat1_ + dalpha1_dx1_*x2 - a_hat2*w2_a_ - b_hat2*phi2_b_ - z2_*c2
+    return [alpha2_, cse1_, cse0_*gamma_2_1, z2_*(gamma_1_1*w2_a_ + gamma_1_2*phi2_b_), z2_*(gamma_2_1*w2_a_ + gamma_2_2*phi2_b_)]
 
 
 def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 37 operations on 6 work rows."""
+    """One chunk: 35 operations on 6 work rows."""
     x1, x2, a_hat1, a_hat2, b_hat2 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5 = lg_w
     lg_o0, lg_o1, lg_o2, lg_o3, lg_o4 = lg_o
     c1, c2, gamma_1_1, gamma_1_2, gamma_2_1, gamma_2_2, lg_s0 = lg_s
-    lg_multiply(x1, 2.0, lg_w0)
+    lg_multiply(x1, x1, lg_w0)
+    lg_multiply(lg_w0, x1, lg_w1)
+    lg_multiply(lg_w1, gamma_1_1, lg_o1)
+    lg_negative(lg_w0, lg_w2)
+    lg_multiply(lg_o1, lg_w2, lg_w2)
+    lg_multiply(x1, 2.0, lg_w3)
+    lg_multiply(a_hat1, lg_w3, lg_w3)
+    lg_subtract(lg_s0, lg_w3, lg_w3)
+    lg_multiply(lg_w3, x2, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w2)
+    lg_subtract(lg_w2, x1, lg_w2)
+    lg_sin(x1, lg_w4)
+    lg_multiply(lg_w3, lg_w0, lg_w3)
+    lg_subtract(lg_w4, lg_w3, lg_w4)
+    lg_multiply(a_hat2, lg_w4, lg_w3)
+    lg_subtract(lg_w2, lg_w3, lg_w2)
+    lg_multiply(x1, x2, lg_w3)
+    lg_multiply(b_hat2, lg_w3, lg_w5)
+    lg_subtract(lg_w2, lg_w5, lg_w2)
     lg_multiply(a_hat1, lg_w0, lg_w0)
-    lg_subtract(lg_s0, lg_w0, lg_w0)
-    lg_multiply(lg_w0, x2, lg_w1)
-    lg_multiply(x1, x1, lg_w2)
-    lg_negative(lg_w2, lg_w3)
-    lg_multiply(lg_w3, lg_w2, lg_w3)
-    lg_multiply(lg_w3, x1, lg_w3)
-    lg_multiply(lg_w3, gamma_1_1, lg_w3)
-    lg_add(lg_w1, lg_w3, lg_w1)
-    lg_subtract(lg_w1, x1, lg_w1)
-    lg_sin(x1, lg_w3)
-    lg_multiply(lg_w0, lg_w2, lg_w0)
-    lg_subtract(lg_w3, lg_w0, lg_w3)
-    lg_multiply(a_hat2, lg_w3, lg_w0)
-    lg_subtract(lg_w1, lg_w0, lg_w1)
-    lg_multiply(x1, x2, lg_w0)
-    lg_multiply(b_hat2, lg_w0, lg_w4)
-    lg_subtract(lg_w1, lg_w4, lg_w1)
-    lg_multiply(a_hat1, lg_w2, lg_w4)
     lg_multiply(x1, c1, lg_w5)
-    lg_add(lg_w4, lg_w5, lg_w4)
-    lg_negative(lg_w4, lg_w4)
-    lg_subtract(x2, lg_w4, lg_w4)
-    lg_multiply(lg_w4, c2, lg_w5)
-    lg_subtract(lg_w1, lg_w5, lg_o0)
-    lg_multiply(lg_w2, x1, lg_w2)
-    lg_multiply(lg_w2, gamma_1_1, lg_o1)
-    lg_multiply(lg_w2, gamma_2_1, lg_o2)
-    lg_multiply(lg_w3, gamma_1_1, lg_w2)
-    lg_multiply(lg_w0, gamma_1_2, lg_w5)
-    lg_add(lg_w2, lg_w5, lg_w2)
-    lg_multiply(lg_w4, lg_w2, lg_o3)
-    lg_multiply(lg_w3, gamma_2_1, lg_w3)
-    lg_multiply(lg_w0, gamma_2_2, lg_w0)
-    lg_add(lg_w3, lg_w0, lg_w3)
-    lg_multiply(lg_w4, lg_w3, lg_o4)
+    lg_add(lg_w0, lg_w5, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_subtract(x2, lg_w0, lg_w0)
+    lg_multiply(lg_w0, c2, lg_w5)
+    lg_subtract(lg_w2, lg_w5, lg_o0)
+    lg_multiply(lg_w1, gamma_2_1, lg_o2)
+    lg_multiply(lg_w4, gamma_1_1, lg_w1)
+    lg_multiply(lg_w3, gamma_1_2, lg_w5)
+    lg_add(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w0, lg_w1, lg_o3)
+    lg_multiply(lg_w4, gamma_2_1, lg_w4)
+    lg_multiply(lg_w3, gamma_2_2, lg_w3)
+    lg_add(lg_w4, lg_w3, lg_w4)
+    lg_multiply(lg_w0, lg_w4, lg_o4)
 
 
 def plant_rhs(x, u, theta):

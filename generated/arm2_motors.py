@@ -32,6 +32,8 @@ xi (..., 0), r (..., 8), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (237 ops against 237).
 
 Total ops: 320 (control 237, xi_dot 0, lyapunov 83)
 """
@@ -638,6 +640,360 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_m
     lg_multiply(lg_w7, lg_w4, lg_w7)
     lg_multiply(lg_w7, 0.5, lg_w7)
     lg_add(lg_w1, lg_w7, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 6, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 8, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 22, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (2, 0), (2, 1), (2, 2), (2, 3), (2, 4), (2, 5), (2, 6), (2, 7))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    Lambda1 = lg_g[0]
+    Lambda2 = lg_g[1]
+    K1 = lg_g[2]
+    K2 = lg_g[3]
+    Kz1 = lg_g[4]
+    Kz2 = lg_g[5]
+    cse16_ = -Lambda1
+    ds1_dq1_ = -cse16_
+    lg_s0 = -ds1_dq1_*K1
+    cse17_ = -Lambda2
+    lg_s1 = -K1
+    lg_s2 = -cse16_*K1
+    ds2_dq2_ = -cse17_
+    lg_s3 = -ds2_dq2_*K2
+    dtau2_des_dq2_dot_ = -K2 + 16.0*cse17_/25.0
+    di2_des_dq2_dot_ = dtau2_des_dq2_dot_/5.0
+    dtau2_des_dq2_d_ = -cse17_*K2
+    di2_des_dq2_d_ = dtau2_des_dq2_d_/5.0
+    dtau2_des_dq2_d_d1_ = K2 + 16.0*Lambda2/25.0
+    di2_des_dq2_d_d1_ = dtau2_des_dq2_d_d1_/5.0
+    return (K1, K2, Kz1, Kz2, Lambda1, Lambda2, cse16_, cse17_, di2_des_dq2_d_, di2_des_dq2_d_d1_, di2_des_dq2_dot_, lg_s0, lg_s1, lg_s2, lg_s3)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    q1, q2, q1_dot, q2_dot, i1, i2 = lg_x.tolist()
+    q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2, q1_d_d3, q2_d_d3 = lg_r.tolist()
+    Lambda1, Lambda2, K1, K2, Kz1, Kz2 = lg_g.tolist()
+    e1_ = q1 - q1_d
+    e2_ = q2 - q2_d
+    qr1_d1_ = q1_d_d1 - e1_*Lambda1
+    qr2_d1_ = q2_d_d1 - e2_*Lambda2
+    qr1_d2_ = q1_d_d2 - Lambda1*(q1_dot - q1_d_d1)
+    qr2_d2_ = q2_d_d2 - Lambda2*(q2_dot - q2_d_d1)
+    s1_ = q1_dot - qr1_d1_
+    s2_ = q2_dot - qr2_d1_
+    cse0_ = math.cos(q2)
+    D11_ = 2.6 + 8.0*cse0_/5.0
+    cse1_ = 4.0*cse0_/5.0
+    D12_ = 0.64 + cse1_
+    cse2_ = math.cos(q1)
+    cse3_ = 157.0*cse0_/20.0
+    cse4_ = math.sin(q1)
+    cse5_ = math.sin(q2)
+    cse6_ = 157.0*cse5_/20.0
+    cse7_ = cse2_*cse3_ - cse4_*cse6_
+    G1_ = cse7_ + 108.0*cse2_/5.0
+    cse8_ = 4.0*cse5_/5.0
+    cse9_ = cse8_*qr1_d1_
+    cse10_ = cse8_*q2_dot
+    cse11_ = -cse10_
+    cse12_ = cse8_*q1_dot
+    cse13_ = cse11_ - cse12_
+    tau1_des_ = G1_ + D11_*qr1_d2_ + D12_*qr2_d2_ + cse13_*qr2_d1_ - cse9_*q2_dot - s1_*K1
+    tau2_des_ = cse7_ + 16.0*qr2_d2_/25.0 + D12_*qr1_d2_ + cse9_*q1_dot - s2_*K2
+    Cqd1_ = cse13_*q2_dot - cse10_*q1_dot
+    Cqd2_ = cse8_*q1_dot*q1_dot
+    b1_ = -Cqd1_ - G1_ + 8.0*i1
+    b2_ = -Cqd2_ - cse7_ + 5.0*i2
+    detD_ = -D12_*D12_ + 16.0*D11_/25.0
+    cse14_ = 1.0/detD_
+    q1_ddot_ = cse14_*(16.0*b1_/25.0 - D12_*b2_)
+    q2_ddot_ = cse14_*(D11_*b2_ - D12_*b1_)
+    i1_des_ = tau1_des_/8.0
+    i2_des_ = tau2_des_/5.0
+    z1_ = i1 - i1_des_
+    z2_ = i2 - i2_des_
+    cse15_ = -cse2_*cse6_ - cse3_*cse4_
+    dG1_dq1_ = cse15_ - 108.0*cse4_/5.0
+    cse16_ = -Lambda1
+    ds1_dq1_ = -cse16_
+    dtau1_des_dq1_ = dG1_dq1_ - cse10_*cse16_ - ds1_dq1_*K1
+    di1_des_dq1_ = dtau1_des_dq1_/8.0
+    dD11_dq2_ = -8.0*cse5_/5.0
+    dD12_dq2_ = -cse8_
+    cse17_ = -Lambda2
+    cse18_ = cse1_*q2_dot
+    cse19_ = cse1_*q1_dot
+    dtau1_des_dq2_ = cse15_ + cse13_*cse17_ + dD11_dq2_*qr1_d2_ + dD12_dq2_*qr2_d2_ + qr2_d1_*(-cse18_ - cse19_) - cse18_*qr1_d1_
+    di1_des_dq2_ = dtau1_des_dq2_/8.0
+    cse20_ = -cse8_*qr2_d1_
+    dtau1_des_dq1_dot_ = cse20_ - K1 + D11_*cse16_
+    di1_des_dq1_dot_ = dtau1_des_dq1_dot_/8.0
+    dtau1_des_dq2_dot_ = cse20_ - cse9_ + D12_*cse17_
+    di1_des_dq2_dot_ = dtau1_des_dq2_dot_/8.0
+    dtau1_des_dq1_d_ = -cse10_*Lambda1 - cse16_*K1
+    di1_des_dq1_d_ = dtau1_des_dq1_d_/8.0
+    dtau1_des_dq2_d_ = cse13_*Lambda2
+    di1_des_dq2_d_ = dtau1_des_dq2_d_/8.0
+    dtau1_des_dq1_d_d1_ = cse11_ + K1 + D11_*Lambda1
+    di1_des_dq1_d_d1_ = dtau1_des_dq1_d_d1_/8.0
+    dtau1_des_dq2_d_d1_ = cse13_ + D12_*Lambda2
+    di1_des_dq2_d_d1_ = dtau1_des_dq2_d_d1_/8.0
+    di1_des_dq1_d_d2_ = D11_/8.0
+    di1_des_dq2_d_d2_ = D12_/8.0
+    i1_des_dot_ = di1_des_dq1_*q1_dot + di1_des_dq1_d_*q1_d_d1 + di1_des_dq1_d_d1_*q1_d_d2 + di1_des_dq1_d_d2_*q1_d_d3 + di1_des_dq1_dot_*q1_ddot_ + di1_des_dq2_*q2_dot + di1_des_dq2_d_*q2_d_d1 + di1_des_dq2_d_d1_*q2_d_d2 + di1_des_dq2_d_d2_*q2_d_d3 + di1_des_dq2_dot_*q2_ddot_
+    dtau2_des_dq1_ = cse15_ + cse12_*cse16_
+    di2_des_dq1_ = dtau2_des_dq1_/5.0
+    ds2_dq2_ = -cse17_
+    dtau2_des_dq2_ = cse15_ + cse19_*qr1_d1_ + dD12_dq2_*qr1_d2_ - ds2_dq2_*K2
+    di2_des_dq2_ = dtau2_des_dq2_/5.0
+    dtau2_des_dq1_dot_ = cse9_ + D12_*cse16_
+    di2_des_dq1_dot_ = dtau2_des_dq1_dot_/5.0
+    dtau2_des_dq2_dot_ = -K2 + 16.0*cse17_/25.0
+    di2_des_dq2_dot_ = dtau2_des_dq2_dot_/5.0
+    dtau2_des_dq1_d_ = cse12_*Lambda1
+    di2_des_dq1_d_ = dtau2_des_dq1_d_/5.0
+    dtau2_des_dq2_d_ = -cse17_*K2
+    di2_des_dq2_d_ = dtau2_des_dq2_d_/5.0
+    dtau2_des_dq1_d_d1_ = cse12_ + D12_*Lambda1
+    di2_des_dq1_d_d1_ = dtau2_des_dq1_d_d1_/5.0
+    dtau2_des_dq2_d_d1_ = K2 + 16.0*Lambda2/25.0
+    di2_des_dq2_d_d1_ = dtau2_des_dq2_d_d1_/5.0
+    di2_des_dq1_d_d2_ = D12_/5.0
+    i2_des_dot_ = 16.0*q2_d_d3/125.0 + di2_des_dq1_*q1_dot + di2_des_dq1_d_*q1_d_d1 + di2_des_dq1_d_d1_*q1_d_d2 + di2_des_dq1_d_d2_*q1_d_d3 + di2_des_dq1_dot_*q1_ddot_ + di2_des_dq2_*q2_dot + di2_des_dq2_d_*q2_d_d1 + di2_des_dq2_d_d1_*q2_d_d2 + di2_des_dq2_dot_*q2_ddot_
+    u1_ = -8.0*s1_ + i1_des_dot_/20.0 + 6.0*i1/5.0 - z1_*Kz1
+    u2_ = -5.0*s2_ + i2_des_dot_/20.0 + 3.0*i2/2.0 - z2_*Kz2
+    return [u1_, u2_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
+    """One chunk: 201 operations on 22 work rows."""
+    q1, q2, q1_dot, q2_dot, i1, i2, q1_d, q2_d, q1_d_d1, q2_d_d1, q1_d_d2, q2_d_d2, q1_d_d3, q2_d_d3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21 = lg_w
+    lg_o0, lg_o1 = lg_o
+    K1, K2, Kz1, Kz2, Lambda1, Lambda2, cse16_, cse17_, di2_des_dq2_d_, di2_des_dq2_d_d1_, di2_des_dq2_dot_, lg_s0, lg_s1, lg_s2, lg_s3 = lg_s
+    lg_cos(q1, lg_w0)
+    lg_sin(q2, lg_w1)
+    lg_multiply(lg_w1, 7.85, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w3)
+    lg_cos(q2, lg_w4)
+    lg_multiply(lg_w4, 7.85, lg_w5)
+    lg_sin(q1, lg_w6)
+    lg_multiply(lg_w5, lg_w6, lg_w7)
+    lg_add(lg_w3, lg_w7, lg_w3)
+    lg_negative(lg_w3, lg_w3)
+    lg_multiply(lg_w6, 21.6, lg_w7)
+    lg_subtract(lg_w3, lg_w7, lg_w7)
+    lg_multiply(lg_w1, 0.8, lg_w8)
+    lg_multiply(lg_w8, q2_dot, lg_w9)
+    lg_multiply(lg_w9, cse16_, lg_w10)
+    lg_subtract(lg_w7, lg_w10, lg_w7)
+    lg_add(lg_w7, lg_s0, lg_w7)
+    lg_multiply(lg_w7, 0.125, lg_w7)
+    lg_multiply(lg_w7, q1_dot, lg_w7)
+    lg_multiply(lg_w9, Lambda1, lg_w10)
+    lg_subtract(lg_s2, lg_w10, lg_w10)
+    lg_multiply(lg_w10, 0.125, lg_w10)
+    lg_multiply(lg_w10, q1_d_d1, lg_w10)
+    lg_add(lg_w7, lg_w10, lg_w7)
+    lg_negative(lg_w9, lg_w10)
+    lg_multiply(lg_w4, 1.6, lg_w11)
+    lg_add(lg_w11, 2.6, lg_w11)
+    lg_multiply(lg_w11, Lambda1, lg_w12)
+    lg_add(lg_w10, lg_w12, lg_w12)
+    lg_add(lg_w12, K1, lg_w12)
+    lg_multiply(lg_w12, 0.125, lg_w12)
+    lg_multiply(lg_w12, q1_d_d2, lg_w12)
+    lg_add(lg_w7, lg_w12, lg_w7)
+    lg_multiply(lg_w11, 0.125, lg_w12)
+    lg_multiply(lg_w12, q1_d_d3, lg_w12)
+    lg_add(lg_w7, lg_w12, lg_w7)
+    lg_subtract(q2, q2_d, lg_w12)
+    lg_multiply(lg_w12, Lambda2, lg_w12)
+    lg_subtract(q2_d_d1, lg_w12, lg_w12)
+    lg_multiply(lg_w8, lg_w12, lg_w13)
+    lg_negative(lg_w13, lg_w13)
+    lg_multiply(lg_w11, cse16_, lg_w14)
+    lg_add(lg_w13, lg_w14, lg_w14)
+    lg_add(lg_w14, lg_s1, lg_w14)
+    lg_multiply(lg_w14, 0.125, lg_w14)
+    lg_multiply(lg_w11, 0.64, lg_w15)
+    lg_multiply(lg_w4, 0.8, lg_w4)
+    lg_add(lg_w4, 0.64, lg_w16)
+    lg_multiply(lg_w16, lg_w16, lg_w17)
+    lg_subtract(lg_w15, lg_w17, lg_w15)
+    lg_divide(1.0, lg_w15, lg_w15)
+    lg_multiply(i1, 8.0, lg_w17)
+    lg_multiply(lg_w8, q1_dot, lg_w18)
+    lg_subtract(lg_w10, lg_w18, lg_w10)
+    lg_multiply(lg_w10, q2_dot, lg_w19)
+    lg_multiply(lg_w9, q1_dot, lg_w9)
+    lg_subtract(lg_w19, lg_w9, lg_w19)
+    lg_subtract(lg_w17, lg_w19, lg_w17)
+    lg_multiply(lg_w0, lg_w5, lg_w5)
+    lg_multiply(lg_w6, lg_w2, lg_w6)
+    lg_subtract(lg_w5, lg_w6, lg_w5)
+    lg_multiply(lg_w0, 21.6, lg_w0)
+    lg_add(lg_w5, lg_w0, lg_w0)
+    lg_subtract(lg_w17, lg_w0, lg_w17)
+    lg_multiply(lg_w17, 0.64, lg_w6)
+    lg_multiply(i2, 5.0, lg_w2)
+    lg_multiply(q1_dot, q1_dot, lg_w19)
+    lg_multiply(lg_w8, lg_w19, lg_w19)
+    lg_subtract(lg_w2, lg_w19, lg_w2)
+    lg_subtract(lg_w2, lg_w5, lg_w2)
+    lg_multiply(lg_w16, lg_w2, lg_w19)
+    lg_subtract(lg_w6, lg_w19, lg_w6)
+    lg_multiply(lg_w15, lg_w6, lg_w6)
+    lg_multiply(lg_w14, lg_w6, lg_w14)
+    lg_add(lg_w7, lg_w14, lg_w7)
+    lg_multiply(lg_w10, cse17_, lg_w14)
+    lg_add(lg_w3, lg_w14, lg_w14)
+    lg_multiply(lg_w1, -1.6, lg_w1)
+    lg_subtract(q1_dot, q1_d_d1, lg_w19)
+    lg_multiply(lg_w19, Lambda1, lg_w19)
+    lg_subtract(q1_d_d2, lg_w19, lg_w19)
+    lg_multiply(lg_w1, lg_w19, lg_w1)
+    lg_add(lg_w14, lg_w1, lg_w14)
+    lg_negative(lg_w8, lg_w1)
+    lg_subtract(q2_dot, q2_d_d1, lg_w9)
+    lg_multiply(lg_w9, Lambda2, lg_w9)
+    lg_subtract(q2_d_d2, lg_w9, lg_w9)
+    lg_multiply(lg_w1, lg_w9, lg_w20)
+    lg_add(lg_w14, lg_w20, lg_w14)
+    lg_multiply(lg_w4, q2_dot, lg_w20)
+    lg_multiply(lg_w4, q1_dot, lg_w4)
+    lg_add(lg_w20, lg_w4, lg_w21)
+    lg_negative(lg_w21, lg_w21)
+    lg_multiply(lg_w12, lg_w21, lg_w21)
+    lg_add(lg_w14, lg_w21, lg_w14)
+    lg_subtract(q1, q1_d, lg_w21)
+    lg_multiply(lg_w21, Lambda1, lg_w21)
+    lg_subtract(q1_d_d1, lg_w21, lg_w21)
+    lg_multiply(lg_w20, lg_w21, lg_w20)
+    lg_subtract(lg_w14, lg_w20, lg_w14)
+    lg_multiply(lg_w14, 0.125, lg_w14)
+    lg_multiply(lg_w14, q2_dot, lg_w14)
+    lg_add(lg_w7, lg_w14, lg_w7)
+    lg_multiply(lg_w10, Lambda2, lg_w14)
+    lg_multiply(lg_w14, 0.125, lg_w14)
+    lg_multiply(lg_w14, q2_d_d1, lg_w14)
+    lg_add(lg_w7, lg_w14, lg_w7)
+    lg_multiply(lg_w16, Lambda2, lg_w14)
+    lg_add(lg_w10, lg_w14, lg_w14)
+    lg_multiply(lg_w14, 0.125, lg_w14)
+    lg_multiply(lg_w14, q2_d_d2, lg_w14)
+    lg_add(lg_w7, lg_w14, lg_w7)
+    lg_multiply(lg_w16, 0.125, lg_w14)
+    lg_multiply(lg_w14, q2_d_d3, lg_w14)
+    lg_add(lg_w7, lg_w14, lg_w7)
+    lg_multiply(lg_w16, cse17_, lg_w14)
+    lg_add(lg_w13, lg_w14, lg_w13)
+    lg_multiply(lg_w8, lg_w21, lg_w8)
+    lg_subtract(lg_w13, lg_w8, lg_w13)
+    lg_multiply(lg_w13, 0.125, lg_w13)
+    lg_multiply(lg_w11, lg_w2, lg_w2)
+    lg_multiply(lg_w16, lg_w17, lg_w17)
+    lg_subtract(lg_w2, lg_w17, lg_w2)
+    lg_multiply(lg_w15, lg_w2, lg_w15)
+    lg_multiply(lg_w13, lg_w15, lg_w13)
+    lg_add(lg_w7, lg_w13, lg_w7)
+    lg_multiply(lg_w7, 0.05, lg_w7)
+    lg_multiply(i1, 1.2, lg_w13)
+    lg_add(lg_w7, lg_w13, lg_w7)
+    lg_subtract(q1_dot, lg_w21, lg_w13)
+    lg_multiply(lg_w13, 8.0, lg_w2)
+    lg_subtract(lg_w7, lg_w2, lg_w7)
+    lg_multiply(lg_w11, lg_w19, lg_w11)
+    lg_add(lg_w0, lg_w11, lg_w0)
+    lg_multiply(lg_w16, lg_w9, lg_w11)
+    lg_add(lg_w0, lg_w11, lg_w0)
+    lg_multiply(lg_w10, lg_w12, lg_w10)
+    lg_add(lg_w0, lg_w10, lg_w0)
+    lg_multiply(lg_w8, q2_dot, lg_w10)
+    lg_subtract(lg_w0, lg_w10, lg_w0)
+    lg_multiply(lg_w13, K1, lg_w13)
+    lg_subtract(lg_w0, lg_w13, lg_w0)
+    lg_multiply(lg_w0, 0.125, lg_w0)
+    lg_subtract(i1, lg_w0, lg_w0)
+    lg_multiply(lg_w0, Kz1, lg_w0)
+    lg_subtract(lg_w7, lg_w0, lg_o0)
+    lg_multiply(q2_d_d3, 0.128, lg_w0)
+    lg_multiply(lg_w18, cse16_, lg_w7)
+    lg_add(lg_w3, lg_w7, lg_w7)
+    lg_multiply(lg_w7, 0.2, lg_w7)
+    lg_multiply(lg_w7, q1_dot, lg_w7)
+    lg_add(lg_w0, lg_w7, lg_w0)
+    lg_multiply(lg_w18, Lambda1, lg_w7)
+    lg_multiply(lg_w7, 0.2, lg_w7)
+    lg_multiply(lg_w7, q1_d_d1, lg_w7)
+    lg_add(lg_w0, lg_w7, lg_w0)
+    lg_multiply(lg_w16, Lambda1, lg_w7)
+    lg_add(lg_w18, lg_w7, lg_w18)
+    lg_multiply(lg_w18, 0.2, lg_w18)
+    lg_multiply(lg_w18, q1_d_d2, lg_w18)
+    lg_add(lg_w0, lg_w18, lg_w0)
+    lg_multiply(lg_w16, 0.2, lg_w18)
+    lg_multiply(lg_w18, q1_d_d3, lg_w18)
+    lg_add(lg_w0, lg_w18, lg_w0)
+    lg_multiply(lg_w16, cse16_, lg_w18)
+    lg_add(lg_w8, lg_w18, lg_w18)
+    lg_multiply(lg_w18, 0.2, lg_w18)
+    lg_multiply(lg_w18, lg_w6, lg_w18)
+    lg_add(lg_w0, lg_w18, lg_w0)
+    lg_multiply(lg_w4, lg_w21, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w1, lg_w19, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_add(lg_w3, lg_s3, lg_w3)
+    lg_multiply(lg_w3, 0.2, lg_w3)
+    lg_multiply(lg_w3, q2_dot, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w0)
+    lg_multiply(q2_d_d1, di2_des_dq2_d_, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w0)
+    lg_multiply(q2_d_d2, di2_des_dq2_d_d1_, lg_w3)
+    lg_add(lg_w0, lg_w3, lg_w0)
+    lg_multiply(lg_w15, di2_des_dq2_dot_, lg_w15)
+    lg_add(lg_w0, lg_w15, lg_w0)
+    lg_multiply(lg_w0, 0.05, lg_w0)
+    lg_multiply(i2, 1.5, lg_w15)
+    lg_add(lg_w0, lg_w15, lg_w0)
+    lg_subtract(q2_dot, lg_w12, lg_w12)
+    lg_multiply(lg_w12, 5.0, lg_w15)
+    lg_subtract(lg_w0, lg_w15, lg_w0)
+    lg_multiply(lg_w9, 0.64, lg_w9)
+    lg_add(lg_w5, lg_w9, lg_w5)
+    lg_multiply(lg_w16, lg_w19, lg_w16)
+    lg_add(lg_w5, lg_w16, lg_w5)
+    lg_multiply(lg_w8, q1_dot, lg_w8)
+    lg_add(lg_w5, lg_w8, lg_w5)
+    lg_multiply(lg_w12, K2, lg_w12)
+    lg_subtract(lg_w5, lg_w12, lg_w5)
+    lg_multiply(lg_w5, 0.2, lg_w5)
+    lg_subtract(i2, lg_w5, lg_w5)
+    lg_multiply(lg_w5, Kz2, lg_w5)
+    lg_subtract(lg_w0, lg_w5, lg_o1)
 
 
 def plant_rhs(x, u, theta):

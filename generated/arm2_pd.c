@@ -110,12 +110,10 @@ void arm2_pd_closed_loop(const double *lg_x, const double *lg_xi, const double *
     const double e1_ = q1 - q1_d;
     const double e2_ = q2 - q2_d;
     const double cse0_ = cos(q1);
-    const double cse1_ = 157.0*sin(q1)*sin(q2)/20.0;
-    const double cse2_ = cos(q2);
-    const double G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0;
-    const double G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0;
+    const double cse1_ = -157.0*sin(q1)*sin(q2)/20.0 + 157.0*cse0_*cos(q2)/20.0;
+    const double G1_ = cse1_ + 108.0*cse0_/5.0;
     const double u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1;
-    const double u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2;
+    const double u2_ = cse1_ - e2_*Kp2 - q2_dot*Kd2;
     lg_u[0] = u1_;
     lg_u[1] = u2_;
 }

@@ -31,7 +31,7 @@ xi (..., 0), r (..., 2), theta (..., 0).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (28 ops against 28).
+that computes what they share once (24 ops against 24).
 
 Total ops: 55 (control 24, xi_dot 0, lyapunov 31)
 """
@@ -309,7 +309,7 @@ def closed_loop(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
-                                 5, 2, _closed_loop_point, lg_g)
+                                 4, 2, _closed_loop_point, lg_g)
     lg_out = lg_out.reshape(lg_shape + (2,))
     return lg_out[..., :2], lg_out[..., 2:]
 
@@ -334,45 +334,40 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     e1_ = q1 - q1_d
     e2_ = q2 - q2_d
     cse0_ = math.cos(q1)
-    cse1_ = 157.0*math.sin(q1)*math.sin(q2)/20.0
-    cse2_ = math.cos(q2)
-    G1_ = -cse1_ + 108.0*cse0_/5.0 + 157.0*cse0_*cse2_/20.0
-    G2_ = -cse1_ + 157.0*cse0_*cse2_/20.0
+    cse1_ = -157.0*math.sin(q1)*math.sin(q2)/20.0 + 157.0*cse0_*math.cos(q2)/20.0
+    G1_ = cse1_ + 108.0*cse0_/5.0
     u1_ = G1_ - e1_*Kp1 - q1_dot*Kd1
-    u2_ = G2_ - e2_*Kp2 - q2_dot*Kd2
+    u2_ = cse1_ - e2_*Kp2 - q2_dot*Kd2
     return [u1_, u2_]
 
 
 def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_multiply=np.multiply, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 24 operations on 5 work rows."""
+    """One chunk: 21 operations on 4 work rows."""
     q1, q2, q1_dot, q2_dot, q1_d, q2_d = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3 = lg_w
     lg_o0, lg_o1 = lg_o
     Kd1, Kd2, Kp1, Kp2 = lg_s
     lg_cos(q1, lg_w0)
-    lg_multiply(lg_w0, 21.6, lg_w1)
-    lg_cos(q2, lg_w2)
-    lg_multiply(lg_w0, lg_w2, lg_w3)
-    lg_multiply(lg_w3, 7.85, lg_w3)
-    lg_add(lg_w1, lg_w3, lg_w1)
-    lg_sin(q1, lg_w3)
-    lg_sin(q2, lg_w4)
-    lg_multiply(lg_w3, lg_w4, lg_w3)
-    lg_multiply(lg_w3, 7.85, lg_w3)
-    lg_subtract(lg_w1, lg_w3, lg_w1)
-    lg_subtract(q1, q1_d, lg_w4)
-    lg_multiply(lg_w4, Kp1, lg_w4)
-    lg_subtract(lg_w1, lg_w4, lg_w1)
-    lg_multiply(q1_dot, Kd1, lg_w4)
-    lg_subtract(lg_w1, lg_w4, lg_o0)
-    lg_multiply(lg_w0, lg_w2, lg_w0)
-    lg_multiply(lg_w0, 7.85, lg_w0)
-    lg_subtract(lg_w0, lg_w3, lg_w0)
-    lg_subtract(q2, q2_d, lg_w3)
-    lg_multiply(lg_w3, Kp2, lg_w3)
-    lg_subtract(lg_w0, lg_w3, lg_w0)
-    lg_multiply(q2_dot, Kd2, lg_w3)
-    lg_subtract(lg_w0, lg_w3, lg_o1)
+    lg_cos(q2, lg_w1)
+    lg_multiply(lg_w0, lg_w1, lg_w1)
+    lg_multiply(lg_w1, 7.85, lg_w1)
+    lg_sin(q1, lg_w2)
+    lg_sin(q2, lg_w3)
+    lg_multiply(lg_w2, lg_w3, lg_w2)
+    lg_multiply(lg_w2, 7.85, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w0, 21.6, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w0)
+    lg_subtract(q1, q1_d, lg_w2)
+    lg_multiply(lg_w2, Kp1, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_w0)
+    lg_multiply(q1_dot, Kd1, lg_w2)
+    lg_subtract(lg_w0, lg_w2, lg_o0)
+    lg_subtract(q2, q2_d, lg_w2)
+    lg_multiply(lg_w2, Kp2, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_multiply(q2_dot, Kd2, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_o1)
 
 
 def plant_rhs(x, u, theta):

@@ -23,7 +23,7 @@ xi (..., 0), r (..., 4), theta (..., 0).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (108 ops against 108).
+that computes what they share once (106 ops against 106).
 
 Total ops: 149 (control 106, xi_dot 0, lyapunov 43)
 """
@@ -477,38 +477,36 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     cse3_ = 1.0/g1_
     cse4_ = yr_d1 - cse1_ - z1_*c1
     alpha1_ = cse3_*cse4_
-    cse5_ = -x2
-    z2_ = -alpha1_ - cse5_
+    z2_ = x2 - alpha1_
     df1_dx1_ = cse2_/2.0
     dg1_dx1_ = -cse0_
-    cse6_ = cse3_*c1
-    cse7_ = 1.0/(g1_*g1_)
-    cse8_ = cse7_*dg1_dx1_
-    dalpha1_dx1_ = -cse6_ - cse3_*df1_dx1_ - cse4_*cse8_
-    cse9_ = cse1_ + g1_*x2
-    alpha2_ = -f2_ + cse3_*yr_d2 + cse6_*yr_d1 + cse9_*dalpha1_dx1_ - g1_*z1_ - z2_*c2
+    cse5_ = cse3_*c1
+    cse6_ = 1.0/(g1_*g1_)
+    cse7_ = cse6_*dg1_dx1_
+    dalpha1_dx1_ = -cse5_ - cse3_*df1_dx1_ - cse4_*cse7_
+    cse8_ = cse1_ + g1_*x2
+    alpha2_ = -f2_ + cse3_*yr_d2 + cse5_*yr_d1 + cse8_*dalpha1_dx1_ - g1_*z1_ - z2_*c2
     z3_ = x3 - alpha2_
     df1_dx1_dx1_ = -cse1_
     dg1_dx1_dx1_ = -cse2_
-    cse10_ = cse7_*df1_dx1_
-    cse11_ = cse7_*c1
-    cse12_ = cse11_*dg1_dx1_
-    dalpha1_dx1_dx1_ = cse12_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse11_ + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse7_*dg1_dx1_dx1_
-    dalpha1_dx1_dyr_ = -cse12_
-    dalpha1_dx1_dyr_d1_ = -cse8_
+    cse9_ = cse7_*c1
+    cse10_ = cse6_*df1_dx1_
+    dalpha1_dx1_dx1_ = cse9_ + cse10_*dg1_dx1_ + dg1_dx1_*(cse10_ + cse6_*c1 + 2.0*cse4_*dg1_dx1_/(g1_*g1_*g1_)) - cse3_*df1_dx1_dx1_ - cse4_*cse6_*dg1_dx1_dx1_
+    dalpha1_dx1_dyr_ = -cse9_
+    dalpha1_dx1_dyr_d1_ = -cse7_
     dz2_dx1_ = -dalpha1_dx1_
-    dalpha2_dx1_ = cse5_ - g1_ + cse9_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2
+    dalpha2_dx1_ = -g1_ - x2 + cse8_*dalpha1_dx1_dx1_ + dalpha1_dx1_*df1_dx1_ + dalpha1_dx1_dyr_*yr_d1 + dalpha1_dx1_dyr_d1_*yr_d2 + dg1_dx1_*(-z1_ + dalpha1_dx1_*x2) - dz2_dx1_*c2
     dalpha2_dx2_ = -x1 - c2 + dalpha1_dx1_*g1_
-    dz2_dyr_ = -cse6_
-    dalpha2_dyr_ = g1_ + cse9_*dalpha1_dx1_dyr_ - dz2_dyr_*c2
+    dz2_dyr_ = -cse5_
+    dalpha2_dyr_ = g1_ + cse8_*dalpha1_dx1_dyr_ - dz2_dyr_*c2
     dz2_dyr_d1_ = -cse3_
-    dalpha2_dyr_d1_ = cse6_ + cse9_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2
-    alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse9_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_
+    dalpha2_dyr_d1_ = cse5_ + cse8_*dalpha1_dx1_dyr_d1_ - dz2_dyr_d1_*c2
+    alpha3_ = (-f3_ - z2_ + cse3_*yr_d3 + cse8_*dalpha2_dx1_ + dalpha2_dx2_*(f2_ + x3) + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - z3_*c3)/g3_
     return [alpha3_]
 
 
 def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 109 operations on 17 work rows."""
+    """One chunk: 107 operations on 17 work rows."""
     x1, x2, x3, yr, yr_d1, yr_d2, yr_d3 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16 = lg_w
     lg_o0, = lg_o
@@ -521,101 +519,99 @@ def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, l
     lg_multiply(lg_w4, 0.5, lg_w5)
     lg_multiply(lg_w1, x2, lg_w6)
     lg_add(lg_w5, lg_w6, lg_w6)
-    lg_negative(x2, lg_w7)
-    lg_multiply(lg_w1, lg_w1, lg_w8)
-    lg_divide(1.0, lg_w8, lg_w8)
-    lg_multiply(lg_w8, c1, lg_w9)
+    lg_multiply(lg_w1, lg_w1, lg_w7)
+    lg_divide(1.0, lg_w7, lg_w7)
     lg_negative(lg_w4, lg_w4)
-    lg_multiply(lg_w9, lg_w4, lg_w10)
-    lg_multiply(lg_w0, 0.5, lg_w11)
-    lg_multiply(lg_w8, lg_w11, lg_w12)
-    lg_multiply(lg_w12, lg_w4, lg_w13)
-    lg_add(lg_w10, lg_w13, lg_w13)
-    lg_add(lg_w12, lg_w9, lg_w12)
-    lg_subtract(yr_d1, lg_w5, lg_w9)
+    lg_multiply(lg_w7, lg_w4, lg_w8)
+    lg_multiply(lg_w8, c1, lg_w9)
+    lg_multiply(lg_w0, 0.5, lg_w10)
+    lg_multiply(lg_w7, lg_w10, lg_w11)
+    lg_multiply(lg_w11, lg_w4, lg_w12)
+    lg_add(lg_w9, lg_w12, lg_w12)
+    lg_multiply(lg_w7, c1, lg_w13)
+    lg_add(lg_w11, lg_w13, lg_w11)
+    lg_subtract(yr_d1, lg_w5, lg_w13)
     lg_subtract(x1, yr, lg_w14)
     lg_multiply(lg_w14, c1, lg_w15)
-    lg_subtract(lg_w9, lg_w15, lg_w9)
-    lg_multiply(lg_w9, lg_w4, lg_w15)
+    lg_subtract(lg_w13, lg_w15, lg_w13)
+    lg_multiply(lg_w13, lg_w4, lg_w15)
     lg_multiply(lg_w1, lg_w1, lg_w16)
     lg_multiply(lg_w16, lg_w1, lg_w16)
     lg_divide(lg_w15, lg_w16, lg_w15)
     lg_multiply(lg_w15, 2.0, lg_w15)
-    lg_add(lg_w12, lg_w15, lg_w12)
-    lg_multiply(lg_w4, lg_w12, lg_w12)
-    lg_add(lg_w13, lg_w12, lg_w13)
+    lg_add(lg_w11, lg_w15, lg_w11)
+    lg_multiply(lg_w4, lg_w11, lg_w11)
+    lg_add(lg_w12, lg_w11, lg_w12)
     lg_negative(lg_w5, lg_w5)
     lg_multiply(lg_w2, lg_w5, lg_w5)
-    lg_subtract(lg_w13, lg_w5, lg_w13)
-    lg_multiply(lg_w9, lg_w8, lg_w5)
+    lg_subtract(lg_w12, lg_w5, lg_w12)
+    lg_multiply(lg_w13, lg_w7, lg_w7)
     lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w5, lg_w0, lg_w5)
-    lg_subtract(lg_w13, lg_w5, lg_w13)
-    lg_multiply(lg_w6, lg_w13, lg_w13)
-    lg_add(lg_w7, lg_w13, lg_w13)
-    lg_multiply(lg_w2, c1, lg_w5)
-    lg_multiply(lg_w2, lg_w11, lg_w0)
-    lg_add(lg_w5, lg_w0, lg_w0)
-    lg_multiply(lg_w8, lg_w4, lg_w8)
-    lg_multiply(lg_w9, lg_w8, lg_w12)
-    lg_add(lg_w0, lg_w12, lg_w0)
+    lg_multiply(lg_w7, lg_w0, lg_w7)
+    lg_subtract(lg_w12, lg_w7, lg_w12)
+    lg_multiply(lg_w6, lg_w12, lg_w12)
+    lg_multiply(lg_w2, c1, lg_w7)
+    lg_multiply(lg_w2, lg_w10, lg_w0)
+    lg_add(lg_w7, lg_w0, lg_w0)
+    lg_multiply(lg_w13, lg_w8, lg_w5)
+    lg_add(lg_w0, lg_w5, lg_w0)
     lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w0, lg_w11, lg_w11)
-    lg_add(lg_w13, lg_w11, lg_w13)
-    lg_negative(lg_w10, lg_w10)
-    lg_multiply(lg_w10, yr_d1, lg_w11)
-    lg_add(lg_w13, lg_w11, lg_w13)
+    lg_multiply(lg_w0, lg_w10, lg_w10)
+    lg_add(lg_w12, lg_w10, lg_w12)
+    lg_negative(lg_w9, lg_w9)
+    lg_multiply(lg_w9, yr_d1, lg_w10)
+    lg_add(lg_w12, lg_w10, lg_w12)
     lg_negative(lg_w8, lg_w8)
-    lg_multiply(lg_w8, yr_d2, lg_w11)
-    lg_add(lg_w13, lg_w11, lg_w13)
-    lg_multiply(lg_w0, x2, lg_w11)
-    lg_subtract(lg_w11, lg_w14, lg_w11)
-    lg_multiply(lg_w4, lg_w11, lg_w4)
-    lg_add(lg_w13, lg_w4, lg_w13)
-    lg_subtract(lg_w13, lg_w1, lg_w13)
+    lg_multiply(lg_w8, yr_d2, lg_w10)
+    lg_add(lg_w12, lg_w10, lg_w12)
+    lg_multiply(lg_w0, x2, lg_w10)
+    lg_subtract(lg_w10, lg_w14, lg_w10)
+    lg_multiply(lg_w4, lg_w10, lg_w4)
+    lg_add(lg_w12, lg_w4, lg_w12)
+    lg_subtract(lg_w12, lg_w1, lg_w12)
+    lg_subtract(lg_w12, x2, lg_w12)
     lg_negative(lg_w0, lg_w4)
     lg_multiply(lg_w4, c2, lg_w4)
-    lg_subtract(lg_w13, lg_w4, lg_w13)
-    lg_multiply(lg_w6, lg_w13, lg_w13)
-    lg_add(lg_w3, lg_w13, lg_w3)
-    lg_multiply(lg_w0, lg_w1, lg_w13)
-    lg_subtract(lg_w13, x1, lg_w13)
-    lg_add(lg_w13, lg_s0, lg_w13)
+    lg_subtract(lg_w12, lg_w4, lg_w12)
+    lg_multiply(lg_w6, lg_w12, lg_w12)
+    lg_add(lg_w3, lg_w12, lg_w3)
+    lg_multiply(lg_w0, lg_w1, lg_w12)
+    lg_subtract(lg_w12, x1, lg_w12)
+    lg_add(lg_w12, lg_s0, lg_w12)
     lg_multiply(x1, x2, lg_w4)
-    lg_add(lg_w4, x3, lg_w11)
-    lg_multiply(lg_w13, lg_w11, lg_w13)
-    lg_add(lg_w3, lg_w13, lg_w3)
-    lg_multiply(lg_w6, lg_w10, lg_w10)
-    lg_add(lg_w1, lg_w10, lg_w10)
-    lg_negative(lg_w5, lg_w13)
-    lg_multiply(lg_w13, c2, lg_w13)
-    lg_subtract(lg_w10, lg_w13, lg_w10)
-    lg_multiply(lg_w10, yr_d1, lg_w10)
-    lg_add(lg_w3, lg_w10, lg_w3)
+    lg_add(lg_w4, x3, lg_w10)
+    lg_multiply(lg_w12, lg_w10, lg_w12)
+    lg_add(lg_w3, lg_w12, lg_w3)
+    lg_multiply(lg_w6, lg_w9, lg_w9)
+    lg_add(lg_w1, lg_w9, lg_w9)
+    lg_negative(lg_w7, lg_w12)
+    lg_multiply(lg_w12, c2, lg_w12)
+    lg_subtract(lg_w9, lg_w12, lg_w9)
+    lg_multiply(lg_w9, yr_d1, lg_w9)
+    lg_add(lg_w3, lg_w9, lg_w3)
     lg_multiply(lg_w6, lg_w8, lg_w8)
-    lg_add(lg_w5, lg_w8, lg_w8)
-    lg_negative(lg_w2, lg_w10)
-    lg_multiply(lg_w10, c2, lg_w10)
-    lg_subtract(lg_w8, lg_w10, lg_w8)
+    lg_add(lg_w7, lg_w8, lg_w8)
+    lg_negative(lg_w2, lg_w9)
+    lg_multiply(lg_w9, c2, lg_w9)
+    lg_subtract(lg_w8, lg_w9, lg_w8)
     lg_multiply(lg_w8, yr_d2, lg_w8)
     lg_add(lg_w3, lg_w8, lg_w3)
     lg_multiply(x2, x2, lg_w8)
     lg_multiply(lg_w8, 0.5, lg_w8)
     lg_subtract(lg_w3, lg_w8, lg_w3)
-    lg_multiply(lg_w2, lg_w9, lg_w9)
-    lg_add(lg_w9, lg_w7, lg_w9)
-    lg_negative(lg_w9, lg_w9)
-    lg_subtract(lg_w3, lg_w9, lg_w3)
+    lg_multiply(lg_w2, lg_w13, lg_w13)
+    lg_subtract(x2, lg_w13, lg_w13)
+    lg_subtract(lg_w3, lg_w13, lg_w3)
     lg_multiply(lg_w2, yr_d2, lg_w2)
-    lg_multiply(lg_w5, yr_d1, lg_w5)
-    lg_add(lg_w2, lg_w5, lg_w2)
+    lg_multiply(lg_w7, yr_d1, lg_w7)
+    lg_add(lg_w2, lg_w7, lg_w2)
     lg_multiply(lg_w6, lg_w0, lg_w6)
     lg_add(lg_w2, lg_w6, lg_w2)
     lg_subtract(lg_w2, lg_w4, lg_w2)
     lg_multiply(lg_w1, lg_w14, lg_w1)
     lg_subtract(lg_w2, lg_w1, lg_w2)
-    lg_multiply(lg_w9, c2, lg_w9)
-    lg_subtract(lg_w2, lg_w9, lg_w2)
+    lg_multiply(lg_w13, c2, lg_w13)
+    lg_subtract(lg_w2, lg_w13, lg_w2)
     lg_subtract(x3, lg_w2, lg_w2)
     lg_multiply(lg_w2, c3, lg_w2)
     lg_subtract(lg_w3, lg_w2, lg_w3)

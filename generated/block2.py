@@ -29,7 +29,7 @@ xi (..., 0), r (..., 6), theta (..., 0).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (151 ops against 151).
+that computes what they share once (147 ops against 147).
 
 Total ops: 189 (control 147, xi_dot 0, lyapunov 42)
 """
@@ -514,7 +514,7 @@ def closed_loop(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
-                                 29, 2, _closed_loop_point, lg_g)
+                                 30, 2, _closed_loop_point, lg_g)
     lg_out = lg_out.reshape(lg_shape + (2,))
     return lg_out[..., :2], lg_out[..., 2:]
 
@@ -557,11 +557,11 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     v1_ = yr1_d1 - f1_ - z1_*c1
     v2_ = yr2_d1 - cse0_ - z2_*c2
     detG1_ = G1_11_*G1_22_ - G1_12_*G1_21_
-    cse4_ = 1.0/detG1_
-    cse5_ = G1_22_*v1_ - G1_12_*v2_
+    cse4_ = G1_22_*v1_ - G1_12_*v2_
+    cse5_ = 1.0/detG1_
     alpha1_ = cse4_*cse5_
     cse6_ = G1_11_*v2_ - G1_21_*v1_
-    alpha2_ = cse4_*cse6_
+    alpha2_ = cse5_*cse6_
     z3_ = x3 - alpha1_
     z4_ = x4 - alpha2_
     dG1_11_dx1_ = -cse0_
@@ -570,42 +570,44 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     df1_dx1_ = 2.0*x1
     dv1_dx1_ = -df1_dx1_ - c1
     dv2_dx1_ = -cse1_
-    cse7_ = G1_12_*cse4_
-    cse8_ = 1.0/(detG1_*detG1_)
-    cse9_ = cse5_*cse8_
-    dalpha1_dx1_ = -cse7_*dv2_dx1_ - cse9_*ddetG1_dx1_ + G1_22_*cse4_*dv1_dx1_
+    cse7_ = G1_12_*cse5_
+    cse8_ = G1_22_*cse5_
+    cse9_ = 1.0/(detG1_*detG1_)
+    cse10_ = cse4_*cse9_
+    dalpha1_dx1_ = cse8_*dv1_dx1_ - cse10_*ddetG1_dx1_ - cse7_*dv2_dx1_
     dG1_12_dx2_ = cse3_/2.0
     dG1_22_dx2_ = -cse2_
     ddetG1_dx2_ = G1_11_*dG1_22_dx2_ - G1_21_*dG1_12_dx2_
     dv2_dx2_ = -c2
-    dalpha1_dx2_ = -cse7_*dv2_dx2_ - cse9_*ddetG1_dx2_ + cse4_*dG1_22_dx2_*v1_ - cse4_*dG1_12_dx2_*v2_
-    cse10_ = G1_22_*cse4_
-    dalpha1_dyr1_ = cse10_*c1
+    cse11_ = cse5_*v1_
+    cse12_ = cse5_*v2_
+    dalpha1_dx2_ = cse11_*dG1_22_dx2_ - cse10_*ddetG1_dx2_ - cse12_*dG1_12_dx2_ - cse7_*dv2_dx2_
+    dalpha1_dyr1_ = cse8_*c1
     dalpha1_dyr2_ = -cse7_*c2
     dalpha1_dyr2_d1_ = -cse7_
-    cse11_ = f1_ + G1_11_*x3 + G1_12_*x4
-    cse12_ = cse0_ + G1_21_*x3 + G1_22_*x4
-    v3_ = -f3_ + cse10_*yr1_d2 + cse11_*dalpha1_dx1_ + cse12_*dalpha1_dx2_ + dalpha1_dyr1_*yr1_d1 + dalpha1_dyr2_*yr2_d1 + dalpha1_dyr2_d1_*yr2_d2 - G1_11_*z1_ - G1_21_*z2_ - z3_*c3
-    cse13_ = G1_21_*cse4_
-    cse14_ = cse6_*cse8_
-    dalpha2_dx1_ = -cse13_*dv1_dx1_ - cse14_*ddetG1_dx1_ + G1_11_*cse4_*dv2_dx1_ + cse4_*dG1_11_dx1_*v2_ - cse4_*dG1_21_dx1_*v1_
-    cse15_ = G1_11_*cse4_
-    dalpha2_dx2_ = cse15_*dv2_dx2_ - cse14_*ddetG1_dx2_
-    dalpha2_dyr1_ = -cse13_*c1
-    dalpha2_dyr1_d1_ = -cse13_
+    cse13_ = cse0_ + G1_21_*x3 + G1_22_*x4
+    cse14_ = f1_ + G1_11_*x3 + G1_12_*x4
+    v3_ = -f3_ + cse13_*dalpha1_dx2_ + cse14_*dalpha1_dx1_ + cse8_*yr1_d2 + dalpha1_dyr1_*yr1_d1 + dalpha1_dyr2_*yr2_d1 + dalpha1_dyr2_d1_*yr2_d2 - G1_11_*z1_ - G1_21_*z2_ - z3_*c3
+    cse15_ = G1_11_*cse5_
+    cse16_ = G1_21_*cse5_
+    cse17_ = cse6_*cse9_
+    dalpha2_dx1_ = cse12_*dG1_11_dx1_ + cse15_*dv2_dx1_ - cse11_*dG1_21_dx1_ - cse16_*dv1_dx1_ - cse17_*ddetG1_dx1_
+    dalpha2_dx2_ = cse15_*dv2_dx2_ - cse17_*ddetG1_dx2_
+    dalpha2_dyr1_ = -cse16_*c1
+    dalpha2_dyr1_d1_ = -cse16_
     dalpha2_dyr2_ = cse15_*c2
-    v4_ = -f4_ + cse11_*dalpha2_dx1_ + cse12_*dalpha2_dx2_ + cse15_*yr2_d2 + dalpha2_dyr1_*yr1_d1 + dalpha2_dyr1_d1_*yr1_d2 + dalpha2_dyr2_*yr2_d1 - G1_12_*z1_ - G1_22_*z2_ - z4_*c4
+    v4_ = -f4_ + cse13_*dalpha2_dx2_ + cse14_*dalpha2_dx1_ + cse15_*yr2_d2 + dalpha2_dyr1_*yr1_d1 + dalpha2_dyr1_d1_*yr1_d2 + dalpha2_dyr2_*yr2_d1 - G1_12_*z1_ - G1_22_*z2_ - z4_*c4
     detG2_ = 1.0 + G2_11_*G2_22_
-    cse16_ = 1.0/detG2_
-    alpha3_ = cse16_*(-v4_ + G2_22_*v3_)
-    alpha4_ = cse16_*(v3_ + G2_11_*v4_)
+    cse18_ = 1.0/detG2_
+    alpha3_ = cse18_*(-v4_ + G2_22_*v3_)
+    alpha4_ = cse18_*(v3_ + G2_11_*v4_)
     return [alpha3_, alpha4_]
 
 
 def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 147 operations on 29 work rows."""
+    """One chunk: 143 operations on 30 work rows."""
     x1, x2, x3, x4, yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2 = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27, lg_w28 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16, lg_w17, lg_w18, lg_w19, lg_w20, lg_w21, lg_w22, lg_w23, lg_w24, lg_w25, lg_w26, lg_w27, lg_w28, lg_w29 = lg_w
     lg_o0, lg_o1 = lg_o
     c1, c2, c3, c4, dv2_dx2_, lg_s0, lg_s1 = lg_s
     lg_sin(x4, lg_w0)
@@ -615,146 +617,142 @@ def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, l
     lg_multiply(lg_w0, lg_w1, lg_w2)
     lg_add(lg_w2, 1.0, lg_w2)
     lg_divide(1.0, lg_w2, lg_w2)
-    lg_cos(x2, lg_w3)
-    lg_add(lg_w3, 2.0, lg_w4)
-    lg_cos(x1, lg_w5)
-    lg_add(lg_w5, 2.0, lg_w6)
-    lg_multiply(lg_w6, lg_w4, lg_w7)
-    lg_sin(x2, lg_w8)
-    lg_multiply(lg_w8, 0.5, lg_w9)
-    lg_sin(x1, lg_w10)
-    lg_multiply(lg_w10, 0.5, lg_w11)
-    lg_multiply(lg_w9, lg_w11, lg_w12)
-    lg_subtract(lg_w7, lg_w12, lg_w7)
-    lg_divide(1.0, lg_w7, lg_w12)
-    lg_multiply(lg_w4, lg_w12, lg_w13)
-    lg_multiply(lg_w13, yr1_d2, lg_w14)
-    lg_multiply(x1, x1, lg_w15)
-    lg_multiply(lg_w6, x3, lg_w16)
-    lg_add(lg_w15, lg_w16, lg_w16)
-    lg_multiply(lg_w9, x4, lg_w17)
-    lg_add(lg_w16, lg_w17, lg_w16)
-    lg_multiply(lg_w4, lg_w12, lg_w17)
-    lg_multiply(x1, 2.0, lg_w18)
-    lg_subtract(lg_s0, lg_w18, lg_w18)
-    lg_multiply(lg_w17, lg_w18, lg_w17)
-    lg_multiply(lg_w9, lg_w12, lg_w19)
-    lg_negative(lg_w5, lg_w20)
-    lg_multiply(lg_w19, lg_w20, lg_w21)
-    lg_subtract(lg_w17, lg_w21, lg_w17)
-    lg_subtract(yr1_d1, lg_w15, lg_w15)
-    lg_subtract(x1, yr1, lg_w21)
-    lg_multiply(lg_w21, c1, lg_w22)
-    lg_subtract(lg_w15, lg_w22, lg_w15)
-    lg_multiply(lg_w4, lg_w15, lg_w22)
-    lg_subtract(yr2_d1, lg_w10, lg_w23)
-    lg_subtract(x2, yr2, lg_w24)
-    lg_multiply(lg_w24, c2, lg_w25)
-    lg_subtract(lg_w23, lg_w25, lg_w23)
-    lg_multiply(lg_w9, lg_w23, lg_w25)
-    lg_subtract(lg_w22, lg_w25, lg_w22)
-    lg_multiply(lg_w7, lg_w7, lg_w7)
-    lg_divide(1.0, lg_w7, lg_w7)
-    lg_multiply(lg_w22, lg_w7, lg_w25)
-    lg_negative(lg_w10, lg_w26)
-    lg_multiply(lg_w4, lg_w26, lg_w27)
-    lg_multiply(lg_w5, 0.5, lg_w5)
-    lg_multiply(lg_w9, lg_w5, lg_w28)
-    lg_subtract(lg_w27, lg_w28, lg_w27)
-    lg_multiply(lg_w25, lg_w27, lg_w28)
-    lg_subtract(lg_w17, lg_w28, lg_w17)
-    lg_multiply(lg_w16, lg_w17, lg_w17)
-    lg_add(lg_w14, lg_w17, lg_w14)
-    lg_multiply(lg_w11, x3, lg_w17)
-    lg_add(lg_w10, lg_w17, lg_w10)
-    lg_multiply(lg_w4, x4, lg_w17)
-    lg_add(lg_w10, lg_w17, lg_w10)
+    lg_sin(x1, lg_w3)
+    lg_multiply(lg_w3, 0.5, lg_w4)
+    lg_multiply(lg_w4, x3, lg_w5)
+    lg_add(lg_w3, lg_w5, lg_w5)
+    lg_cos(x2, lg_w6)
+    lg_add(lg_w6, 2.0, lg_w7)
+    lg_multiply(lg_w7, x4, lg_w8)
+    lg_add(lg_w5, lg_w8, lg_w5)
+    lg_cos(x1, lg_w8)
+    lg_add(lg_w8, 2.0, lg_w9)
+    lg_multiply(lg_w9, lg_w7, lg_w10)
+    lg_sin(x2, lg_w11)
+    lg_multiply(lg_w11, 0.5, lg_w12)
+    lg_multiply(lg_w12, lg_w4, lg_w13)
+    lg_subtract(lg_w10, lg_w13, lg_w10)
+    lg_divide(1.0, lg_w10, lg_w13)
+    lg_multiply(x1, x1, lg_w14)
+    lg_subtract(yr1_d1, lg_w14, lg_w15)
+    lg_subtract(x1, yr1, lg_w16)
+    lg_multiply(lg_w16, c1, lg_w17)
+    lg_subtract(lg_w15, lg_w17, lg_w15)
+    lg_multiply(lg_w13, lg_w15, lg_w17)
+    lg_negative(lg_w11, lg_w11)
+    lg_multiply(lg_w17, lg_w11, lg_w18)
+    lg_multiply(lg_w7, lg_w15, lg_w19)
+    lg_subtract(yr2_d1, lg_w3, lg_w20)
+    lg_subtract(x2, yr2, lg_w21)
+    lg_multiply(lg_w21, c2, lg_w22)
+    lg_subtract(lg_w20, lg_w22, lg_w20)
+    lg_multiply(lg_w12, lg_w20, lg_w22)
+    lg_subtract(lg_w19, lg_w22, lg_w19)
+    lg_multiply(lg_w10, lg_w10, lg_w10)
+    lg_divide(1.0, lg_w10, lg_w10)
+    lg_multiply(lg_w19, lg_w10, lg_w22)
+    lg_multiply(lg_w9, lg_w11, lg_w11)
+    lg_multiply(lg_w6, 0.5, lg_w6)
+    lg_multiply(lg_w4, lg_w6, lg_w23)
+    lg_subtract(lg_w11, lg_w23, lg_w11)
+    lg_multiply(lg_w22, lg_w11, lg_w23)
+    lg_subtract(lg_w18, lg_w23, lg_w18)
+    lg_multiply(lg_w13, lg_w20, lg_w23)
+    lg_multiply(lg_w23, lg_w6, lg_w6)
+    lg_subtract(lg_w18, lg_w6, lg_w18)
+    lg_multiply(lg_w12, lg_w13, lg_w6)
+    lg_multiply(lg_w6, dv2_dx2_, lg_w24)
+    lg_subtract(lg_w18, lg_w24, lg_w18)
+    lg_multiply(lg_w5, lg_w18, lg_w18)
+    lg_multiply(lg_w9, x3, lg_w24)
+    lg_add(lg_w14, lg_w24, lg_w14)
+    lg_multiply(lg_w12, x4, lg_w24)
+    lg_add(lg_w14, lg_w24, lg_w14)
+    lg_multiply(lg_w7, lg_w13, lg_w24)
+    lg_multiply(x1, 2.0, lg_w25)
+    lg_subtract(lg_s0, lg_w25, lg_w25)
+    lg_multiply(lg_w24, lg_w25, lg_w26)
+    lg_negative(lg_w3, lg_w3)
+    lg_multiply(lg_w7, lg_w3, lg_w27)
+    lg_multiply(lg_w8, 0.5, lg_w28)
+    lg_multiply(lg_w12, lg_w28, lg_w29)
+    lg_subtract(lg_w27, lg_w29, lg_w27)
+    lg_multiply(lg_w22, lg_w27, lg_w22)
+    lg_subtract(lg_w26, lg_w22, lg_w26)
     lg_negative(lg_w8, lg_w8)
-    lg_multiply(lg_w12, lg_w8, lg_w17)
-    lg_multiply(lg_w17, lg_w15, lg_w17)
-    lg_multiply(lg_w19, dv2_dx2_, lg_w28)
-    lg_subtract(lg_w17, lg_w28, lg_w17)
-    lg_multiply(lg_w6, lg_w8, lg_w8)
-    lg_multiply(lg_w3, 0.5, lg_w3)
-    lg_multiply(lg_w11, lg_w3, lg_w28)
-    lg_subtract(lg_w8, lg_w28, lg_w8)
-    lg_multiply(lg_w25, lg_w8, lg_w25)
-    lg_subtract(lg_w17, lg_w25, lg_w17)
-    lg_multiply(lg_w12, lg_w3, lg_w3)
-    lg_multiply(lg_w3, lg_w23, lg_w3)
-    lg_subtract(lg_w17, lg_w3, lg_w17)
-    lg_multiply(lg_w10, lg_w17, lg_w17)
-    lg_add(lg_w14, lg_w17, lg_w14)
-    lg_multiply(lg_w13, c1, lg_w13)
-    lg_multiply(lg_w13, yr1_d1, lg_w13)
-    lg_add(lg_w14, lg_w13, lg_w14)
-    lg_multiply(lg_w19, lg_s1, lg_w13)
-    lg_multiply(lg_w13, yr2_d1, lg_w13)
-    lg_add(lg_w14, lg_w13, lg_w14)
-    lg_negative(lg_w19, lg_w19)
-    lg_multiply(lg_w19, yr2_d2, lg_w19)
-    lg_add(lg_w14, lg_w19, lg_w14)
-    lg_multiply(x1, x4, lg_w19)
-    lg_subtract(lg_w14, lg_w19, lg_w14)
-    lg_multiply(lg_w6, lg_w21, lg_w19)
-    lg_subtract(lg_w14, lg_w19, lg_w14)
-    lg_multiply(lg_w11, lg_w24, lg_w19)
-    lg_subtract(lg_w14, lg_w19, lg_w14)
-    lg_multiply(lg_w12, lg_w22, lg_w22)
-    lg_subtract(x3, lg_w22, lg_w22)
-    lg_multiply(lg_w22, c3, lg_w22)
-    lg_subtract(lg_w14, lg_w22, lg_w14)
-    lg_multiply(lg_w1, lg_w14, lg_w1)
-    lg_multiply(lg_w6, lg_w12, lg_w22)
-    lg_multiply(lg_w22, lg_w20, lg_w22)
-    lg_multiply(lg_w12, lg_w26, lg_w26)
-    lg_multiply(lg_w26, lg_w23, lg_w26)
-    lg_add(lg_w22, lg_w26, lg_w22)
-    lg_multiply(lg_w11, lg_w12, lg_w26)
-    lg_multiply(lg_w26, lg_w18, lg_w18)
-    lg_subtract(lg_w22, lg_w18, lg_w22)
-    lg_multiply(lg_w6, lg_w23, lg_w23)
-    lg_multiply(lg_w11, lg_w15, lg_w11)
-    lg_subtract(lg_w23, lg_w11, lg_w23)
-    lg_multiply(lg_w23, lg_w7, lg_w7)
-    lg_multiply(lg_w7, lg_w27, lg_w27)
-    lg_subtract(lg_w22, lg_w27, lg_w22)
-    lg_multiply(lg_w12, lg_w5, lg_w5)
-    lg_multiply(lg_w5, lg_w15, lg_w5)
-    lg_subtract(lg_w22, lg_w5, lg_w22)
-    lg_multiply(lg_w16, lg_w22, lg_w16)
-    lg_multiply(lg_w6, lg_w12, lg_w6)
-    lg_multiply(lg_w6, dv2_dx2_, lg_w22)
-    lg_multiply(lg_w7, lg_w8, lg_w7)
-    lg_subtract(lg_w22, lg_w7, lg_w22)
-    lg_multiply(lg_w10, lg_w22, lg_w10)
-    lg_add(lg_w16, lg_w10, lg_w16)
-    lg_multiply(lg_w6, yr2_d2, lg_w10)
-    lg_add(lg_w16, lg_w10, lg_w16)
-    lg_multiply(lg_w26, lg_s0, lg_w10)
-    lg_multiply(lg_w10, yr1_d1, lg_w10)
-    lg_add(lg_w16, lg_w10, lg_w16)
-    lg_negative(lg_w26, lg_w26)
-    lg_multiply(lg_w26, yr1_d2, lg_w26)
-    lg_add(lg_w16, lg_w26, lg_w16)
-    lg_multiply(lg_w6, c2, lg_w6)
-    lg_multiply(lg_w6, yr2_d1, lg_w6)
-    lg_add(lg_w16, lg_w6, lg_w16)
-    lg_multiply(x3, x3, lg_w6)
-    lg_subtract(lg_w16, lg_w6, lg_w16)
-    lg_multiply(lg_w9, lg_w21, lg_w9)
-    lg_subtract(lg_w16, lg_w9, lg_w16)
-    lg_multiply(lg_w4, lg_w24, lg_w4)
-    lg_subtract(lg_w16, lg_w4, lg_w16)
-    lg_multiply(lg_w12, lg_w23, lg_w12)
-    lg_subtract(x4, lg_w12, lg_w12)
-    lg_multiply(lg_w12, c4, lg_w12)
-    lg_subtract(lg_w16, lg_w12, lg_w16)
-    lg_subtract(lg_w1, lg_w16, lg_w1)
+    lg_multiply(lg_w6, lg_w8, lg_w22)
+    lg_subtract(lg_w26, lg_w22, lg_w26)
+    lg_multiply(lg_w14, lg_w26, lg_w26)
+    lg_add(lg_w18, lg_w26, lg_w18)
+    lg_multiply(lg_w24, yr1_d2, lg_w26)
+    lg_add(lg_w18, lg_w26, lg_w18)
+    lg_multiply(lg_w24, c1, lg_w24)
+    lg_multiply(lg_w24, yr1_d1, lg_w24)
+    lg_add(lg_w18, lg_w24, lg_w18)
+    lg_multiply(lg_w6, lg_s1, lg_w24)
+    lg_multiply(lg_w24, yr2_d1, lg_w24)
+    lg_add(lg_w18, lg_w24, lg_w18)
+    lg_negative(lg_w6, lg_w6)
+    lg_multiply(lg_w6, yr2_d2, lg_w6)
+    lg_add(lg_w18, lg_w6, lg_w18)
+    lg_multiply(x1, x4, lg_w6)
+    lg_subtract(lg_w18, lg_w6, lg_w18)
+    lg_multiply(lg_w9, lg_w16, lg_w6)
+    lg_subtract(lg_w18, lg_w6, lg_w18)
+    lg_multiply(lg_w4, lg_w21, lg_w6)
+    lg_subtract(lg_w18, lg_w6, lg_w18)
+    lg_multiply(lg_w19, lg_w13, lg_w19)
+    lg_subtract(x3, lg_w19, lg_w19)
+    lg_multiply(lg_w19, c3, lg_w19)
+    lg_subtract(lg_w18, lg_w19, lg_w18)
+    lg_multiply(lg_w1, lg_w18, lg_w1)
+    lg_multiply(lg_w9, lg_w13, lg_w19)
+    lg_multiply(lg_w19, dv2_dx2_, lg_w6)
+    lg_multiply(lg_w9, lg_w20, lg_w9)
+    lg_multiply(lg_w4, lg_w15, lg_w15)
+    lg_subtract(lg_w9, lg_w15, lg_w9)
+    lg_multiply(lg_w9, lg_w10, lg_w10)
+    lg_multiply(lg_w10, lg_w11, lg_w11)
+    lg_subtract(lg_w6, lg_w11, lg_w6)
+    lg_multiply(lg_w5, lg_w6, lg_w5)
+    lg_multiply(lg_w23, lg_w3, lg_w23)
+    lg_multiply(lg_w19, lg_w8, lg_w8)
+    lg_add(lg_w23, lg_w8, lg_w23)
+    lg_multiply(lg_w17, lg_w28, lg_w17)
+    lg_subtract(lg_w23, lg_w17, lg_w23)
+    lg_multiply(lg_w4, lg_w13, lg_w4)
+    lg_multiply(lg_w4, lg_w25, lg_w25)
+    lg_subtract(lg_w23, lg_w25, lg_w23)
+    lg_multiply(lg_w10, lg_w27, lg_w10)
+    lg_subtract(lg_w23, lg_w10, lg_w23)
+    lg_multiply(lg_w14, lg_w23, lg_w14)
+    lg_add(lg_w5, lg_w14, lg_w5)
+    lg_multiply(lg_w19, yr2_d2, lg_w14)
+    lg_add(lg_w5, lg_w14, lg_w5)
+    lg_multiply(lg_w4, lg_s0, lg_w14)
+    lg_multiply(lg_w14, yr1_d1, lg_w14)
+    lg_add(lg_w5, lg_w14, lg_w5)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(lg_w4, yr1_d2, lg_w4)
+    lg_add(lg_w5, lg_w4, lg_w5)
+    lg_multiply(lg_w19, c2, lg_w19)
+    lg_multiply(lg_w19, yr2_d1, lg_w19)
+    lg_add(lg_w5, lg_w19, lg_w5)
+    lg_multiply(x3, x3, lg_w19)
+    lg_subtract(lg_w5, lg_w19, lg_w5)
+    lg_multiply(lg_w12, lg_w16, lg_w12)
+    lg_subtract(lg_w5, lg_w12, lg_w5)
+    lg_multiply(lg_w7, lg_w21, lg_w7)
+    lg_subtract(lg_w5, lg_w7, lg_w5)
+    lg_multiply(lg_w13, lg_w9, lg_w13)
+    lg_subtract(x4, lg_w13, lg_w13)
+    lg_multiply(lg_w13, c4, lg_w13)
+    lg_subtract(lg_w5, lg_w13, lg_w5)
+    lg_subtract(lg_w1, lg_w5, lg_w1)
     lg_multiply(lg_w2, lg_w1, lg_o0)
-    lg_multiply(lg_w0, lg_w16, lg_w0)
-    lg_add(lg_w14, lg_w0, lg_w14)
-    lg_multiply(lg_w2, lg_w14, lg_o1)
+    lg_multiply(lg_w0, lg_w5, lg_w0)
+    lg_add(lg_w18, lg_w0, lg_w18)
+    lg_multiply(lg_w2, lg_w18, lg_o1)
 
 
 def plant_rhs(x, u, theta):

@@ -122,19 +122,20 @@ void damping_chain3_closed_loop(const double *lg_x, const double *lg_xi, const d
     const double f1_ = x1*x1/2.0;
     const double alpha1_ = -f1_ - x1*c1 - x1*kappa1;
     const double z2_ = x2 - alpha1_;
-    const double dalpha1_dx1_ = -x1 - c1 - kappa1;
+    const double cse0_ = -x1;
+    const double dalpha1_dx1_ = cse0_ - c1 - kappa1;
     const double psi2_sq_ = 1.0 + dalpha1_dx1_*dalpha1_dx1_;
-    const double cse0_ = f1_ + x2;
     const double cse1_ = psi2_sq_*kappa2;
-    const double alpha2_ = -x1 + cse0_*dalpha1_dx1_ - cse1_*z2_ - z2_*c2;
+    const double cse2_ = f1_ + x2;
+    const double alpha2_ = cse0_ + cse2_*dalpha1_dx1_ - cse1_*z2_ - z2_*c2;
     const double z3_ = x3 - alpha2_;
     const double dpsi2_sq_dx1_ = -2.0*dalpha1_dx1_;
-    const double cse2_ = -dalpha1_dx1_;
-    const double cse3_ = cse1_ + c2;
-    const double dalpha2_dx1_ = -1.0 - cse0_ + dalpha1_dx1_*x1 - cse2_*cse3_ - dpsi2_sq_dx1_*z2_*kappa2;
-    const double dalpha2_dx2_ = -cse2_ - cse3_;
+    const double dz2_dx1_ = -dalpha1_dx1_;
+    const double cse3_ = -cse1_ - c2;
+    const double dalpha2_dx1_ = -1.0 - cse2_ + cse3_*dz2_dx1_ + dalpha1_dx1_*x1 - dpsi2_sq_dx1_*z2_*kappa2;
+    const double dalpha2_dx2_ = cse3_ + dalpha1_dx1_;
     const double psi3_sq_ = 1.0 + dalpha2_dx1_*dalpha2_dx1_ + dalpha2_dx2_*dalpha2_dx2_;
-    const double alpha3_ = -z2_ + cse0_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3;
+    const double alpha3_ = -z2_ + cse2_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3;
     lg_u[0] = alpha3_;
 }
 

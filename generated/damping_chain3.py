@@ -368,7 +368,8 @@ def _closed_loop_scalars(lg_g):
     kappa2 = lg_g[4]
     kappa3 = lg_g[5]
     lg_s0 = -c1 - kappa1
-    return (c1, c2, c3, kappa1, kappa2, kappa3, lg_s0)
+    lg_s1 = -c2
+    return (c1, c2, c3, kappa1, kappa2, kappa3, lg_s0, lg_s1)
 
 
 def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
@@ -378,19 +379,20 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     f1_ = x1*x1/2.0
     alpha1_ = -f1_ - x1*c1 - x1*kappa1
     z2_ = x2 - alpha1_
-    dalpha1_dx1_ = -x1 - c1 - kappa1
+    cse0_ = -x1
+    dalpha1_dx1_ = cse0_ - c1 - kappa1
     psi2_sq_ = 1.0 + dalpha1_dx1_*dalpha1_dx1_
-    cse0_ = f1_ + x2
     cse1_ = psi2_sq_*kappa2
-    alpha2_ = -x1 + cse0_*dalpha1_dx1_ - cse1_*z2_ - z2_*c2
+    cse2_ = f1_ + x2
+    alpha2_ = cse0_ + cse2_*dalpha1_dx1_ - cse1_*z2_ - z2_*c2
     z3_ = x3 - alpha2_
     dpsi2_sq_dx1_ = -2.0*dalpha1_dx1_
-    cse2_ = -dalpha1_dx1_
-    cse3_ = cse1_ + c2
-    dalpha2_dx1_ = -1.0 - cse0_ + dalpha1_dx1_*x1 - cse2_*cse3_ - dpsi2_sq_dx1_*z2_*kappa2
-    dalpha2_dx2_ = -cse2_ - cse3_
+    dz2_dx1_ = -dalpha1_dx1_
+    cse3_ = -cse1_ - c2
+    dalpha2_dx1_ = -1.0 - cse2_ + cse3_*dz2_dx1_ + dalpha1_dx1_*x1 - dpsi2_sq_dx1_*z2_*kappa2
+    dalpha2_dx2_ = cse3_ + dalpha1_dx1_
     psi3_sq_ = 1.0 + dalpha2_dx1_*dalpha2_dx1_ + dalpha2_dx2_*dalpha2_dx2_
-    alpha3_ = -z2_ + cse0_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3
+    alpha3_ = -z2_ + cse2_*dalpha2_dx1_ + dalpha2_dx2_*x3 - z3_*c3 - psi3_sq_*z3_*kappa3
     return [alpha3_]
 
 
@@ -399,21 +401,22 @@ def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.m
     x1, x2, x3 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
     lg_o0, = lg_o
-    c1, c2, c3, kappa1, kappa2, kappa3, lg_s0 = lg_s
+    c1, c2, c3, kappa1, kappa2, kappa3, lg_s0, lg_s1 = lg_s
     lg_multiply(x1, x1, lg_w0)
     lg_multiply(lg_w0, 0.5, lg_w0)
     lg_add(lg_w0, x2, lg_w1)
-    lg_subtract(lg_s0, x1, lg_w2)
-    lg_multiply(lg_w2, x1, lg_w3)
-    lg_subtract(lg_w3, lg_w1, lg_w3)
-    lg_negative(lg_w2, lg_w4)
-    lg_multiply(lg_w2, lg_w2, lg_w5)
-    lg_add(lg_w5, 1.0, lg_w5)
-    lg_multiply(lg_w5, kappa2, lg_w5)
-    lg_add(lg_w5, c2, lg_w6)
-    lg_multiply(lg_w4, lg_w6, lg_w7)
-    lg_subtract(lg_w3, lg_w7, lg_w3)
-    lg_multiply(lg_w2, -2.0, lg_w7)
+    lg_negative(x1, lg_w2)
+    lg_add(lg_w2, lg_s0, lg_w3)
+    lg_multiply(lg_w3, lg_w3, lg_w4)
+    lg_add(lg_w4, 1.0, lg_w4)
+    lg_multiply(lg_w4, kappa2, lg_w4)
+    lg_subtract(lg_s1, lg_w4, lg_w5)
+    lg_negative(lg_w3, lg_w6)
+    lg_multiply(lg_w5, lg_w6, lg_w6)
+    lg_multiply(lg_w3, x1, lg_w7)
+    lg_add(lg_w6, lg_w7, lg_w6)
+    lg_subtract(lg_w6, lg_w1, lg_w6)
+    lg_multiply(lg_w3, -2.0, lg_w7)
     lg_multiply(x1, c1, lg_w8)
     lg_add(lg_w0, lg_w8, lg_w0)
     lg_multiply(x1, kappa1, lg_w8)
@@ -422,30 +425,29 @@ def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.m
     lg_subtract(x2, lg_w0, lg_w0)
     lg_multiply(lg_w7, lg_w0, lg_w7)
     lg_multiply(lg_w7, kappa2, lg_w7)
-    lg_subtract(lg_w3, lg_w7, lg_w3)
-    lg_add(lg_w3, -1.0, lg_w3)
-    lg_multiply(lg_w1, lg_w3, lg_w7)
-    lg_add(lg_w4, lg_w6, lg_w4)
-    lg_negative(lg_w4, lg_w4)
-    lg_multiply(lg_w4, x3, lg_w6)
-    lg_add(lg_w7, lg_w6, lg_w7)
+    lg_subtract(lg_w6, lg_w7, lg_w6)
+    lg_add(lg_w6, -1.0, lg_w6)
+    lg_multiply(lg_w1, lg_w6, lg_w7)
+    lg_add(lg_w5, lg_w3, lg_w5)
+    lg_multiply(lg_w5, x3, lg_w8)
+    lg_add(lg_w7, lg_w8, lg_w7)
     lg_subtract(lg_w7, lg_w0, lg_w7)
-    lg_multiply(lg_w1, lg_w2, lg_w1)
-    lg_subtract(lg_w1, x1, lg_w1)
-    lg_multiply(lg_w5, lg_w0, lg_w5)
-    lg_subtract(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w1, lg_w3, lg_w1)
+    lg_add(lg_w2, lg_w1, lg_w2)
+    lg_multiply(lg_w4, lg_w0, lg_w4)
+    lg_subtract(lg_w2, lg_w4, lg_w2)
     lg_multiply(lg_w0, c2, lg_w0)
-    lg_subtract(lg_w1, lg_w0, lg_w1)
-    lg_subtract(x3, lg_w1, lg_w1)
-    lg_multiply(lg_w1, c3, lg_w0)
+    lg_subtract(lg_w2, lg_w0, lg_w2)
+    lg_subtract(x3, lg_w2, lg_w2)
+    lg_multiply(lg_w2, c3, lg_w0)
     lg_subtract(lg_w7, lg_w0, lg_w7)
-    lg_multiply(lg_w3, lg_w3, lg_w3)
-    lg_multiply(lg_w4, lg_w4, lg_w4)
-    lg_add(lg_w3, lg_w4, lg_w3)
-    lg_add(lg_w3, 1.0, lg_w3)
-    lg_multiply(lg_w3, lg_w1, lg_w3)
-    lg_multiply(lg_w3, kappa3, lg_w3)
-    lg_subtract(lg_w7, lg_w3, lg_o0)
+    lg_multiply(lg_w6, lg_w6, lg_w6)
+    lg_multiply(lg_w5, lg_w5, lg_w5)
+    lg_add(lg_w6, lg_w5, lg_w6)
+    lg_add(lg_w6, 1.0, lg_w6)
+    lg_multiply(lg_w6, lg_w2, lg_w6)
+    lg_multiply(lg_w6, kappa3, lg_w6)
+    lg_subtract(lg_w7, lg_w6, lg_o0)
 
 
 def plant_rhs(x, u, theta):

@@ -137,24 +137,23 @@ void integral_chain2_closed_loop(const double *lg_x, const double *lg_xi, const 
     const double Lambda = lg_g[1];
     const double gamma = lg_g[2];
     const double cse0_ = x1 - yr;
-    const double cse1_ = -yr_d1;
-    const double cse2_ = cse1_ + x2;
-    const double s_ = cse2_ + cse0_*Lambda;
-    const double nu_dot_ = yr_d2 - cse2_*Lambda;
-    const double cse3_ = cse0_*Lambda;
-    const double cse4_ = -cse1_ - cse3_;
-    const double cse5_ = cse2_ + cse3_;
-    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_;
-    const double K_x1_theta2_ = cse5_*x1;
+    const double cse1_ = x2 - yr_d1;
+    const double s_ = cse1_ + cse0_*Lambda;
+    const double nu_dot_ = yr_d2 - cse1_*Lambda;
+    const double cse2_ = cse0_*Lambda;
+    const double cse3_ = cse1_ + cse2_;
+    const double cse4_ = yr_d1 - cse2_;
+    const double J_theta2_ = cse4_*cse4_ + x1*x1 + cse3_*cse3_/3.0 + cse3_*cse4_;
+    const double K_x1_theta2_ = cse3_*x1;
     const double omega_theta1_ = -nu_dot_;
     const double omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_;
     const double omega_theta3_ = x1*x2;
     const double u_ = -omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - omega_theta3_*theta3_hat - s_*k;
-    const double cse8_ = s_*gamma;
+    const double cse7_ = s_*gamma;
     lg_u[0] = u_;
-    lg_xi_dot[0] = cse8_*omega_theta1_;
-    lg_xi_dot[1] = cse8_*omega_theta2_;
-    lg_xi_dot[2] = cse8_*omega_theta3_;
+    lg_xi_dot[0] = cse7_*omega_theta1_;
+    lg_xi_dot[1] = cse7_*omega_theta2_;
+    lg_xi_dot[2] = cse7_*omega_theta3_;
 }
 
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a

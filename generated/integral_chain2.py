@@ -31,7 +31,7 @@ xi (..., 3), r (..., 3), theta (..., 3).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (37 ops against 62).
+that computes what they share once (35 ops against 58).
 
 Total ops: 95 (control 31, xi_dot 27, lyapunov 37)
 """
@@ -412,66 +412,63 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     yr, yr_d1, yr_d2 = lg_r.tolist()
     k, Lambda, gamma = lg_g.tolist()
     cse0_ = x1 - yr
-    cse1_ = -yr_d1
-    cse2_ = cse1_ + x2
-    s_ = cse2_ + cse0_*Lambda
-    nu_dot_ = yr_d2 - cse2_*Lambda
-    cse3_ = cse0_*Lambda
-    cse4_ = -cse1_ - cse3_
-    cse5_ = cse2_ + cse3_
-    J_theta2_ = cse4_*cse4_ + x1*x1 + cse5_*cse5_/3.0 + cse4_*cse5_
-    K_x1_theta2_ = cse5_*x1
+    cse1_ = x2 - yr_d1
+    s_ = cse1_ + cse0_*Lambda
+    nu_dot_ = yr_d2 - cse1_*Lambda
+    cse2_ = cse0_*Lambda
+    cse3_ = cse1_ + cse2_
+    cse4_ = yr_d1 - cse2_
+    J_theta2_ = cse4_*cse4_ + x1*x1 + cse3_*cse3_/3.0 + cse3_*cse4_
+    K_x1_theta2_ = cse3_*x1
     omega_theta1_ = -nu_dot_
     omega_theta2_ = K_x1_theta2_*x2 - J_theta2_*nu_dot_
     omega_theta3_ = x1*x2
     u_ = -omega_theta1_*theta1_hat - omega_theta2_*theta2_hat - omega_theta3_*theta3_hat - s_*k
-    cse8_ = s_*gamma
-    return [u_, cse8_*omega_theta1_, cse8_*omega_theta2_, cse8_*omega_theta3_]
+    cse7_ = s_*gamma
+    return [u_, cse7_*omega_theta1_, cse7_*omega_theta2_, cse7_*omega_theta3_]
 
 
 def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 37 operations on 10 work rows."""
+    """One chunk: 35 operations on 10 work rows."""
     x1, x2, theta1_hat, theta2_hat, theta3_hat, yr, yr_d1, yr_d2 = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9 = lg_w
     lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
     Lambda, gamma, k = lg_s
-    lg_negative(yr_d1, lg_w0)
-    lg_add(lg_w0, x2, lg_w1)
-    lg_multiply(lg_w1, Lambda, lg_w2)
-    lg_subtract(yr_d2, lg_w2, lg_w2)
-    lg_negative(lg_w2, lg_w3)
-    lg_multiply(lg_w3, theta1_hat, lg_w4)
-    lg_subtract(x1, yr, lg_w5)
-    lg_multiply(lg_w5, Lambda, lg_w6)
-    lg_add(lg_w1, lg_w6, lg_w7)
-    lg_multiply(lg_w7, x1, lg_w8)
-    lg_multiply(lg_w8, x2, lg_w8)
-    lg_add(lg_w0, lg_w6, lg_w0)
-    lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w0, lg_w0, lg_w6)
+    lg_subtract(x2, yr_d1, lg_w0)
+    lg_multiply(lg_w0, Lambda, lg_w1)
+    lg_subtract(yr_d2, lg_w1, lg_w1)
+    lg_negative(lg_w1, lg_w2)
+    lg_multiply(lg_w2, theta1_hat, lg_w3)
+    lg_subtract(x1, yr, lg_w4)
+    lg_multiply(lg_w4, Lambda, lg_w5)
+    lg_add(lg_w0, lg_w5, lg_w6)
+    lg_multiply(lg_w6, x1, lg_w7)
+    lg_multiply(lg_w7, x2, lg_w7)
+    lg_subtract(yr_d1, lg_w5, lg_w5)
+    lg_multiply(lg_w5, lg_w5, lg_w8)
     lg_multiply(x1, x1, lg_w9)
-    lg_add(lg_w6, lg_w9, lg_w6)
-    lg_multiply(lg_w7, lg_w7, lg_w9)
+    lg_add(lg_w8, lg_w9, lg_w8)
+    lg_multiply(lg_w6, lg_w6, lg_w9)
     lg_multiply(lg_w9, 0.3333333333333333, lg_w9)
-    lg_add(lg_w6, lg_w9, lg_w6)
-    lg_multiply(lg_w0, lg_w7, lg_w0)
-    lg_add(lg_w6, lg_w0, lg_w6)
-    lg_multiply(lg_w6, lg_w2, lg_w6)
-    lg_subtract(lg_w8, lg_w6, lg_w8)
-    lg_multiply(lg_w8, theta2_hat, lg_w6)
-    lg_add(lg_w4, lg_w6, lg_w4)
-    lg_multiply(x1, x2, lg_w6)
-    lg_multiply(lg_w6, theta3_hat, lg_w2)
-    lg_add(lg_w4, lg_w2, lg_w4)
-    lg_multiply(lg_w5, Lambda, lg_w5)
-    lg_add(lg_w1, lg_w5, lg_w1)
-    lg_multiply(lg_w1, k, lg_w5)
-    lg_add(lg_w4, lg_w5, lg_w4)
-    lg_negative(lg_w4, lg_o0)
-    lg_multiply(lg_w1, gamma, lg_w1)
-    lg_multiply(lg_w1, lg_w3, lg_o1)
-    lg_multiply(lg_w1, lg_w8, lg_o2)
-    lg_multiply(lg_w1, lg_w6, lg_o3)
+    lg_add(lg_w8, lg_w9, lg_w8)
+    lg_multiply(lg_w6, lg_w5, lg_w6)
+    lg_add(lg_w8, lg_w6, lg_w8)
+    lg_multiply(lg_w8, lg_w1, lg_w8)
+    lg_subtract(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w7, theta2_hat, lg_w8)
+    lg_add(lg_w3, lg_w8, lg_w3)
+    lg_multiply(x1, x2, lg_w8)
+    lg_multiply(lg_w8, theta3_hat, lg_w1)
+    lg_add(lg_w3, lg_w1, lg_w3)
+    lg_multiply(lg_w4, Lambda, lg_w4)
+    lg_add(lg_w0, lg_w4, lg_w0)
+    lg_multiply(lg_w0, k, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_negative(lg_w3, lg_o0)
+    lg_multiply(lg_w0, gamma, lg_w0)
+    lg_multiply(lg_w0, lg_w2, lg_o1)
+    lg_multiply(lg_w0, lg_w7, lg_o2)
+    lg_multiply(lg_w0, lg_w8, lg_o3)
 
 
 def plant_rhs(x, u, theta):

@@ -663,42 +663,42 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     yr, yr_d1 = lg_r.tolist()
     k, gamma = lg_g.tolist()
     e_ = x - yr
-    closed_loop_b0_ = 0.1150486629028477*yr + 0.8849513370971523*x
+    closed_loop_b0_ = 0.43738329574426554*x + 0.5626167042557345*yr
     cse0_ = closed_loop_b0_*closed_loop_b0_
-    cse1_ = 0.08003916427167321/(1.0 + cse0_)
-    closed_loop_b1_ = 0.8849513370971523*yr + 0.11504866290284765*x
+    cse1_ = 0.12457352290670134/(1.0 + cse0_)
+    closed_loop_b1_ = 0.4373832957442656*yr + 0.5626167042557344*x
     cse2_ = closed_loop_b1_*closed_loop_b1_
-    cse3_ = 0.08003916427167321/(1.0 + cse2_)
-    closed_loop_b2_ = 0.0479413718147626*x + 0.9520586281852375*yr
+    cse3_ = 0.12457352290670134/(1.0 + cse2_)
+    closed_loop_b2_ = 0.9907803171233596*yr + 0.009219682876640378*x
     cse4_ = closed_loop_b2_*closed_loop_b2_
-    cse5_ = 0.05346966299765953/(1.0 + cse4_)
-    closed_loop_b3_ = 0.047941371814762504*yr + 0.9520586281852375*x
+    cse5_ = 0.023587668193255706/(1.0 + cse4_)
+    closed_loop_b3_ = 0.20634102285669131*yr + 0.7936589771433087*x
     cse6_ = closed_loop_b3_*closed_loop_b3_
-    cse7_ = 0.05346966299765953/(1.0 + cse6_)
-    closed_loop_b4_ = 0.3160842505009099*yr + 0.6839157494990901*x
+    cse7_ = 0.10158371336153287/(1.0 + cse6_)
+    closed_loop_b4_ = 0.31608425050090994*x + 0.6839157494990901*yr
     cse8_ = closed_loop_b4_*closed_loop_b4_
     cse9_ = 0.1167462682691773/(1.0 + cse8_)
-    closed_loop_b5_ = 0.31608425050090994*x + 0.6839157494990901*yr
+    closed_loop_b5_ = 0.009219682876640406*yr + 0.9907803171233596*x
     cse10_ = closed_loop_b5_*closed_loop_b5_
-    cse11_ = 0.1167462682691773/(1.0 + cse10_)
-    closed_loop_b6_ = 0.20634102285669131*yr + 0.7936589771433087*x
+    cse11_ = 0.023587668193255706/(1.0 + cse10_)
+    closed_loop_b6_ = 0.7936589771433087*yr + 0.20634102285669126*x
     cse12_ = closed_loop_b6_*closed_loop_b6_
     cse13_ = 0.10158371336153287/(1.0 + cse12_)
-    closed_loop_b7_ = 0.7936589771433087*yr + 0.20634102285669126*x
+    closed_loop_b7_ = 0.0479413718147625*yr + 0.9520586281852375*x
     cse14_ = closed_loop_b7_*closed_loop_b7_
-    cse15_ = 0.10158371336153287/(1.0 + cse14_)
-    closed_loop_b8_ = 0.4373832957442656*yr + 0.5626167042557344*x
+    cse15_ = 0.05346966299765953/(1.0 + cse14_)
+    closed_loop_b8_ = 0.3160842505009099*yr + 0.6839157494990901*x
     cse16_ = closed_loop_b8_*closed_loop_b8_
-    cse17_ = 0.12457352290670134/(1.0 + cse16_)
-    closed_loop_b9_ = 0.43738329574426554*x + 0.5626167042557345*yr
+    cse17_ = 0.1167462682691773/(1.0 + cse16_)
+    closed_loop_b9_ = 0.8849513370971523*yr + 0.11504866290284765*x
     cse18_ = closed_loop_b9_*closed_loop_b9_
-    cse19_ = 0.12457352290670134/(1.0 + cse18_)
-    closed_loop_b10_ = 0.009219682876640406*yr + 0.9907803171233596*x
+    cse19_ = 0.08003916427167321/(1.0 + cse18_)
+    closed_loop_b10_ = 0.0479413718147626*x + 0.9520586281852375*yr
     cse20_ = closed_loop_b10_*closed_loop_b10_
-    cse21_ = 0.023587668193255706/(1.0 + cse20_)
-    closed_loop_b11_ = 0.9907803171233596*yr + 0.009219682876640378*x
+    cse21_ = 0.05346966299765953/(1.0 + cse20_)
+    closed_loop_b11_ = 0.8849513370971523*x + 0.1150486629028477*yr
     cse22_ = closed_loop_b11_*closed_loop_b11_
-    cse23_ = 0.023587668193255706/(1.0 + cse22_)
+    cse23_ = 0.08003916427167321/(1.0 + cse22_)
     J_theta1_ = cse11_ + cse13_ + cse15_ + cse17_ + cse19_ + cse1_ + cse21_ + cse23_ + cse3_ + cse5_ + cse7_ + cse9_
     J_theta2_ = cse0_*cse1_ + cse10_*cse11_ + cse12_*cse13_ + cse14_*cse15_ + cse16_*cse17_ + cse18_*cse19_ + cse20_*cse21_ + cse22_*cse23_ + cse2_*cse3_ + cse4_*cse5_ + cse6_*cse7_ + cse8_*cse9_
     cse24_ = x*x
@@ -720,84 +720,84 @@ def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.div
     gamma, k = lg_s
     lg_multiply(x, x, lg_w0)
     lg_multiply(lg_w0, theta3_hat, lg_w1)
-    lg_multiply(x, 0.31608425050090994, lg_w2)
-    lg_multiply(yr, 0.6839157494990901, lg_w3)
+    lg_multiply(yr, 0.009219682876640406, lg_w2)
+    lg_multiply(x, 0.9907803171233596, lg_w3)
     lg_add(lg_w2, lg_w3, lg_w2)
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_add(lg_w2, 1.0, lg_w3)
-    lg_divide(0.1167462682691773, lg_w3, lg_w3)
-    lg_multiply(yr, 0.20634102285669131, lg_w4)
-    lg_multiply(x, 0.7936589771433087, lg_w5)
+    lg_divide(0.023587668193255706, lg_w3, lg_w3)
+    lg_multiply(yr, 0.7936589771433087, lg_w4)
+    lg_multiply(x, 0.20634102285669126, lg_w5)
     lg_add(lg_w4, lg_w5, lg_w4)
     lg_multiply(lg_w4, lg_w4, lg_w4)
     lg_add(lg_w4, 1.0, lg_w5)
     lg_divide(0.10158371336153287, lg_w5, lg_w5)
     lg_add(lg_w3, lg_w5, lg_w6)
-    lg_multiply(yr, 0.7936589771433087, lg_w7)
-    lg_multiply(x, 0.20634102285669126, lg_w8)
+    lg_multiply(yr, 0.0479413718147625, lg_w7)
+    lg_multiply(x, 0.9520586281852375, lg_w8)
     lg_add(lg_w7, lg_w8, lg_w7)
     lg_multiply(lg_w7, lg_w7, lg_w7)
     lg_add(lg_w7, 1.0, lg_w8)
-    lg_divide(0.10158371336153287, lg_w8, lg_w8)
+    lg_divide(0.05346966299765953, lg_w8, lg_w8)
     lg_add(lg_w6, lg_w8, lg_w6)
-    lg_multiply(yr, 0.4373832957442656, lg_w9)
-    lg_multiply(x, 0.5626167042557344, lg_w10)
+    lg_multiply(yr, 0.3160842505009099, lg_w9)
+    lg_multiply(x, 0.6839157494990901, lg_w10)
     lg_add(lg_w9, lg_w10, lg_w9)
     lg_multiply(lg_w9, lg_w9, lg_w9)
     lg_add(lg_w9, 1.0, lg_w10)
-    lg_divide(0.12457352290670134, lg_w10, lg_w10)
+    lg_divide(0.1167462682691773, lg_w10, lg_w10)
     lg_add(lg_w6, lg_w10, lg_w6)
-    lg_multiply(x, 0.43738329574426554, lg_w11)
-    lg_multiply(yr, 0.5626167042557345, lg_w12)
+    lg_multiply(yr, 0.8849513370971523, lg_w11)
+    lg_multiply(x, 0.11504866290284765, lg_w12)
     lg_add(lg_w11, lg_w12, lg_w11)
     lg_multiply(lg_w11, lg_w11, lg_w11)
     lg_add(lg_w11, 1.0, lg_w12)
-    lg_divide(0.12457352290670134, lg_w12, lg_w12)
+    lg_divide(0.08003916427167321, lg_w12, lg_w12)
     lg_add(lg_w6, lg_w12, lg_w6)
-    lg_multiply(yr, 0.1150486629028477, lg_w13)
-    lg_multiply(x, 0.8849513370971523, lg_w14)
+    lg_multiply(x, 0.43738329574426554, lg_w13)
+    lg_multiply(yr, 0.5626167042557345, lg_w14)
     lg_add(lg_w13, lg_w14, lg_w13)
     lg_multiply(lg_w13, lg_w13, lg_w13)
     lg_add(lg_w13, 1.0, lg_w14)
-    lg_divide(0.08003916427167321, lg_w14, lg_w14)
+    lg_divide(0.12457352290670134, lg_w14, lg_w14)
     lg_add(lg_w6, lg_w14, lg_w6)
-    lg_multiply(yr, 0.009219682876640406, lg_w15)
-    lg_multiply(x, 0.9907803171233596, lg_w16)
+    lg_multiply(x, 0.0479413718147626, lg_w15)
+    lg_multiply(yr, 0.9520586281852375, lg_w16)
     lg_add(lg_w15, lg_w16, lg_w15)
     lg_multiply(lg_w15, lg_w15, lg_w15)
     lg_add(lg_w15, 1.0, lg_w16)
-    lg_divide(0.023587668193255706, lg_w16, lg_w16)
+    lg_divide(0.05346966299765953, lg_w16, lg_w16)
     lg_add(lg_w6, lg_w16, lg_w6)
-    lg_multiply(yr, 0.9907803171233596, lg_w17)
-    lg_multiply(x, 0.009219682876640378, lg_w18)
+    lg_multiply(x, 0.8849513370971523, lg_w17)
+    lg_multiply(yr, 0.1150486629028477, lg_w18)
     lg_add(lg_w17, lg_w18, lg_w17)
     lg_multiply(lg_w17, lg_w17, lg_w17)
     lg_add(lg_w17, 1.0, lg_w18)
-    lg_divide(0.023587668193255706, lg_w18, lg_w18)
+    lg_divide(0.08003916427167321, lg_w18, lg_w18)
     lg_add(lg_w6, lg_w18, lg_w6)
-    lg_multiply(yr, 0.8849513370971523, lg_w19)
-    lg_multiply(x, 0.11504866290284765, lg_w20)
+    lg_multiply(yr, 0.4373832957442656, lg_w19)
+    lg_multiply(x, 0.5626167042557344, lg_w20)
     lg_add(lg_w19, lg_w20, lg_w19)
     lg_multiply(lg_w19, lg_w19, lg_w19)
     lg_add(lg_w19, 1.0, lg_w20)
-    lg_divide(0.08003916427167321, lg_w20, lg_w20)
+    lg_divide(0.12457352290670134, lg_w20, lg_w20)
     lg_add(lg_w6, lg_w20, lg_w6)
-    lg_multiply(x, 0.0479413718147626, lg_w21)
-    lg_multiply(yr, 0.9520586281852375, lg_w22)
+    lg_multiply(yr, 0.9907803171233596, lg_w21)
+    lg_multiply(x, 0.009219682876640378, lg_w22)
     lg_add(lg_w21, lg_w22, lg_w21)
     lg_multiply(lg_w21, lg_w21, lg_w21)
     lg_add(lg_w21, 1.0, lg_w22)
-    lg_divide(0.05346966299765953, lg_w22, lg_w22)
+    lg_divide(0.023587668193255706, lg_w22, lg_w22)
     lg_add(lg_w6, lg_w22, lg_w6)
-    lg_multiply(yr, 0.047941371814762504, lg_w23)
-    lg_multiply(x, 0.9520586281852375, lg_w24)
+    lg_multiply(yr, 0.20634102285669131, lg_w23)
+    lg_multiply(x, 0.7936589771433087, lg_w24)
     lg_add(lg_w23, lg_w24, lg_w23)
     lg_multiply(lg_w23, lg_w23, lg_w23)
     lg_add(lg_w23, 1.0, lg_w24)
-    lg_divide(0.05346966299765953, lg_w24, lg_w24)
+    lg_divide(0.10158371336153287, lg_w24, lg_w24)
     lg_add(lg_w6, lg_w24, lg_w6)
-    lg_multiply(yr, 0.3160842505009099, lg_w25)
-    lg_multiply(x, 0.6839157494990901, lg_w26)
+    lg_multiply(x, 0.31608425050090994, lg_w25)
+    lg_multiply(yr, 0.6839157494990901, lg_w26)
     lg_add(lg_w25, lg_w26, lg_w25)
     lg_multiply(lg_w25, lg_w25, lg_w25)
     lg_add(lg_w25, 1.0, lg_w26)

@@ -108,10 +108,10 @@ void mrac_nonlinear_closed_loop(const double *lg_x, const double *lg_xi, const d
     const double ePb_ = 0.25*e1_ + 0.25*e2_;
     const double phi_theta1_ = x1*x1*x1;
     const double phi_theta2_ = x2*fabs(x2);
-    const double cse0_ = -2.0*r;
-    lg_u[0] = -cse0_ - 3.0*x2 - 2.0*x1 - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat;
+    const double cse0_ = 2.0*r;
+    lg_u[0] = cse0_ - 3.0*x2 - 2.0*x1 - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat;
     lg_xi_dot[0] = x2_m;
-    lg_xi_dot[1] = -cse0_ - 3.0*x2_m - 2.0*x1_m;
+    lg_xi_dot[1] = cse0_ - 3.0*x2_m - 2.0*x1_m;
     lg_xi_dot[2] = ePb_*phi_theta1_*gamma1;
     lg_xi_dot[3] = ePb_*phi_theta2_*gamma2;
 }

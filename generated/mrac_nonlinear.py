@@ -29,7 +29,7 @@ xi (..., 4), r (..., 1), theta (..., 2).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (28 ops against 29).
+that computes what they share once (25 ops against 29).
 
 Total ops: 47 (control 12, xi_dot 17, lyapunov 18)
 """
@@ -342,44 +342,42 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     ePb_ = 0.25*e1_ + 0.25*e2_
     phi_theta1_ = x1*x1*x1
     phi_theta2_ = x2*abs(x2)
-    cse0_ = -2.0*r
-    return [-cse0_ - 3.0*x2 - 2.0*x1 - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat, x2_m, -cse0_ - 3.0*x2_m - 2.0*x1_m, ePb_*phi_theta1_*gamma1, ePb_*phi_theta2_*gamma2]
+    cse0_ = 2.0*r
+    return [cse0_ - 3.0*x2 - 2.0*x1 - phi_theta1_*theta1_hat - phi_theta2_*theta2_hat, x2_m, cse0_ - 3.0*x2_m - 2.0*x1_m, ePb_*phi_theta1_*gamma1, ePb_*phi_theta2_*gamma2]
 
 
-def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 29 operations on 5 work rows."""
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_absolute=np.absolute, lg_add=np.add, lg_multiply=np.multiply, lg_subtract=np.subtract):
+    """One chunk: 27 operations on 5 work rows."""
     x1, x2, x1_m, x2_m, theta1_hat, theta2_hat, r = lg_in
     lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
     lg_o0, lg_o1, lg_o2, lg_o3, lg_o4 = lg_o
     gamma1, gamma2 = lg_s
-    lg_multiply(r, -2.0, lg_w0)
+    lg_multiply(r, 2.0, lg_w0)
     lg_multiply(x2, 3.0, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w1)
     lg_multiply(x1, 2.0, lg_w2)
-    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
     lg_multiply(x1, x1, lg_w2)
     lg_multiply(lg_w2, x1, lg_w2)
     lg_multiply(lg_w2, theta1_hat, lg_w3)
-    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
     lg_absolute(x2, lg_w3)
     lg_multiply(x2, lg_w3, lg_w3)
     lg_multiply(lg_w3, theta2_hat, lg_w4)
-    lg_add(lg_w1, lg_w4, lg_w1)
-    lg_negative(lg_w1, lg_o0)
-    lg_multiply(x2_m, 3.0, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w0)
-    lg_multiply(x1_m, 2.0, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w0)
-    lg_negative(lg_w0, lg_o2)
-    lg_subtract(x1, x1_m, lg_w0)
+    lg_subtract(lg_w1, lg_w4, lg_o0)
+    lg_multiply(x2_m, 3.0, lg_w4)
+    lg_subtract(lg_w0, lg_w4, lg_w0)
+    lg_multiply(x1_m, 2.0, lg_w4)
+    lg_subtract(lg_w0, lg_w4, lg_o2)
+    lg_subtract(x1, x1_m, lg_w4)
+    lg_multiply(lg_w4, 0.25, lg_w4)
+    lg_subtract(x2, x2_m, lg_w0)
     lg_multiply(lg_w0, 0.25, lg_w0)
-    lg_subtract(x2, x2_m, lg_w1)
-    lg_multiply(lg_w1, 0.25, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w0)
-    lg_multiply(lg_w0, lg_w2, lg_w2)
+    lg_add(lg_w4, lg_w0, lg_w4)
+    lg_multiply(lg_w4, lg_w2, lg_w2)
     lg_multiply(lg_w2, gamma1, lg_o3)
-    lg_multiply(lg_w0, lg_w3, lg_w0)
-    lg_multiply(lg_w0, gamma2, lg_o4)
+    lg_multiply(lg_w4, lg_w3, lg_w4)
+    lg_multiply(lg_w4, gamma2, lg_o4)
     np.copyto(lg_o1, x2_m)
 
 

@@ -75,9 +75,9 @@ void selective_closed_loop(const double *lg_x, const double *lg_xi, const double
     (void)lg_xi_dot;
     const double x = lg_x[0];
     const double c1 = lg_g[0];
-    const double cse0_ = x*x*x;
-    const double f1_ = -cse0_ + 2.0*cos(x);
-    const double alpha1_ = -cse0_ - f1_ - x*c1;
+    const double cse0_ = -x*x*x;
+    const double f1_ = cse0_ + 2.0*cos(x);
+    const double alpha1_ = cse0_ - f1_ - x*c1;
     lg_u[0] = alpha1_;
 }
 

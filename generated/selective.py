@@ -264,9 +264,9 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     """One state, in Python floats."""
     x, = lg_x.tolist()
     c1, = lg_g.tolist()
-    cse0_ = x*x*x
-    f1_ = -cse0_ + 2.0*math.cos(x)
-    alpha1_ = -cse0_ - f1_ - x*c1
+    cse0_ = -x*x*x
+    f1_ = cse0_ + 2.0*math.cos(x)
+    alpha1_ = cse0_ - f1_ - x*c1
     return [alpha1_]
 
 
@@ -278,13 +278,13 @@ def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, l
     c1, = lg_s
     lg_multiply(x, x, lg_w0)
     lg_multiply(lg_w0, x, lg_w0)
+    lg_negative(lg_w0, lg_w0)
     lg_cos(x, lg_w1)
     lg_multiply(lg_w1, 2.0, lg_w1)
-    lg_subtract(lg_w1, lg_w0, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_add(lg_w0, lg_w1, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
     lg_multiply(x, c1, lg_w1)
-    lg_add(lg_w0, lg_w1, lg_w0)
-    lg_negative(lg_w0, lg_o0)
+    lg_subtract(lg_w0, lg_w1, lg_o0)
 
 
 def plant_rhs(x, u, theta):

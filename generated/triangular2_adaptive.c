@@ -177,20 +177,22 @@ void triangular2_adaptive_closed_loop(const double *lg_x, const double *lg_xi, c
     const double dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_;
     const double w2_a_ = -dalpha1_dx1_*phi1_a_;
     const double dalpha1_da_hat1_ = -phi1_a_;
-    const double alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2 + dalpha1_da_hat1_*phi1_a_*z1_*gamma;
+    const double cse1_ = phi1_a_*z1_*gamma;
+    const double alpha2_ = -z1_ + cse1_*dalpha1_da_hat1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2;
     const double u1_ = alpha2_ + yr_d2;
     const double alpha3_ = -f30_ - b_hat3*x3 - x3*c3;
     const double z4_ = x4 - alpha3_;
     const double dalpha3_dx3_ = -b_hat3 - c3;
     const double w4_b_ = -dalpha3_dx3_*x3;
-    const double dalpha3_db_hat3_ = -x3;
-    const double alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma;
+    const double cse2_ = -x3;
+    const double cse3_ = cse0_*gamma;
+    const double alpha4_ = cse2_ - 3.0*u1_/2.0 + cse2_*cse3_ + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4;
     const double u2_ = alpha4_/beta4_;
     lg_u[0] = u1_;
     lg_u[1] = u2_;
-    lg_xi_dot[0] = phi1_a_*z1_*gamma;
+    lg_xi_dot[0] = cse1_;
     lg_xi_dot[1] = w2_a_*z2_*gamma;
-    lg_xi_dot[2] = cse0_*gamma;
+    lg_xi_dot[2] = cse3_;
     lg_xi_dot[3] = w4_b_*z4_*gamma;
 }
 

@@ -27,7 +27,7 @@ xi (..., 4), r (..., 3), theta (..., 2).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (63 ops against 89).
+that computes what they share once (60 ops against 89).
 
 Total ops: 133 (control 56, xi_dot 33, lyapunov 44)
 """
@@ -436,7 +436,7 @@ def closed_loop(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
-                                 9, 6, _closed_loop_point, lg_g)
+                                 7, 6, _closed_loop_point, lg_g)
     lg_out = lg_out.reshape(lg_shape + (6,))
     return lg_out[..., :2], lg_out[..., 2:]
 
@@ -473,84 +473,83 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     dalpha1_dx1_ = -c1 - a_hat1*dphi1_a_dx1_
     w2_a_ = -dalpha1_dx1_*phi1_a_
     dalpha1_da_hat1_ = -phi1_a_
-    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2 + dalpha1_da_hat1_*phi1_a_*z1_*gamma
+    cse1_ = phi1_a_*z1_*gamma
+    alpha2_ = -z1_ + cse1_*dalpha1_da_hat1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat2*w2_a_ - z2_*c2
     u1_ = alpha2_ + yr_d2
     alpha3_ = -f30_ - b_hat3*x3 - x3*c3
     z4_ = x4 - alpha3_
     dalpha3_dx3_ = -b_hat3 - c3
     w4_b_ = -dalpha3_dx3_*x3
-    dalpha3_db_hat3_ = -x3
-    alpha4_ = -x3 - 3.0*u1_/2.0 + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4 + cse0_*dalpha3_db_hat3_*gamma
+    cse2_ = -x3
+    cse3_ = cse0_*gamma
+    alpha4_ = cse2_ - 3.0*u1_/2.0 + cse2_*cse3_ + dalpha3_dx3_*(f30_ + x4) - b_hat4*w4_b_ - z4_*c4
     u2_ = alpha4_/beta4_
-    return [u1_, u2_, phi1_a_*z1_*gamma, w2_a_*z2_*gamma, cse0_*gamma, w4_b_*z4_*gamma]
+    return [u1_, u2_, cse1_, w2_a_*z2_*gamma, cse3_, w4_b_*z4_*gamma]
 
 
 def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
-    """One chunk: 60 operations on 9 work rows."""
+    """One chunk: 57 operations on 7 work rows."""
     x1, x2, x3, x4, a_hat1, a_hat2, b_hat3, b_hat4, yr, yr_d1, yr_d2 = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6 = lg_w
     lg_o0, lg_o1, lg_o2, lg_o3, lg_o4, lg_o5 = lg_o
     c1, c2, c3, c4, gamma, lg_s0, lg_s1 = lg_s
-    lg_multiply(x1, 2.0, lg_w0)
-    lg_multiply(a_hat1, lg_w0, lg_w0)
-    lg_subtract(lg_s0, lg_w0, lg_w0)
-    lg_multiply(lg_w0, x2, lg_w1)
-    lg_multiply(yr_d1, c1, lg_w2)
-    lg_add(lg_w1, lg_w2, lg_w1)
-    lg_multiply(x1, x1, lg_w2)
-    lg_negative(lg_w2, lg_w3)
-    lg_multiply(lg_w3, lg_w2, lg_w3)
-    lg_subtract(x1, yr, lg_w4)
-    lg_multiply(lg_w3, lg_w4, lg_w3)
-    lg_multiply(lg_w3, gamma, lg_w3)
-    lg_add(lg_w1, lg_w3, lg_w1)
-    lg_subtract(lg_w1, lg_w4, lg_w1)
-    lg_multiply(lg_w0, lg_w2, lg_w0)
-    lg_negative(lg_w0, lg_w0)
-    lg_multiply(a_hat2, lg_w0, lg_w3)
-    lg_subtract(lg_w1, lg_w3, lg_w1)
-    lg_multiply(a_hat1, lg_w2, lg_w3)
-    lg_multiply(lg_w4, c1, lg_w5)
-    lg_add(lg_w3, lg_w5, lg_w3)
+    lg_multiply(x1, x1, lg_w0)
+    lg_subtract(x1, yr, lg_w1)
+    lg_multiply(lg_w0, lg_w1, lg_w2)
+    lg_multiply(lg_w2, gamma, lg_o2)
+    lg_negative(lg_w0, lg_w2)
+    lg_multiply(lg_o2, lg_w2, lg_w2)
+    lg_multiply(x1, 2.0, lg_w3)
+    lg_multiply(a_hat1, lg_w3, lg_w3)
+    lg_subtract(lg_s0, lg_w3, lg_w3)
+    lg_multiply(lg_w3, x2, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w2)
+    lg_multiply(yr_d1, c1, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w2)
+    lg_subtract(lg_w2, lg_w1, lg_w2)
+    lg_multiply(lg_w3, lg_w0, lg_w3)
     lg_negative(lg_w3, lg_w3)
-    lg_subtract(x2, lg_w3, lg_w3)
-    lg_subtract(lg_w3, yr_d1, lg_w3)
-    lg_multiply(lg_w3, c2, lg_w5)
-    lg_subtract(lg_w1, lg_w5, lg_w1)
-    lg_add(lg_w1, yr_d2, lg_o0)
-    lg_subtract(lg_s1, b_hat3, lg_w1)
+    lg_multiply(a_hat2, lg_w3, lg_w4)
+    lg_subtract(lg_w2, lg_w4, lg_w2)
+    lg_multiply(a_hat1, lg_w0, lg_w0)
+    lg_multiply(lg_w1, c1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_subtract(x2, lg_w0, lg_w0)
+    lg_subtract(lg_w0, yr_d1, lg_w0)
+    lg_multiply(lg_w0, c2, lg_w1)
+    lg_subtract(lg_w2, lg_w1, lg_w2)
+    lg_add(lg_w2, yr_d2, lg_o0)
+    lg_negative(x3, lg_w2)
+    lg_multiply(x3, x3, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_o4)
+    lg_multiply(lg_w2, lg_o4, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w2)
+    lg_subtract(lg_s1, b_hat3, lg_w4)
     lg_multiply(x2, 0.5, lg_w5)
     lg_add(lg_w5, x4, lg_w6)
-    lg_multiply(lg_w1, lg_w6, lg_w6)
-    lg_multiply(x3, x3, lg_w7)
-    lg_negative(x3, lg_w8)
-    lg_multiply(lg_w7, lg_w8, lg_w8)
-    lg_multiply(lg_w8, gamma, lg_w8)
-    lg_add(lg_w6, lg_w8, lg_w6)
-    lg_subtract(lg_w6, x3, lg_w6)
-    lg_multiply(lg_o0, 1.5, lg_w8)
-    lg_subtract(lg_w6, lg_w8, lg_w6)
-    lg_multiply(lg_w1, x3, lg_w1)
-    lg_negative(lg_w1, lg_w1)
-    lg_multiply(b_hat4, lg_w1, lg_w8)
-    lg_subtract(lg_w6, lg_w8, lg_w6)
-    lg_multiply(b_hat3, x3, lg_w8)
-    lg_add(lg_w5, lg_w8, lg_w5)
-    lg_multiply(x3, c3, lg_w8)
-    lg_add(lg_w5, lg_w8, lg_w5)
+    lg_multiply(lg_w4, lg_w6, lg_w6)
+    lg_add(lg_w2, lg_w6, lg_w2)
+    lg_multiply(lg_o0, 1.5, lg_w6)
+    lg_subtract(lg_w2, lg_w6, lg_w2)
+    lg_multiply(lg_w4, x3, lg_w4)
+    lg_negative(lg_w4, lg_w4)
+    lg_multiply(b_hat4, lg_w4, lg_w6)
+    lg_subtract(lg_w2, lg_w6, lg_w2)
+    lg_multiply(b_hat3, x3, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w5)
+    lg_multiply(x3, c3, lg_w6)
+    lg_add(lg_w5, lg_w6, lg_w5)
     lg_negative(lg_w5, lg_w5)
     lg_subtract(x4, lg_w5, lg_w5)
-    lg_multiply(lg_w5, c4, lg_w8)
-    lg_subtract(lg_w6, lg_w8, lg_w6)
-    lg_add(lg_w7, 1.0, lg_w8)
-    lg_divide(lg_w6, lg_w8, lg_o1)
-    lg_multiply(lg_w2, lg_w4, lg_w2)
-    lg_multiply(lg_w2, gamma, lg_o2)
-    lg_multiply(lg_w0, lg_w3, lg_w0)
-    lg_multiply(lg_w0, gamma, lg_o3)
-    lg_multiply(lg_w7, gamma, lg_o4)
-    lg_multiply(lg_w1, lg_w5, lg_w1)
-    lg_multiply(lg_w1, gamma, lg_o5)
+    lg_multiply(lg_w5, c4, lg_w6)
+    lg_subtract(lg_w2, lg_w6, lg_w2)
+    lg_add(lg_w1, 1.0, lg_w1)
+    lg_divide(lg_w2, lg_w1, lg_o1)
+    lg_multiply(lg_w3, lg_w0, lg_w3)
+    lg_multiply(lg_w3, gamma, lg_o3)
+    lg_multiply(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w4, gamma, lg_o5)
 
 
 def plant_rhs(x, u, theta):

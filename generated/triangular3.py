@@ -27,7 +27,7 @@ xi (..., 2), r (..., 6), theta (..., 2).
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 3);
 reference(t) gives r from the plant file's reference, t of shape (...).
 closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
-that computes what they share once (137 ops against 246).
+that computes what they share once (128 ops against 231).
 
 Total ops: 281 (control 119, xi_dot 112, lyapunov 50)
 """
@@ -655,7 +655,7 @@ def closed_loop(x, xi, r, gains=None):
             pass  # outside the law's domain: let NumPy give inf/nan as for a batch
     lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
                                  (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
-                                 13, 5, _closed_loop_point, lg_g)
+                                 14, 5, _closed_loop_point, lg_g)
     lg_out = lg_out.reshape(lg_shape + (5,))
     return lg_out[..., :3], lg_out[..., 3:]
 
@@ -672,12 +672,11 @@ def _closed_loop_scalars(lg_g):
     c5 = lg_g[4]
     c6 = lg_g[5]
     gamma = lg_g[6]
-    lg_s0 = -c1
-    lg_s1 = -c3
-    dz2_dyr1_ = -c1
-    lg_s2 = -c5
+    cse1_ = -c1
+    lg_s0 = -c3
+    lg_s1 = -c5
     dalpha5_dx5_ = -c5
-    return (c1, c2, c3, c4, c6, dalpha5_dx5_, dz2_dyr1_, gamma, lg_s0, lg_s1, lg_s2)
+    return (c1, c2, c3, c4, c6, cse1_, dalpha5_dx5_, gamma, lg_s0, lg_s1)
 
 
 def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
@@ -696,35 +695,37 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     alpha1_ = -a_hat*phi1_a_ - z1_*c1
     z2_ = x2 - alpha1_ - yr1_d1
     dphi1_a_dx1_ = 2.0*x1
-    dalpha1_dx1_ = -c1 - a_hat*dphi1_a_dx1_
+    cse1_ = -c1
+    dalpha1_dx1_ = cse1_ - a_hat*dphi1_a_dx1_
     w2_a_ = -dalpha1_dx1_*phi1_a_
     tau2_a_ = tau1_a_ + w2_a_*z2_
     tau2_b_ = phi2_b_*z2_
     dalpha1_da_hat_ = -phi1_a_
-    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr1_d1*c1 - a_hat*w2_a_ - b_hat*phi2_b_ - z2_*c2 + dalpha1_da_hat_*tau2_a_*gamma
+    cse2_ = dalpha1_da_hat_*gamma
+    alpha2_ = -z1_ + cse2_*tau2_a_ + dalpha1_dx1_*x2 + yr1_d1*c1 - a_hat*w2_a_ - b_hat*phi2_b_ - z2_*c2
     u1_ = alpha2_ + yr1_d2
     z3_ = x3 - yr2
     tau3_a_ = tau2_a_ + phi3_a_*z3_
-    alpha3_ = -a_hat*phi3_a_ - z3_*c3 + dalpha1_da_hat_*phi3_a_*z2_*gamma
+    cse3_ = cse2_*z2_
+    alpha3_ = cse3_*phi3_a_ - a_hat*phi3_a_ - z3_*c3
     z4_ = x4 - alpha3_ - yr2_d1
     f40_ = u1_*x1
     phi4_b_ = x4*x4
     dalpha1_dx1_da_hat_ = -dphi1_a_dx1_
     dz2_dx1_ = -dalpha1_dx1_
-    cse1_ = dalpha1_da_hat_*gamma
-    cse2_ = cse1_*phi3_a_
-    dalpha3_dx1_ = cse2_*dz2_dx1_ + dalpha1_dx1_da_hat_*phi3_a_*z2_*gamma
-    dalpha3_dx3_ = -c3 + cse0_*(-a_hat + dalpha1_da_hat_*z2_*gamma)
+    cse4_ = cse2_*phi3_a_
+    dalpha3_dx1_ = cse4_*dz2_dx1_ + dalpha1_dx1_da_hat_*phi3_a_*z2_*gamma
+    dalpha3_dx3_ = -c3 + cse0_*(cse3_ - a_hat)
     w4_a_ = -dalpha3_dx1_*phi1_a_ - dalpha3_dx3_*phi3_a_
-    w4_b_ = phi4_b_ - cse2_*phi2_b_
-    dz2_dyr1_ = -c1
-    dalpha3_dyr1_ = cse2_*dz2_dyr1_
-    dalpha3_dyr1_d1_ = -cse2_
+    w4_b_ = phi4_b_ - cse4_*phi2_b_
+    dalpha3_dyr1_ = cse1_*cse4_
+    dalpha3_dyr1_d1_ = -cse4_
     tau4_a_ = tau3_a_ + w4_a_*z4_
     tau4_b_ = tau2_b_ + w4_b_*z4_
     dz2_da_hat_ = -dalpha1_da_hat_
-    dalpha3_da_hat_ = -phi3_a_ + cse2_*dz2_da_hat_
-    alpha4_ = -f40_ - z3_ + cse2_*u1_ + dalpha3_dx1_*x2 + dalpha3_dx3_*x4 + dalpha3_dyr1_*yr1_d1 + dalpha3_dyr1_d1_*yr1_d2 + yr2_d1*c3 - a_hat*w4_a_ - b_hat*w4_b_ - z4_*c4 + cse1_*w4_a_*z2_ + dalpha3_da_hat_*tau4_a_*gamma
+    dalpha3_da_hat_ = -phi3_a_ + cse4_*dz2_da_hat_
+    cse5_ = dalpha3_da_hat_*gamma
+    alpha4_ = -f40_ - z3_ + cse3_*w4_a_ + cse4_*u1_ + cse5_*tau4_a_ + dalpha3_dx1_*x2 + dalpha3_dx3_*x4 + dalpha3_dyr1_*yr1_d1 + dalpha3_dyr1_d1_*yr1_d2 + yr2_d1*c3 - a_hat*w4_a_ - b_hat*w4_b_ - z4_*c4
     u2_ = (alpha4_ + yr2_d2)/beta4_
     alpha5_ = -x5*c5
     z6_ = x6 - alpha5_
@@ -733,148 +734,140 @@ def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
     dalpha5_dx5_ = -c5
     tau6_a_ = tau4_a_ + phi6_a_*z6_
     tau6_b_ = tau4_b_ + u2_*z6_
-    alpha6_ = -f60_ - x5 + dalpha5_dx5_*x6 - a_hat*phi6_a_ - b_hat*u2_ - z6_*c6 + dalpha1_da_hat_*phi6_a_*z2_*gamma + dalpha3_da_hat_*phi6_a_*z4_*gamma
+    alpha6_ = -f60_ - x5 + cse3_*phi6_a_ + dalpha5_dx5_*x6 - a_hat*phi6_a_ - b_hat*u2_ - z6_*c6 + cse5_*phi6_a_*z4_
     return [u1_, u2_, alpha6_, tau6_a_*gamma, tau6_b_*gamma]
 
 
 def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_cos=np.cos, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_sin=np.sin, lg_subtract=np.subtract):
-    """One chunk: 133 operations on 13 work rows."""
+    """One chunk: 125 operations on 14 work rows."""
     x1, x2, x3, x4, x5, x6, a_hat, b_hat, yr1, yr1_d1, yr1_d2, yr2, yr2_d1, yr2_d2 = lg_in
-    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12 = lg_w
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13 = lg_w
     lg_o0, lg_o1, lg_o2, lg_o3, lg_o4 = lg_o
-    c1, c2, c3, c4, c6, dalpha5_dx5_, dz2_dyr1_, gamma, lg_s0, lg_s1, lg_s2 = lg_s
-    lg_multiply(x1, 2.0, lg_w0)
-    lg_multiply(a_hat, lg_w0, lg_w1)
-    lg_subtract(lg_s0, lg_w1, lg_w1)
-    lg_multiply(lg_w1, x2, lg_w2)
-    lg_multiply(yr1_d1, c1, lg_w3)
-    lg_add(lg_w2, lg_w3, lg_w2)
-    lg_multiply(x1, x1, lg_w3)
-    lg_negative(lg_w3, lg_w4)
-    lg_subtract(x1, yr1, lg_w5)
-    lg_multiply(lg_w3, lg_w5, lg_w6)
-    lg_multiply(lg_w1, lg_w3, lg_w7)
+    c1, c2, c3, c4, c6, cse1_, dalpha5_dx5_, gamma, lg_s0, lg_s1 = lg_s
+    lg_multiply(x1, x1, lg_w0)
+    lg_negative(lg_w0, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w2)
+    lg_subtract(x1, yr1, lg_w3)
+    lg_multiply(lg_w0, lg_w3, lg_w4)
+    lg_multiply(x1, 2.0, lg_w5)
+    lg_multiply(a_hat, lg_w5, lg_w6)
+    lg_subtract(cse1_, lg_w6, lg_w6)
+    lg_multiply(lg_w6, lg_w0, lg_w7)
     lg_negative(lg_w7, lg_w7)
-    lg_multiply(a_hat, lg_w3, lg_w8)
-    lg_multiply(lg_w5, c1, lg_w9)
+    lg_multiply(a_hat, lg_w0, lg_w8)
+    lg_multiply(lg_w3, c1, lg_w9)
     lg_add(lg_w8, lg_w9, lg_w8)
     lg_negative(lg_w8, lg_w8)
     lg_subtract(x2, lg_w8, lg_w8)
     lg_subtract(lg_w8, yr1_d1, lg_w8)
     lg_multiply(lg_w7, lg_w8, lg_w9)
-    lg_add(lg_w6, lg_w9, lg_w6)
-    lg_multiply(lg_w4, lg_w6, lg_w9)
-    lg_multiply(lg_w9, gamma, lg_w9)
-    lg_add(lg_w2, lg_w9, lg_w2)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
+    lg_add(lg_w4, lg_w9, lg_w4)
+    lg_multiply(lg_w2, lg_w4, lg_w9)
+    lg_multiply(lg_w6, x2, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_multiply(yr1_d1, c1, lg_w10)
+    lg_add(lg_w9, lg_w10, lg_w9)
+    lg_subtract(lg_w9, lg_w3, lg_w9)
     lg_multiply(a_hat, lg_w7, lg_w7)
-    lg_subtract(lg_w2, lg_w7, lg_w2)
+    lg_subtract(lg_w9, lg_w7, lg_w9)
     lg_multiply(x1, x2, lg_w7)
-    lg_multiply(b_hat, lg_w7, lg_w5)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
-    lg_multiply(lg_w8, c2, lg_w5)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
-    lg_add(lg_w2, yr1_d2, lg_o0)
-    lg_multiply(lg_w4, gamma, lg_w2)
-    lg_sin(x3, lg_w5)
-    lg_multiply(lg_w2, lg_w5, lg_w9)
-    lg_multiply(lg_w9, lg_o0, lg_w10)
-    lg_negative(lg_w1, lg_w1)
-    lg_multiply(lg_w9, lg_w1, lg_w1)
-    lg_negative(lg_w0, lg_w0)
-    lg_multiply(lg_w0, lg_w5, lg_w0)
-    lg_multiply(lg_w0, lg_w8, lg_w0)
-    lg_multiply(lg_w0, gamma, lg_w0)
-    lg_add(lg_w1, lg_w0, lg_w1)
-    lg_multiply(lg_w1, x2, lg_w0)
-    lg_add(lg_w10, lg_w0, lg_w10)
-    lg_cos(x3, lg_w0)
-    lg_multiply(lg_w4, lg_w8, lg_w11)
-    lg_multiply(lg_w11, gamma, lg_w11)
-    lg_subtract(lg_w11, a_hat, lg_w11)
-    lg_multiply(lg_w0, lg_w11, lg_w11)
-    lg_add(lg_w11, lg_s1, lg_w11)
-    lg_multiply(lg_w11, x4, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_multiply(lg_w9, dz2_dyr1_, lg_w12)
-    lg_multiply(lg_w12, yr1_d1, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_negative(lg_w9, lg_w12)
-    lg_multiply(lg_w12, yr1_d2, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_multiply(yr2_d1, c3, lg_w12)
-    lg_add(lg_w10, lg_w12, lg_w10)
-    lg_multiply(lg_w1, lg_w3, lg_w1)
-    lg_multiply(lg_w11, lg_w5, lg_w11)
-    lg_add(lg_w1, lg_w11, lg_w1)
-    lg_negative(lg_w1, lg_w1)
-    lg_multiply(lg_w2, lg_w1, lg_w2)
-    lg_multiply(lg_w2, lg_w8, lg_w2)
-    lg_add(lg_w10, lg_w2, lg_w10)
-    lg_negative(lg_w4, lg_w2)
-    lg_multiply(lg_w9, lg_w2, lg_w2)
-    lg_subtract(lg_w2, lg_w5, lg_w2)
-    lg_subtract(x3, yr2, lg_w11)
-    lg_multiply(lg_w5, lg_w11, lg_w3)
-    lg_add(lg_w6, lg_w3, lg_w6)
-    lg_multiply(lg_w4, lg_w5, lg_w3)
-    lg_multiply(lg_w3, lg_w8, lg_w3)
-    lg_multiply(lg_w3, gamma, lg_w3)
-    lg_multiply(a_hat, lg_w5, lg_w5)
-    lg_subtract(lg_w3, lg_w5, lg_w3)
-    lg_multiply(lg_w11, c3, lg_w5)
-    lg_subtract(lg_w3, lg_w5, lg_w3)
-    lg_subtract(x4, lg_w3, lg_w3)
-    lg_subtract(lg_w3, yr2_d1, lg_w3)
-    lg_multiply(lg_w1, lg_w3, lg_w5)
-    lg_add(lg_w6, lg_w5, lg_w6)
-    lg_multiply(lg_w2, lg_w6, lg_w5)
-    lg_multiply(lg_w5, gamma, lg_w5)
-    lg_add(lg_w10, lg_w5, lg_w10)
-    lg_multiply(lg_o0, x1, lg_w5)
-    lg_subtract(lg_w10, lg_w5, lg_w10)
-    lg_subtract(lg_w10, lg_w11, lg_w10)
-    lg_multiply(a_hat, lg_w1, lg_w1)
-    lg_subtract(lg_w10, lg_w1, lg_w10)
-    lg_multiply(x4, x4, lg_w1)
-    lg_multiply(lg_w9, lg_w7, lg_w9)
-    lg_subtract(lg_w1, lg_w9, lg_w1)
-    lg_multiply(b_hat, lg_w1, lg_w9)
-    lg_subtract(lg_w10, lg_w9, lg_w10)
-    lg_multiply(lg_w3, c4, lg_w9)
-    lg_subtract(lg_w10, lg_w9, lg_w10)
-    lg_add(lg_w10, yr2_d2, lg_w10)
-    lg_add(lg_w0, 2.0, lg_w0)
-    lg_divide(lg_w10, lg_w0, lg_o1)
-    lg_multiply(x6, dalpha5_dx5_, lg_w0)
-    lg_multiply(x1, x5, lg_w10)
-    lg_multiply(lg_w4, lg_w10, lg_w4)
-    lg_multiply(lg_w4, lg_w8, lg_w4)
-    lg_multiply(lg_w4, gamma, lg_w4)
-    lg_add(lg_w0, lg_w4, lg_w0)
-    lg_multiply(lg_w2, lg_w10, lg_w2)
+    lg_multiply(b_hat, lg_w7, lg_w3)
+    lg_subtract(lg_w9, lg_w3, lg_w9)
+    lg_multiply(lg_w8, c2, lg_w3)
+    lg_subtract(lg_w9, lg_w3, lg_w9)
+    lg_add(lg_w9, yr1_d2, lg_o0)
+    lg_multiply(lg_w2, lg_w8, lg_w9)
+    lg_sin(x3, lg_w3)
     lg_multiply(lg_w2, lg_w3, lg_w2)
-    lg_multiply(lg_w2, gamma, lg_w2)
-    lg_add(lg_w0, lg_w2, lg_w0)
-    lg_multiply(lg_o0, lg_o1, lg_w2)
+    lg_negative(lg_w6, lg_w6)
+    lg_multiply(lg_w2, lg_w6, lg_w6)
+    lg_negative(lg_w5, lg_w5)
+    lg_multiply(lg_w5, lg_w3, lg_w5)
+    lg_multiply(lg_w5, lg_w8, lg_w5)
+    lg_multiply(lg_w5, gamma, lg_w5)
+    lg_add(lg_w6, lg_w5, lg_w6)
+    lg_multiply(lg_w6, lg_w0, lg_w0)
+    lg_cos(x3, lg_w5)
+    lg_subtract(lg_w9, a_hat, lg_w10)
+    lg_multiply(lg_w5, lg_w10, lg_w10)
+    lg_add(lg_w10, lg_s0, lg_w10)
+    lg_multiply(lg_w10, lg_w3, lg_w11)
+    lg_add(lg_w0, lg_w11, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(lg_w9, lg_w0, lg_w11)
+    lg_multiply(lg_w2, lg_o0, lg_w12)
+    lg_add(lg_w11, lg_w12, lg_w11)
+    lg_negative(lg_w1, lg_w1)
+    lg_multiply(lg_w2, lg_w1, lg_w1)
+    lg_subtract(lg_w1, lg_w3, lg_w1)
+    lg_multiply(lg_w1, gamma, lg_w1)
+    lg_subtract(x3, yr2, lg_w12)
+    lg_multiply(lg_w3, lg_w12, lg_w13)
+    lg_add(lg_w4, lg_w13, lg_w4)
+    lg_multiply(lg_w9, lg_w3, lg_w13)
+    lg_multiply(a_hat, lg_w3, lg_w3)
+    lg_subtract(lg_w13, lg_w3, lg_w13)
+    lg_multiply(lg_w12, c3, lg_w3)
+    lg_subtract(lg_w13, lg_w3, lg_w13)
+    lg_subtract(x4, lg_w13, lg_w13)
+    lg_subtract(lg_w13, yr2_d1, lg_w13)
+    lg_multiply(lg_w0, lg_w13, lg_w3)
+    lg_add(lg_w4, lg_w3, lg_w4)
+    lg_multiply(lg_w1, lg_w4, lg_w3)
+    lg_add(lg_w11, lg_w3, lg_w11)
+    lg_multiply(lg_w6, x2, lg_w6)
+    lg_add(lg_w11, lg_w6, lg_w11)
+    lg_multiply(lg_w10, x4, lg_w10)
+    lg_add(lg_w11, lg_w10, lg_w11)
+    lg_multiply(lg_w2, cse1_, lg_w10)
+    lg_multiply(lg_w10, yr1_d1, lg_w10)
+    lg_add(lg_w11, lg_w10, lg_w11)
+    lg_negative(lg_w2, lg_w10)
+    lg_multiply(lg_w10, yr1_d2, lg_w10)
+    lg_add(lg_w11, lg_w10, lg_w11)
+    lg_multiply(yr2_d1, c3, lg_w10)
+    lg_add(lg_w11, lg_w10, lg_w11)
+    lg_multiply(lg_o0, x1, lg_w10)
+    lg_subtract(lg_w11, lg_w10, lg_w11)
+    lg_subtract(lg_w11, lg_w12, lg_w11)
+    lg_multiply(a_hat, lg_w0, lg_w0)
+    lg_subtract(lg_w11, lg_w0, lg_w11)
+    lg_multiply(x4, x4, lg_w0)
+    lg_multiply(lg_w2, lg_w7, lg_w2)
     lg_subtract(lg_w0, lg_w2, lg_w0)
-    lg_subtract(lg_w0, x5, lg_w0)
-    lg_multiply(a_hat, lg_w10, lg_w2)
-    lg_subtract(lg_w0, lg_w2, lg_w0)
-    lg_multiply(b_hat, lg_o1, lg_w2)
-    lg_subtract(lg_w0, lg_w2, lg_w0)
-    lg_multiply(x5, lg_s2, lg_w2)
-    lg_subtract(x6, lg_w2, lg_w2)
-    lg_multiply(lg_w2, c6, lg_w4)
-    lg_subtract(lg_w0, lg_w4, lg_o2)
-    lg_multiply(lg_w10, lg_w2, lg_w10)
-    lg_add(lg_w6, lg_w10, lg_w6)
-    lg_multiply(lg_w6, gamma, lg_o3)
+    lg_multiply(b_hat, lg_w0, lg_w2)
+    lg_subtract(lg_w11, lg_w2, lg_w11)
+    lg_multiply(lg_w13, c4, lg_w2)
+    lg_subtract(lg_w11, lg_w2, lg_w11)
+    lg_add(lg_w11, yr2_d2, lg_w11)
+    lg_add(lg_w5, 2.0, lg_w5)
+    lg_divide(lg_w11, lg_w5, lg_o1)
+    lg_multiply(x1, x5, lg_w5)
+    lg_multiply(lg_w9, lg_w5, lg_w9)
+    lg_multiply(x6, dalpha5_dx5_, lg_w11)
+    lg_add(lg_w9, lg_w11, lg_w9)
+    lg_multiply(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w1, lg_w13, lg_w1)
+    lg_add(lg_w9, lg_w1, lg_w9)
+    lg_multiply(lg_o0, lg_o1, lg_w1)
+    lg_subtract(lg_w9, lg_w1, lg_w9)
+    lg_subtract(lg_w9, x5, lg_w9)
+    lg_multiply(a_hat, lg_w5, lg_w1)
+    lg_subtract(lg_w9, lg_w1, lg_w9)
+    lg_multiply(b_hat, lg_o1, lg_w1)
+    lg_subtract(lg_w9, lg_w1, lg_w9)
+    lg_multiply(x5, lg_s1, lg_w1)
+    lg_subtract(x6, lg_w1, lg_w1)
+    lg_multiply(lg_w1, c6, lg_w11)
+    lg_subtract(lg_w9, lg_w11, lg_o2)
+    lg_multiply(lg_w5, lg_w1, lg_w5)
+    lg_add(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w4, gamma, lg_o3)
     lg_multiply(lg_w7, lg_w8, lg_w7)
-    lg_multiply(lg_w1, lg_w3, lg_w1)
+    lg_multiply(lg_w0, lg_w13, lg_w0)
+    lg_add(lg_w7, lg_w0, lg_w7)
+    lg_multiply(lg_o1, lg_w1, lg_w1)
     lg_add(lg_w7, lg_w1, lg_w7)
-    lg_multiply(lg_o1, lg_w2, lg_w2)
-    lg_add(lg_w7, lg_w2, lg_w7)
     lg_multiply(lg_w7, gamma, lg_o4)
 
 
