@@ -118,14 +118,16 @@ def to_control(design, *, reference: str = "internal", controller: str = "numpy"
     def own(prm):
         return {k: v for k, v in prm.items() if k in gains} if prm else None
 
+    # u and xi' from closed_loop, the evaluation lyapgen.simulate integrates (equal to
+    # control and xi_dot to rounding), so this loop and simulate's agree to the last bit
     def ctl_update(t, xi, u, prm):
         x, r = split(t, u)
-        return np.asarray(ctl.xi_dot(x, np.asarray(xi, float).reshape(m), r, own(prm)),
+        return np.asarray(ctl.closed_loop(x, np.asarray(xi, float).reshape(m), r, own(prm))[1],
                           float).reshape(m)
 
     def ctl_output(t, xi, u, prm):
         x, r = split(t, u)
-        return np.asarray(ctl.control(x, np.asarray(xi, float).reshape(m), r, own(prm)),
+        return np.asarray(ctl.closed_loop(x, np.asarray(xi, float).reshape(m), r, own(prm))[0],
                           float).reshape(len(inputs))
 
     ctl_inputs = states + (list(mod.REFERENCE) if refs is None else [])
