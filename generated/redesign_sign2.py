@@ -34,6 +34,8 @@ All functions broadcast over leading batch dimensions: x has shape (..., 4),
 xi (..., 0), r (..., 0), theta (..., 0).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (43 ops against 43).
 
 Total ops: 72 (control 43, xi_dot 0, lyapunov 29)
 """
@@ -302,6 +304,97 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(py, vx, lg_w1)
     lg_multiply(lg_w1, 0.31182088735492, lg_w1)
     lg_subtract(lg_w0, lg_w1, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_xi = _array(xi, 0, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 0, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 5, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    return ()
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    px, py, vx, vy = lg_x.tolist()
+    u0_fx_ = 0.52618132913153*vy + 0.15591044367746*py - 1.6842787254299*vx - 0.96831215196085*px
+    u0_fy_ = -0.79222469472232*py - 0.31595803358342*vx - 0.24974302065313*px - 1.569551860244*vy
+    LgV0_fx_ = 3.3685574508598*vx + 1.9366243039217*px - 1.05236265826306*vy - 0.31182088735492*py
+    LgV0_fy_ = 1.58444938944464*py + 0.63191606716684*vx + 3.13910372048807*vy + 0.49948604130625*px
+    LgV0_norm_ = math.sqrt(LgV0_fx_*LgV0_fx_ + LgV0_fy_*LgV0_fy_)
+    LgV0_inv_norm_ = ((1.0/LgV0_norm_) if (LgV0_norm_ > 0.0) else (0.0))
+    cse0_ = LgV0_inv_norm_/2.0
+    u_r_fx_ = -LgV0_fx_*cse0_
+    u_r_fy_ = -LgV0_fy_*cse0_
+    return [u0_fx_ + u_r_fx_, u0_fy_ + u_r_fy_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_sqrt=np.sqrt, lg_subtract=np.subtract):
+    """One chunk: 41 operations on 5 work rows."""
+    px, py, vx, vy = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4 = lg_w
+    lg_o0, lg_o1 = lg_o
+    lg_multiply(vy, 0.52618132913153, lg_w0)
+    lg_multiply(py, 0.15591044367746, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_w0)
+    lg_multiply(vx, 1.6842787254299, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
+    lg_multiply(px, 0.96831215196085, lg_w1)
+    lg_subtract(lg_w0, lg_w1, lg_w0)
+    lg_multiply(vx, 3.3685574508598, lg_w1)
+    lg_multiply(px, 1.9366243039217, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(vy, 1.05236265826306, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_multiply(py, 0.31182088735492, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_multiply(lg_w1, lg_w1, lg_w2)
+    lg_multiply(py, 1.58444938944464, lg_w3)
+    lg_multiply(vx, 0.63191606716684, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_multiply(vy, 3.13910372048807, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_multiply(px, 0.49948604130625, lg_w4)
+    lg_add(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w3, lg_w3, lg_w4)
+    lg_add(lg_w2, lg_w4, lg_w2)
+    lg_sqrt(lg_w2, lg_w2)
+    np.copyto(lg_w2, np.where(lg_w2 > 0.0, 1.0/np.where((lg_w2 > 0.0), lg_w2, 1.0), 0.0))
+    lg_multiply(lg_w2, 0.5, lg_w2)
+    lg_multiply(lg_w1, lg_w2, lg_w1)
+    lg_negative(lg_w1, lg_w1)
+    lg_add(lg_w0, lg_w1, lg_o0)
+    lg_multiply(py, 0.79222469472232, lg_w1)
+    lg_multiply(vx, 0.31595803358342, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(px, 0.24974302065313, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(vy, 1.569551860244, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_negative(lg_w1, lg_w1)
+    lg_multiply(lg_w3, lg_w2, lg_w3)
+    lg_negative(lg_w3, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_o1)
 
 
 def plant_rhs(x, u, theta):

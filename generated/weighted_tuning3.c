@@ -174,6 +174,69 @@ double weighted_tuning3_lyapunov(const double *lg_x, const double *lg_xi, const 
     return z3_*z3_/2.0 + cse1_*z2_*z2_ + lyapunov_b0_*lyapunov_b0_/(2.0*gamma) + cse1_*weight2*z1_*z1_;
 }
 
+void weighted_tuning3_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                  const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : weighted_tuning3_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double theta_hat = lg_xi[0];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double yr_d2 = lg_r[2];
+    const double yr_d3 = lg_r[3];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double weight2 = lg_g[3];
+    const double weight3 = lg_g[4];
+    const double gamma = lg_g[5];
+    const double phi1_ = x1*x1;
+    const double z1_ = x1 - yr;
+    const double cse0_ = z1_*weight2;
+    const double cse1_ = phi1_*weight3;
+    const double tau1_ = cse0_*cse1_;
+    const double alpha1_ = -phi1_*theta_hat - z1_*c1;
+    const double z2_ = x2 - alpha1_ - yr_d1;
+    const double dphi1_dx1_ = 2.0*x1;
+    const double cse2_ = -c1;
+    const double dalpha1_dx1_ = cse2_ - dphi1_dx1_*theta_hat;
+    const double w2_ = -dalpha1_dx1_*phi1_;
+    const double cse3_ = z2_*weight3;
+    const double tau2_ = tau1_ + cse3_*w2_;
+    const double dalpha1_dtheta_hat_ = -phi1_;
+    const double cse4_ = dalpha1_dtheta_hat_*gamma;
+    const double alpha2_ = -cse0_ + cse4_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2;
+    const double z3_ = x3 - alpha2_ - yr_d2;
+    const double dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_;
+    const double dalpha1_dx1_dx1_ = -2.0*theta_hat;
+    const double cse5_ = cse1_*weight2;
+    const double dtau1_dx1_ = cse5_ + cse0_*dphi1_dx1_*weight3;
+    const double dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_;
+    const double dz2_dx1_ = -dalpha1_dx1_;
+    const double cse6_ = w2_*weight3;
+    const double dtau2_dx1_ = dtau1_dx1_ + cse3_*dw2_dx1_ + cse6_*dz2_dx1_;
+    const double dalpha2_dx1_ = -weight2 + cse4_*dtau2_dx1_ + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dx1_dtheta_hat_*tau2_*gamma;
+    const double dalpha2_dx2_ = dalpha1_dx1_ - c2 + cse4_*cse6_;
+    const double w3_ = -dalpha2_dx1_*phi1_;
+    const double tau3_ = tau2_ + w3_*z3_;
+    const double dtau1_dyr_ = -cse5_;
+    const double dtau2_dyr_ = dtau1_dyr_ + cse2_*cse6_;
+    const double dalpha2_dyr_ = weight2 + cse4_*dtau2_dyr_ - cse2_*c2;
+    const double dtau2_dyr_d1_ = -cse6_;
+    const double dalpha2_dyr_d1_ = c1 + c2 + cse4_*dtau2_dyr_d1_;
+    const double dw2_dtheta_hat_ = -dalpha1_dx1_dtheta_hat_*phi1_;
+    const double dz2_dtheta_hat_ = -dalpha1_dtheta_hat_;
+    const double dtau2_dtheta_hat_ = cse3_*dw2_dtheta_hat_ + cse6_*dz2_dtheta_hat_;
+    const double dalpha2_dtheta_hat_ = -w2_ + cse4_*dtau2_dtheta_hat_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2;
+    const double cse7_ = tau3_*gamma;
+    const double alpha3_ = -cse3_ + cse7_*dalpha2_dtheta_hat_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse3_*cse4_*w3_;
+    const double u_ = alpha3_ + yr_d3;
+    lg_u[0] = u_;
+    lg_xi_dot[0] = cse7_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void weighted_tuning3_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -215,18 +278,18 @@ void weighted_tuning3_control_batch(size_t lg_count, const double *lg_x, const d
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void weighted_tuning3_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                            double lg_dt, double *lg_u)
 {
-    weighted_tuning3_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[WEIGHTED_TUNING3_N_CONTROLLER_STATES], lg_k2[WEIGHTED_TUNING3_N_CONTROLLER_STATES];
         double lg_k3[WEIGHTED_TUNING3_N_CONTROLLER_STATES], lg_k4[WEIGHTED_TUNING3_N_CONTROLLER_STATES];
         double lg_s[WEIGHTED_TUNING3_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        weighted_tuning3_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        weighted_tuning3_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < WEIGHTED_TUNING3_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         weighted_tuning3_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -25,6 +25,8 @@ xi (..., 1), r (..., 4), theta (..., 1).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 1);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (113 ops against 180).
 
 Total ops: 229 (control 113, xi_dot 67, lyapunov 49)
 """
@@ -555,6 +557,211 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w4, lg_w4, lg_w4)
     lg_multiply(lg_w4, lg_s2, lg_w4)
     lg_add(lg_w1, lg_w4, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 3, "x", STATES)
+    lg_xi = _array(xi, 1, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 4, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:1], dtype=float),
+                    np.array(lg_v[1:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 17, 2, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (2,))
+    return lg_out[..., :1], lg_out[..., 1:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (1, 0), (2, 0), (2, 1), (2, 2), (2, 3))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    c1 = lg_g[0]
+    c2 = lg_g[1]
+    c3 = lg_g[2]
+    weight2 = lg_g[3]
+    weight3 = lg_g[4]
+    gamma = lg_g[5]
+    cse2_ = -c1
+    lg_s0 = -weight2
+    lg_s1 = -c2
+    lg_s2 = weight2 - cse2_*c2
+    lg_s3 = c1 + c2
+    return (c1, c2, c3, cse2_, gamma, lg_s0, lg_s1, lg_s2, lg_s3, weight2, weight3)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3 = lg_x.tolist()
+    theta_hat, = lg_xi.tolist()
+    yr, yr_d1, yr_d2, yr_d3 = lg_r.tolist()
+    c1, c2, c3, weight2, weight3, gamma = lg_g.tolist()
+    phi1_ = x1*x1
+    z1_ = x1 - yr
+    cse0_ = z1_*weight2
+    cse1_ = phi1_*weight3
+    tau1_ = cse0_*cse1_
+    alpha1_ = -phi1_*theta_hat - z1_*c1
+    z2_ = x2 - alpha1_ - yr_d1
+    dphi1_dx1_ = 2.0*x1
+    cse2_ = -c1
+    dalpha1_dx1_ = cse2_ - dphi1_dx1_*theta_hat
+    w2_ = -dalpha1_dx1_*phi1_
+    cse3_ = z2_*weight3
+    tau2_ = tau1_ + cse3_*w2_
+    dalpha1_dtheta_hat_ = -phi1_
+    cse4_ = dalpha1_dtheta_hat_*gamma
+    alpha2_ = -cse0_ + cse4_*tau2_ + dalpha1_dx1_*x2 + yr_d1*c1 - theta_hat*w2_ - z2_*c2
+    z3_ = x3 - alpha2_ - yr_d2
+    dalpha1_dx1_dtheta_hat_ = -dphi1_dx1_
+    dalpha1_dx1_dx1_ = -2.0*theta_hat
+    cse5_ = cse1_*weight2
+    dtau1_dx1_ = cse5_ + cse0_*dphi1_dx1_*weight3
+    dw2_dx1_ = -dalpha1_dx1_*dphi1_dx1_ - dalpha1_dx1_dx1_*phi1_
+    dz2_dx1_ = -dalpha1_dx1_
+    cse6_ = w2_*weight3
+    dtau2_dx1_ = dtau1_dx1_ + cse3_*dw2_dx1_ + cse6_*dz2_dx1_
+    dalpha2_dx1_ = -weight2 + cse4_*dtau2_dx1_ + dalpha1_dx1_dx1_*x2 - dw2_dx1_*theta_hat - dz2_dx1_*c2 + dalpha1_dx1_dtheta_hat_*tau2_*gamma
+    dalpha2_dx2_ = dalpha1_dx1_ - c2 + cse4_*cse6_
+    w3_ = -dalpha2_dx1_*phi1_
+    tau3_ = tau2_ + w3_*z3_
+    dtau1_dyr_ = -cse5_
+    dtau2_dyr_ = dtau1_dyr_ + cse2_*cse6_
+    dalpha2_dyr_ = weight2 + cse4_*dtau2_dyr_ - cse2_*c2
+    dtau2_dyr_d1_ = -cse6_
+    dalpha2_dyr_d1_ = c1 + c2 + cse4_*dtau2_dyr_d1_
+    dw2_dtheta_hat_ = -dalpha1_dx1_dtheta_hat_*phi1_
+    dz2_dtheta_hat_ = -dalpha1_dtheta_hat_
+    dtau2_dtheta_hat_ = cse3_*dw2_dtheta_hat_ + cse6_*dz2_dtheta_hat_
+    dalpha2_dtheta_hat_ = -w2_ + cse4_*dtau2_dtheta_hat_ + dalpha1_dx1_dtheta_hat_*x2 - dw2_dtheta_hat_*theta_hat - dz2_dtheta_hat_*c2
+    cse7_ = tau3_*gamma
+    alpha3_ = -cse3_ + cse7_*dalpha2_dtheta_hat_ + dalpha2_dx1_*x2 + dalpha2_dx2_*x3 + dalpha2_dyr_*yr_d1 + dalpha2_dyr_d1_*yr_d2 - theta_hat*w3_ - z3_*c3 + cse3_*cse4_*w3_
+    u_ = alpha3_ + yr_d3
+    return [u_, cse7_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 108 operations on 17 work rows."""
+    x1, x2, x3, theta_hat, yr, yr_d1, yr_d2, yr_d3 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8, lg_w9, lg_w10, lg_w11, lg_w12, lg_w13, lg_w14, lg_w15, lg_w16 = lg_w
+    lg_o0, lg_o1 = lg_o
+    c1, c2, c3, cse2_, gamma, lg_s0, lg_s1, lg_s2, lg_s3, weight2, weight3 = lg_s
+    lg_subtract(x1, yr, lg_w0)
+    lg_multiply(lg_w0, weight2, lg_w1)
+    lg_multiply(x1, x1, lg_w2)
+    lg_multiply(lg_w2, weight3, lg_w3)
+    lg_multiply(lg_w1, lg_w3, lg_w4)
+    lg_multiply(lg_w2, theta_hat, lg_w5)
+    lg_multiply(lg_w0, c1, lg_w0)
+    lg_add(lg_w5, lg_w0, lg_w5)
+    lg_negative(lg_w5, lg_w5)
+    lg_subtract(x2, lg_w5, lg_w5)
+    lg_subtract(lg_w5, yr_d1, lg_w5)
+    lg_multiply(lg_w5, weight3, lg_w0)
+    lg_multiply(x1, 2.0, lg_w6)
+    lg_multiply(lg_w6, theta_hat, lg_w7)
+    lg_subtract(cse2_, lg_w7, lg_w7)
+    lg_multiply(lg_w7, lg_w2, lg_w8)
+    lg_negative(lg_w8, lg_w8)
+    lg_multiply(lg_w0, lg_w8, lg_w9)
+    lg_add(lg_w4, lg_w9, lg_w4)
+    lg_negative(lg_w2, lg_w9)
+    lg_multiply(lg_w9, gamma, lg_w10)
+    lg_multiply(lg_w3, weight2, lg_w3)
+    lg_multiply(lg_w1, lg_w6, lg_w11)
+    lg_multiply(lg_w11, weight3, lg_w11)
+    lg_add(lg_w3, lg_w11, lg_w11)
+    lg_multiply(lg_w7, lg_w6, lg_w12)
+    lg_multiply(theta_hat, -2.0, lg_w13)
+    lg_multiply(lg_w13, lg_w2, lg_w14)
+    lg_add(lg_w12, lg_w14, lg_w12)
+    lg_negative(lg_w12, lg_w12)
+    lg_multiply(lg_w0, lg_w12, lg_w14)
+    lg_add(lg_w11, lg_w14, lg_w11)
+    lg_multiply(lg_w8, weight3, lg_w14)
+    lg_negative(lg_w7, lg_w15)
+    lg_multiply(lg_w14, lg_w15, lg_w16)
+    lg_add(lg_w11, lg_w16, lg_w11)
+    lg_multiply(lg_w10, lg_w11, lg_w11)
+    lg_multiply(lg_w13, x2, lg_w13)
+    lg_add(lg_w11, lg_w13, lg_w11)
+    lg_negative(lg_w6, lg_w6)
+    lg_multiply(lg_w6, lg_w4, lg_w13)
+    lg_multiply(lg_w13, gamma, lg_w13)
+    lg_add(lg_w11, lg_w13, lg_w11)
+    lg_multiply(lg_w12, theta_hat, lg_w12)
+    lg_subtract(lg_w11, lg_w12, lg_w11)
+    lg_multiply(lg_w15, c2, lg_w15)
+    lg_subtract(lg_w11, lg_w15, lg_w11)
+    lg_add(lg_w11, lg_s0, lg_w11)
+    lg_multiply(lg_w11, lg_w2, lg_w15)
+    lg_negative(lg_w15, lg_w15)
+    lg_multiply(lg_w10, lg_w4, lg_w12)
+    lg_multiply(lg_w7, x2, lg_w13)
+    lg_add(lg_w12, lg_w13, lg_w12)
+    lg_multiply(yr_d1, c1, lg_w13)
+    lg_add(lg_w12, lg_w13, lg_w12)
+    lg_subtract(lg_w12, lg_w1, lg_w12)
+    lg_multiply(theta_hat, lg_w8, lg_w1)
+    lg_subtract(lg_w12, lg_w1, lg_w12)
+    lg_multiply(lg_w5, c2, lg_w5)
+    lg_subtract(lg_w12, lg_w5, lg_w12)
+    lg_subtract(x3, lg_w12, lg_w12)
+    lg_subtract(lg_w12, yr_d2, lg_w12)
+    lg_multiply(lg_w15, lg_w12, lg_w5)
+    lg_add(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w4, gamma, lg_o1)
+    lg_multiply(lg_w6, lg_w2, lg_w2)
+    lg_negative(lg_w2, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w4)
+    lg_negative(lg_w9, lg_w9)
+    lg_multiply(lg_w14, lg_w9, lg_w5)
+    lg_add(lg_w4, lg_w5, lg_w4)
+    lg_multiply(lg_w10, lg_w4, lg_w4)
+    lg_multiply(lg_w6, x2, lg_w6)
+    lg_add(lg_w4, lg_w6, lg_w4)
+    lg_subtract(lg_w4, lg_w8, lg_w4)
+    lg_multiply(lg_w2, theta_hat, lg_w2)
+    lg_subtract(lg_w4, lg_w2, lg_w4)
+    lg_multiply(lg_w9, c2, lg_w9)
+    lg_subtract(lg_w4, lg_w9, lg_w4)
+    lg_multiply(lg_o1, lg_w4, lg_w4)
+    lg_multiply(lg_w11, x2, lg_w11)
+    lg_add(lg_w4, lg_w11, lg_w4)
+    lg_multiply(lg_w10, lg_w14, lg_w11)
+    lg_add(lg_w7, lg_w11, lg_w7)
+    lg_add(lg_w7, lg_s1, lg_w7)
+    lg_multiply(lg_w7, x3, lg_w7)
+    lg_add(lg_w4, lg_w7, lg_w4)
+    lg_negative(lg_w3, lg_w3)
+    lg_multiply(lg_w14, cse2_, lg_w7)
+    lg_add(lg_w3, lg_w7, lg_w3)
+    lg_multiply(lg_w10, lg_w3, lg_w3)
+    lg_add(lg_w3, lg_s2, lg_w3)
+    lg_multiply(lg_w3, yr_d1, lg_w3)
+    lg_add(lg_w4, lg_w3, lg_w4)
+    lg_negative(lg_w14, lg_w14)
+    lg_multiply(lg_w10, lg_w14, lg_w14)
+    lg_add(lg_w14, lg_s3, lg_w14)
+    lg_multiply(lg_w14, yr_d2, lg_w14)
+    lg_add(lg_w4, lg_w14, lg_w4)
+    lg_multiply(lg_w0, lg_w10, lg_w10)
+    lg_multiply(lg_w10, lg_w15, lg_w10)
+    lg_add(lg_w4, lg_w10, lg_w4)
+    lg_subtract(lg_w4, lg_w0, lg_w4)
+    lg_multiply(theta_hat, lg_w15, lg_w15)
+    lg_subtract(lg_w4, lg_w15, lg_w4)
+    lg_multiply(lg_w12, c3, lg_w12)
+    lg_subtract(lg_w4, lg_w12, lg_w4)
+    lg_add(lg_w4, yr_d3, lg_o0)
 
 
 def plant_rhs(x, u, theta):
