@@ -195,6 +195,9 @@ def _c_function(ir: ControllerIR, f: FunctionIR, p: str, pr, T: str) -> dict:
         slots = plan["slots"]
         if f.name == "lyapunov":
             outputs = [f"return lg_w[{slots[0]}];"]
+        elif f.name == "closed_loop":
+            outputs = [f"lg_u[{i}] = lg_w[{s}];" if i < m else
+                       f"lg_xi_dot[{i - m}] = lg_w[{s}];" for i, s in enumerate(slots)]
         else:
             outputs = [f"{out}[{i}] = lg_w[{s}];" for i, s in enumerate(slots)]
         return dict(signature=sig, prologue=prologue, body=plan["row"], outputs=outputs,
