@@ -146,6 +146,56 @@ double triangular2_sigma_lyapunov(const double *lg_x, const double *lg_xi, const
     return x3*x3/2.0 + z1_*z1_/2.0 + z2_*z2_/2.0 + z4_*z4_/2.0 + cse0_*lyapunov_b0_*lyapunov_b0_ + cse0_*lyapunov_b1_*lyapunov_b1_;
 }
 
+void triangular2_sigma_closed_loop(const double *lg_x, const double *lg_xi, const double *lg_r,
+                                   const double *lg_gains, double *lg_u, double *lg_xi_dot)
+{
+    const double *lg_g = lg_gains ? lg_gains : triangular2_sigma_default_gains;
+    const double x1 = lg_x[0];
+    const double x2 = lg_x[1];
+    const double x3 = lg_x[2];
+    const double x4 = lg_x[3];
+    const double a_hat = lg_xi[0];
+    const double b_hat = lg_xi[1];
+    const double yr = lg_r[0];
+    const double yr_d1 = lg_r[1];
+    const double yr_d2 = lg_r[2];
+    const double c1 = lg_g[0];
+    const double c2 = lg_g[1];
+    const double c3 = lg_g[2];
+    const double c4 = lg_g[3];
+    const double gamma = lg_g[4];
+    const double sigma = lg_g[5];
+    const double phi1_a_ = x1*x1;
+    const double f30_ = x2/2.0;
+    const double cse0_ = x3*x3;
+    const double beta4_ = 1.0 + cse0_;
+    const double z1_ = x1 - yr;
+    const double tau1_a_ = phi1_a_*z1_;
+    const double alpha1_ = -a_hat*phi1_a_ - z1_*c1;
+    const double z2_ = x2 - alpha1_ - yr_d1;
+    const double dphi1_a_dx1_ = 2.0*x1;
+    const double dalpha1_dx1_ = -c1 - a_hat*dphi1_a_dx1_;
+    const double w2_a_ = -dalpha1_dx1_*phi1_a_;
+    const double tau2_a_ = tau1_a_ + w2_a_*z2_;
+    const double dalpha1_da_hat_ = -phi1_a_;
+    const double cse1_ = -a_hat*sigma;
+    const double alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat*w2_a_ - z2_*c2 + dalpha1_da_hat_*gamma*(cse1_ + tau2_a_);
+    const double u1_ = alpha2_ + yr_d2;
+    const double alpha3_ = -f30_ - b_hat*x3 - x3*c3;
+    const double z4_ = x4 - alpha3_;
+    const double dalpha3_dx3_ = -b_hat - c3;
+    const double w4_b_ = -dalpha3_dx3_*x3;
+    const double tau4_b_ = cse0_ + w4_b_*z4_;
+    const double cse2_ = -x3;
+    const double cse3_ = gamma*(tau4_b_ - b_hat*sigma);
+    const double alpha4_ = cse2_ - 3.0*u1_/2.0 + cse2_*cse3_ + dalpha3_dx3_*(f30_ + x4) - b_hat*w4_b_ - z4_*c4;
+    const double u2_ = alpha4_/beta4_;
+    lg_u[0] = u1_;
+    lg_u[1] = u2_;
+    lg_xi_dot[0] = gamma*(cse1_ + tau2_a_);
+    lg_xi_dot[1] = cse3_;
+}
+
 /* Rows [lg_i, lg_i + LG_BLOCK) are transposed into columns; the law then runs in a
  * loop over the rows of the block, which the compiler vectorises. */
 void triangular2_sigma_control_batch(size_t lg_count, const double *lg_x, const double *lg_xi,
@@ -189,18 +239,18 @@ void triangular2_sigma_control_batch(size_t lg_count, const double *lg_x, const 
     }
 }
 
-/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held. */
+/* u from the current sample, then one RK4 step of xi' = xi_dot(x, xi, r) with x, r held
+ * (u and the first stage from one closed_loop call). */
 void triangular2_sigma_step(const double *lg_x, double *lg_xi, const double *lg_r, const double *lg_gains,
                             double lg_dt, double *lg_u)
 {
-    triangular2_sigma_control(lg_x, lg_xi, lg_r, lg_gains, lg_u);
     {
         double lg_k1[TRIANGULAR2_SIGMA_N_CONTROLLER_STATES], lg_k2[TRIANGULAR2_SIGMA_N_CONTROLLER_STATES];
         double lg_k3[TRIANGULAR2_SIGMA_N_CONTROLLER_STATES], lg_k4[TRIANGULAR2_SIGMA_N_CONTROLLER_STATES];
         double lg_s[TRIANGULAR2_SIGMA_N_CONTROLLER_STATES];
         const double lg_h = 0.5*lg_dt;
         size_t lg_j;
-        triangular2_sigma_xi_dot(lg_x, lg_xi, lg_r, lg_gains, lg_k1);
+        triangular2_sigma_closed_loop(lg_x, lg_xi, lg_r, lg_gains, lg_u, lg_k1);
         for (lg_j = 0; lg_j < TRIANGULAR2_SIGMA_N_CONTROLLER_STATES; ++lg_j)
             lg_s[lg_j] = lg_xi[lg_j] + lg_h*lg_k1[lg_j];
         triangular2_sigma_xi_dot(lg_x, lg_s, lg_r, lg_gains, lg_k2);

@@ -43,6 +43,9 @@ void triangular2_sigma_control_batch(size_t count, const double *x, const double
                                      const double *r, const double *gains, double *u);
 double triangular2_sigma_lyapunov(const double *x, const double *xi, const double *r,
                                   const double *theta, const double *gains);
+/* u and xi' at one point (control and xi_dot in one call, what they share computed once). */
+void triangular2_sigma_closed_loop(const double *x, const double *xi, const double *r,
+                                   const double *gains, double *u, double *xi_dot);
 
 /* One period of a sampled loop: u = control(x, xi, r) from the current sample, then xi is
  * advanced in place by dt with one classic Runge-Kutta (RK4) step of xi' = xi_dot(x, xi, r),

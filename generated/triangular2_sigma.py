@@ -29,6 +29,8 @@ xi (..., 2), r (..., 3), theta (..., 2).
 `gains` is None (defaults) or a mapping from gain names to values.
 plant_rhs(x, u, theta) is the plant model, u of shape (..., 2);
 reference(t) gives r from the plant file's reference, t of shape (...).
+closed_loop(x, xi, r, gains=None) returns (control(...), xi_dot(...)) from one evaluation
+that computes what they share once (67 ops against 101).
 
 Total ops: 137 (control 64, xi_dot 37, lyapunov 36)
 """
@@ -431,6 +433,147 @@ def _lyapunov_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_multiply=np.mult
     lg_multiply(lg_w2, lg_w2, lg_w2)
     lg_multiply(lg_w2, cse0_, lg_w2)
     lg_add(lg_w0, lg_w2, lg_o0)
+
+
+def closed_loop(x, xi, r, gains=None):
+    """(control(x, xi, r, gains), xi_dot(x, xi, r, gains)) from one evaluation that computes what they share once."""
+    lg_x = _array(x, 4, "x", STATES)
+    lg_xi = _array(xi, 2, "xi", CONTROLLER_STATES)
+    lg_r = _array(r, 3, "r", REFERENCE)
+    lg_g = _gains(gains)
+    if lg_x.ndim == 1 and lg_xi.ndim == 1 and lg_r.ndim == 1:
+        try:
+            lg_v = _closed_loop_point(lg_x, lg_xi, lg_r, lg_g)
+            return (np.array(lg_v[:2], dtype=float),
+                    np.array(lg_v[2:], dtype=float))
+        except (ArithmeticError, ValueError):
+            pass  # outside the law's domain: let NumPy give inf/nan as for a batch
+    lg_out, lg_shape = _evaluate(_closed_loop_kernel, _closed_loop_scalars(lg_g),
+                                 (lg_x, lg_xi, lg_r), _CLOSED_LOOP_COLUMNS,
+                                 9, 4, _closed_loop_point, lg_g)
+    lg_out = lg_out.reshape(lg_shape + (4,))
+    return lg_out[..., :2], lg_out[..., 2:]
+
+
+_CLOSED_LOOP_COLUMNS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
+
+
+def _closed_loop_scalars(lg_g):
+    """The quantities of closed_loop that depend on the gains only (once per call)."""
+    c1 = lg_g[0]
+    c2 = lg_g[1]
+    c3 = lg_g[2]
+    c4 = lg_g[3]
+    gamma = lg_g[4]
+    sigma = lg_g[5]
+    lg_s0 = -c1
+    lg_s1 = -sigma
+    lg_s2 = -c3
+    return (c1, c2, c3, c4, gamma, lg_s0, lg_s1, lg_s2, sigma)
+
+
+def _closed_loop_point(lg_x, lg_xi, lg_r, lg_g):
+    """One state, in Python floats."""
+    x1, x2, x3, x4 = lg_x.tolist()
+    a_hat, b_hat = lg_xi.tolist()
+    yr, yr_d1, yr_d2 = lg_r.tolist()
+    c1, c2, c3, c4, gamma, sigma = lg_g.tolist()
+    phi1_a_ = x1*x1
+    f30_ = x2/2.0
+    cse0_ = x3*x3
+    beta4_ = 1.0 + cse0_
+    z1_ = x1 - yr
+    tau1_a_ = phi1_a_*z1_
+    alpha1_ = -a_hat*phi1_a_ - z1_*c1
+    z2_ = x2 - alpha1_ - yr_d1
+    dphi1_a_dx1_ = 2.0*x1
+    dalpha1_dx1_ = -c1 - a_hat*dphi1_a_dx1_
+    w2_a_ = -dalpha1_dx1_*phi1_a_
+    tau2_a_ = tau1_a_ + w2_a_*z2_
+    dalpha1_da_hat_ = -phi1_a_
+    cse1_ = -a_hat*sigma
+    alpha2_ = -z1_ + dalpha1_dx1_*x2 + yr_d1*c1 - a_hat*w2_a_ - z2_*c2 + dalpha1_da_hat_*gamma*(cse1_ + tau2_a_)
+    u1_ = alpha2_ + yr_d2
+    alpha3_ = -f30_ - b_hat*x3 - x3*c3
+    z4_ = x4 - alpha3_
+    dalpha3_dx3_ = -b_hat - c3
+    w4_b_ = -dalpha3_dx3_*x3
+    tau4_b_ = cse0_ + w4_b_*z4_
+    cse2_ = -x3
+    cse3_ = gamma*(tau4_b_ - b_hat*sigma)
+    alpha4_ = cse2_ - 3.0*u1_/2.0 + cse2_*cse3_ + dalpha3_dx3_*(f30_ + x4) - b_hat*w4_b_ - z4_*c4
+    u2_ = alpha4_/beta4_
+    return [u1_, u2_, gamma*(cse1_ + tau2_a_), cse3_]
+
+
+def _closed_loop_kernel(lg_in, lg_w, lg_o, lg_s, lg_add=np.add, lg_divide=np.divide, lg_multiply=np.multiply, lg_negative=np.negative, lg_subtract=np.subtract):
+    """One chunk: 62 operations on 9 work rows."""
+    x1, x2, x3, x4, a_hat, b_hat, yr, yr_d1, yr_d2 = lg_in
+    lg_w0, lg_w1, lg_w2, lg_w3, lg_w4, lg_w5, lg_w6, lg_w7, lg_w8 = lg_w
+    lg_o0, lg_o1, lg_o2, lg_o3 = lg_o
+    c1, c2, c3, c4, gamma, lg_s0, lg_s1, lg_s2, sigma = lg_s
+    lg_multiply(x1, 2.0, lg_w0)
+    lg_multiply(a_hat, lg_w0, lg_w0)
+    lg_subtract(lg_s0, lg_w0, lg_w0)
+    lg_multiply(lg_w0, x2, lg_w1)
+    lg_multiply(yr_d1, c1, lg_w2)
+    lg_add(lg_w1, lg_w2, lg_w1)
+    lg_multiply(x1, x1, lg_w2)
+    lg_negative(lg_w2, lg_w3)
+    lg_multiply(a_hat, lg_s1, lg_w4)
+    lg_subtract(x1, yr, lg_w5)
+    lg_multiply(lg_w2, lg_w5, lg_w6)
+    lg_multiply(lg_w0, lg_w2, lg_w0)
+    lg_negative(lg_w0, lg_w0)
+    lg_multiply(a_hat, lg_w2, lg_w2)
+    lg_multiply(lg_w5, c1, lg_w7)
+    lg_add(lg_w2, lg_w7, lg_w2)
+    lg_negative(lg_w2, lg_w2)
+    lg_subtract(x2, lg_w2, lg_w2)
+    lg_subtract(lg_w2, yr_d1, lg_w2)
+    lg_multiply(lg_w0, lg_w2, lg_w7)
+    lg_add(lg_w6, lg_w7, lg_w6)
+    lg_add(lg_w4, lg_w6, lg_w4)
+    lg_multiply(lg_w3, lg_w4, lg_w3)
+    lg_multiply(lg_w3, gamma, lg_w3)
+    lg_add(lg_w1, lg_w3, lg_w1)
+    lg_subtract(lg_w1, lg_w5, lg_w1)
+    lg_multiply(a_hat, lg_w0, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_w1)
+    lg_multiply(lg_w2, c2, lg_w2)
+    lg_subtract(lg_w1, lg_w2, lg_w1)
+    lg_add(lg_w1, yr_d2, lg_o0)
+    lg_negative(x3, lg_w1)
+    lg_multiply(x3, x3, lg_w2)
+    lg_subtract(lg_s2, b_hat, lg_w0)
+    lg_multiply(lg_w0, x3, lg_w5)
+    lg_negative(lg_w5, lg_w5)
+    lg_multiply(x2, 0.5, lg_w3)
+    lg_multiply(b_hat, x3, lg_w6)
+    lg_add(lg_w3, lg_w6, lg_w6)
+    lg_multiply(x3, c3, lg_w7)
+    lg_add(lg_w6, lg_w7, lg_w6)
+    lg_negative(lg_w6, lg_w6)
+    lg_subtract(x4, lg_w6, lg_w6)
+    lg_multiply(lg_w5, lg_w6, lg_w7)
+    lg_add(lg_w2, lg_w7, lg_w7)
+    lg_multiply(b_hat, sigma, lg_w8)
+    lg_subtract(lg_w7, lg_w8, lg_w7)
+    lg_multiply(lg_w7, gamma, lg_o3)
+    lg_multiply(lg_w1, lg_o3, lg_w7)
+    lg_add(lg_w1, lg_w7, lg_w1)
+    lg_add(lg_w3, x4, lg_w3)
+    lg_multiply(lg_w0, lg_w3, lg_w0)
+    lg_add(lg_w1, lg_w0, lg_w1)
+    lg_multiply(lg_o0, 1.5, lg_w0)
+    lg_subtract(lg_w1, lg_w0, lg_w1)
+    lg_multiply(b_hat, lg_w5, lg_w5)
+    lg_subtract(lg_w1, lg_w5, lg_w1)
+    lg_multiply(lg_w6, c4, lg_w6)
+    lg_subtract(lg_w1, lg_w6, lg_w1)
+    lg_add(lg_w2, 1.0, lg_w2)
+    lg_divide(lg_w1, lg_w2, lg_o1)
+    lg_multiply(lg_w4, gamma, lg_o2)
 
 
 def plant_rhs(x, u, theta):
