@@ -16,13 +16,17 @@ Accuracy: the largest |y - y_ref| over a sample of ``--ref-sample`` members agai
 solve_ivp DOP853 at rtol 1e-11, atol 1e-13 (the harness's Python closed loop).
 
 Part 2: ``--sweep-n`` members (default 10^5) drawn as ``lyapgen sweep`` draws them, as
-Dask tasks on a LocalCluster of 1 and then 2 single-threaded worker processes; the
-cluster is started and warmed up (library loaded) before the clock starts. The machine
-may be shared: the load average is printed beside the figures.
+Dask tasks (``lyapgen.sim.sweep.chunk_size`` members each: about 8 per worker, at most
+2000) on a LocalCluster of 1 and then 2 single-threaded worker processes; the cluster is
+started and every worker has loaded the library (``warm_up``) before the clock starts. One
+table prints the 1- and 2-worker runs side by side: wall time, the CPU time the tasks took
+in the workers, busy cores (CPU / wall: near W on W idle cores), members/s and the
+speed-up. The machine may be shared: the load average is printed beside the figures, and
+a busy-cores figure well below W says the speed-up measured the load, not the sweep.
 
-    python benchmarks/sweep.py                     # ~10 min here
+    python benchmarks/sweep.py                     # ~10 min on an idle 2-core machine
     python benchmarks/sweep.py --n 200 --sweep-n 10000 --loop-sample 5 --ref-sample 3
-    python benchmarks/sweep.py --n 0 --sweep-n 20000     # part 2 only
+    python benchmarks/sweep.py --n 0 --sweep-n 20000     # part 2 only (1 vs 2 workers)
 
 Goals: compiled >= 200x the solve_ivp loop per core (CPU time), >= 1.7x from 1 to 2
 workers, accuracy equal to the other paths against the reference.
@@ -70,6 +74,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2],
                     help="LocalCluster sizes of part 2, in this order (default 1 2)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--chunk", type=int, default=0,
+                    help="members per Dask task in part 2 (default: lyapgen.sim.sweep.chunk_size)")
     args = ap.parse_args(argv)
 
     d = design(load_plant(args.plant))
@@ -177,31 +183,35 @@ def part2(setup, src, args) -> bool:
         t0 = time.perf_counter()
         client, cluster, _ = SW.start_client(SW.Scheduler("local", w))
         try:
-            SW.run_on_dask(src, Y0[:2 * w], theta[:2 * w], t_eval, opts, None, chunk=1,
-                           client=client)             # warm-up: every worker loads the library
+            SW.warm_up(client, src)          # every worker loads the library before the clock
             start = time.perf_counter() - t0
+            chunk = args.chunk or SW.chunk_size(n, w)
             t1 = time.perf_counter()
-            stats = SW.run_on_dask(src, Y0, theta, t_eval, opts, None,
-                                   Progress(f"{w} worker(s)", stream=sys.stderr), client=client)
+            stats, cpu = SW.run_on_dask(src, Y0, theta, t_eval, opts, None,
+                                        Progress(f"{w} worker(s)", stream=sys.stderr),
+                                        chunk=chunk, client=client)
             wall = time.perf_counter() - t1
         finally:
             client.close()
             cluster.close()
-        results[w] = (start, wall, stats)
-        print(f"{w} worker(s): {wall:.1f} s ({start:.1f} s cluster start-up); {_load()}",
-              flush=True)
+        results[w] = (start, wall, stats, cpu, chunk)
+        print(f"{w} worker(s): {wall:.1f} s wall, {cpu:.1f} s worker CPU ({start:.1f} s "
+              f"cluster start-up); {_load()}", flush=True)
     first, last = results[args.workers[0]], results[args.workers[-1]]
     same = all(np.array_equal(first[2], r[2], equal_nan=True) for r in results.values())
     m = K.metrics_from_stats(setup, last[2])
-    claim = np.all([m.passed[k] for k in SW.CLAIM_CHECKS if k in m.passed], axis=0)
     print()
-    print(f"{'LocalCluster':<14} {'wall s':>9} {'members/s':>11} {'start-up s':>11} "
-          f"{'speed-up':>9}")
-    for w, (start, wall, _) in results.items():
-        print(f"{w} worker(s){'':<4} {wall:>9.1f} {n / wall:>11.0f} {start:>11.1f} "
-              f"{first[1] / wall:>8.2f}x")
-    print(f"same results with {', '.join(map(str, results))} workers: {same}; claim checks met "
-          f"by {int(claim.sum())}/{n}")
+    print(f"{'LocalCluster':<14} {'chunk':>6} {'wall s':>9} {'worker CPU s':>13} "
+          f"{'busy cores':>11} {'members/s':>11} {'start-up s':>11} {'speed-up':>9}")
+    for w, (start, wall, _, cpu, chunk) in results.items():
+        print(f"{w} worker(s){'':<4} {chunk:>6} {wall:>9.1f} {cpu:>13.1f} {cpu / wall:>11.2f} "
+              f"{n / wall:>11.0f} {start:>11.1f} {first[1] / wall:>8.2f}x")
+    print(f"same results with {', '.join(map(str, results))} workers: {same}; members: "
+          f"{int(m.member_passed.sum())} pass, {int(m.member_failed.sum())} fail, "
+          f"{int(m.undecided.sum())} undecided; {_load()}")
+    print("busy cores = worker CPU / wall: with W workers on W idle cores it is close to W; "
+          "well below W means the machine was shared (the speed-up then measures the load, "
+          "not the sweep)")
     return same and first[1] / last[1] >= 1.7
 
 

@@ -98,6 +98,7 @@ class SweepResult:
     options: LoopOptions = LoopOptions()
     claims: tuple = CLAIM_CHECKS   # the deciding checks that are claim checks, in order
     specs: tuple = ()              # those set by simulation.checks
+    worker_cpu: float = math.nan   # CPU seconds of the tasks in the workers
 
     @property
     def failed(self) -> dict:
@@ -262,11 +263,39 @@ def start_client(scheduler: Scheduler):
     return distributed.Client(cluster), cluster, scheduler.workers
 
 
+def run_chunk(src: LoopSource, Y0, theta, t_eval, options: LoopOptions) -> tuple:
+    """One Dask task: ``(stats, CPU seconds)`` of a chunk of members. The result is small
+    (``len(STATS)`` numbers per member); the library is loaded once per worker process
+    (:func:`lyapgen.sim.compiled.load` keeps it by content hash)."""
+    c0 = time.process_time()
+    stats = run_members(src, Y0, theta, t_eval, options, False)[1]
+    return stats, time.process_time() - c0
+
+
+def _warm(src: LoopSource) -> str:
+    from .compiled import load
+    load(src)
+    return src.key
+
+
+def warm_up(client, src: LoopSource) -> None:
+    """Every worker builds (or finds in its cache) and loads the library before the first
+    task: a compile error surfaces here, and no task pays for the build."""
+    client.run(_warm, src)
+
+
+def chunk_size(N: int, workers: int) -> int:
+    """Members per task: about 8 tasks per worker (load balance with a tail of at most one
+    chunk), at most ``MAX_CHUNK`` (about 4 s of one core for chain3), at least 1."""
+    return max(1, min(MAX_CHUNK, math.ceil(N / (8 * workers))))
+
+
 def run_on_dask(src: LoopSource, Y0, theta, t_eval, options: LoopOptions, scheduler: Scheduler,
                 progress: Optional[Progress] = None, chunk: Optional[int] = None,
-                client=None) -> np.ndarray:
-    """Stats of every member, computed in chunks as Dask tasks, in member order
-    (on ``client`` if given, else on a client of ``scheduler`` started and closed here)."""
+                client=None) -> tuple:
+    """``(stats, worker CPU seconds)``: the stats of every member, computed in chunks as Dask
+    tasks, in member order (on ``client`` if given, else on a client of ``scheduler``
+    started and closed here), and the CPU time the tasks took in the workers."""
     distributed = _dask()
     N = Y0.shape[0]
     own = client is None
@@ -275,23 +304,25 @@ def run_on_dask(src: LoopSource, Y0, theta, t_eval, options: LoopOptions, schedu
     else:
         cluster, workers = None, max(1, len(client.scheduler_info().get("workers", {})))
     try:
-        if chunk is None:
-            chunk = max(1, min(MAX_CHUNK, math.ceil(N / (8 * workers))))
+        chunk = chunk or chunk_size(N, workers)
+        warm_up(client, src)
         starts = list(range(0, N, chunk))
         src_f = client.scatter(src, broadcast=True)
-        futures = [client.submit(run_members, src_f, Y0[a:a + chunk], theta[a:a + chunk], t_eval,
-                                 options, False, pure=False) for a in starts]
+        futures = [client.submit(run_chunk, src_f, Y0[a:a + chunk], theta[a:a + chunk], t_eval,
+                                 options, pure=False) for a in starts]
         index = {f.key: i for i, f in enumerate(futures)}
         parts = [None] * len(futures)
-        done = 0
+        done, cpu = 0, 0.0
         for fut in distributed.as_completed(futures):
-            parts[index[fut.key]] = fut.result()[1]
-            done += parts[index[fut.key]].shape[0]
+            stats, used = fut.result()
+            parts[index[fut.key]] = stats
+            done += stats.shape[0]
+            cpu += used
             if progress is not None:
                 progress.update(done / N, f"{done}/{N} members")
         if progress is not None:
             progress.close()
-        return np.concatenate(parts)
+        return np.concatenate(parts), cpu
     finally:
         if own:
             client.close()
@@ -327,14 +358,14 @@ def sweep(design, *, n: int = 1000, x0_box=None, param_box=None, scheduler="loca
     prog = Progress(f"sweep of {n}", enabled=progress, every=5.0)
     wall0 = time.perf_counter()
     options = options or LoopOptions()
-    stats = run_on_dask(src, Y0, theta, t_eval, options, sched, prog, chunk)
+    stats, cpu = run_on_dask(src, Y0, theta, t_eval, options, sched, prog, chunk)
     wall = time.perf_counter() - wall0
     m = metrics_from_stats(setup, stats)
     claims = tuple(k for k in m.passed if k in CLAIM_CHECKS
                    or (k == "final error" and setup.ultimate_bound is not None))
     spec_names = tuple(k for k in m.passed if k not in claims)
     return setup, src, SweepResult(x0, theta, stats, m.passed, m, box, wall, sched, seed,
-                                   options, claims, spec_names)
+                                   options, claims, spec_names, cpu)
 
 
 def _counts(passed, failed) -> str:
@@ -400,7 +431,8 @@ def report(setup, src: LoopSource, res: SweepResult, worst: int = 5) -> tuple:
                                       for s, a, b in zip(sn, xlo, xhi)),
              "  parameter box: " + (", ".join(f"{p} in [{a:.4g}, {b:.4g}]"
                                               for p, a, b in zip(pn, plo, phi)) or "(none)"),
-             f"  {res.scheduler.describe()}: {res.wall:.1f} s wall"]
+             f"  {res.scheduler.describe()}: {res.wall:.1f} s wall, {res.worker_cpu:.1f} s CPU "
+             "in the workers"]
     verdict = res.verdict()
     counts = [int(np.sum(verdict == k)) for k in range(3)]
     lines.append(f"  members: {counts[0]} pass every check, {counts[1]} fail one, "

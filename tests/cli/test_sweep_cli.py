@@ -179,3 +179,8 @@ def test_no_c_compiler_exits_2_before_any_work_or_falls_back(tmp_path, monkeypat
     cap = capsys.readouterr()
     assert "The batch runs on the NumPy integrator instead" in cap.err
     assert "batch: 3 members, dopri45" in cap.out
+
+
+def test_chunks_are_large_and_about_8_per_worker():
+    assert SW.chunk_size(100_000, 1) == SW.chunk_size(100_000, 2) == SW.MAX_CHUNK
+    assert SW.chunk_size(20_000, 2) == 1250 and SW.chunk_size(5, 2) == 1
