@@ -49,6 +49,7 @@ class Graph:
         self._stems: dict = {}         # stem name -> the underived symbol
         self._positions: dict = {}     # symbol -> position in definition order
         self._grads: dict = {}         # name -> {free symbol name: SymEngine ∂expr/∂symbol}
+        self._by_var: dict = {}        # (symbol, base variable) -> (SymPy, SymEngine) partial
         for b in base:
             self.add_base(b)
 
@@ -238,10 +239,17 @@ class Graph:
         return se.Add(*terms) if terms else se.Integer(0)
 
     def _partial_se(self, d: _Def, var):
-        return self._to_se(self.partial(d.symbol, var))
+        hit = self._by_var.get((d.symbol, var))
+        if hit is None:
+            self.partial(d.symbol, var)
+            hit = self._by_var[(d.symbol, var)]
+        return hit[1]
 
     def partial(self, s: sp.Symbol, var: sp.Symbol) -> sp.Expr:
         """∂s/∂var for an intermediate ``s``, named and memoised."""
+        hit = self._by_var.get((s, var))
+        if hit is not None:
+            return hit[0]
         d = self._defs[s]
         if var not in d.deps:
             return sp.Integer(0)
@@ -250,22 +258,27 @@ class Graph:
         key = (d.stem, wrt)
         hit = self._partials.get(key)
         if hit is not None:
+            self._by_var[(s, var)] = (hit, self._to_se(hit))
             return hit
         grad = self._grads.get(s.name)
         if grad is None:
             grad = self._grads[s.name] = self._gradient_of(self._se_of(d), d._expr)
         value = self._chain(grad, var)
         if value.is_Number or isinstance(value, se.Symbol):
-            result = self._to_sp(value)
+            result, result_se = self._to_sp(value), value
         else:
             stem_name = d.stem[:-1]
             name = "d" + stem_name + "".join(f"_d{v.name}" for v in wrt)
             names = [str(x) for x in value.free_symbols]
             result = self._new(name, None, value, self._deps_names(names), stem=d.stem, wrt=wrt)
+            result_se = se.Symbol(result.name)
         self._partials[key] = result
+        self._by_var[(s, var)] = (result, result_se)
         return result
 
-    def _needed(self, outputs) -> set:
+    def _needed(self, outputs, stop=None) -> set:
+        """The intermediates ``outputs`` reach; not through those with ``stop(symbol)`` true
+        (they are in the set, their definitions are not followed)."""
         need = set()
         stack = [s for e in outputs for s in sp.sympify(e).free_symbols if s in self._defs]
         while stack:
@@ -273,6 +286,8 @@ class Graph:
             if s in need:
                 continue
             need.add(s)
+            if stop is not None and stop(s):
+                continue
             d = self._defs[s]
             if d._se is not None and d._expr is None:
                 names = (str(x) for x in d._se.free_symbols)
@@ -288,6 +303,50 @@ class Graph:
         need = self._needed(list(outputs))
         return [(s, self._expr(d)) for s, d in self._defs.items() if s in need]
 
+    # -- SymEngine views (for the proof: no conversion to SymPy) -----------------------
+    def se_inline(self, exprs: Sequence, keep=None) -> list:
+        """``inline`` in SymEngine: substitute into the SymEngine expressions ``exprs`` every
+        definition they reach, except those with ``keep(symbol)`` true (SymPy symbol), whose
+        symbols stay and whose definitions are not followed.
+
+        A definition is rebuilt with only the values of its own free symbols, once; nothing
+        is converted to SymPy.
+        """
+        values: dict = {}
+        for s, e in self.se_assignments(exprs, stop=keep):
+            values[s] = _xreplace(e, values)
+        return [_xreplace(e, values) for e in exprs]
+
+    def se_assignments(self, exprs: Sequence, stop=None) -> list:
+        """The definitions the SymEngine expressions ``exprs`` reach, as (SymEngine symbol,
+        SymEngine definition) pairs in dependency order; not those with ``stop(symbol)``
+        true (SymPy symbol), whose definitions are not followed either."""
+        by_name = self._by_name
+        need = []
+        seen = set()
+        stack = [str(x) for e in exprs for x in e.free_symbols]
+        while stack:
+            n = stack.pop()
+            if n in seen:
+                continue
+            seen.add(n)
+            d = by_name.get(n)
+            if d is None or (stop is not None and stop(d.symbol)):
+                continue
+            need.append(d)
+            stack.extend(str(x) for x in self._se_of(d).free_symbols)
+        need.sort(key=lambda d: self._positions[d.symbol])
+        return [(se.Symbol(d.symbol.name), self._se_of(d)) for d in need]
+
+    def symbol_named(self, name: str):
+        """The SymPy symbol the graph knows by ``name`` (a base variable, an intermediate or a
+        symbol of a definition), or None."""
+        return self._symbols.get(name)
+
+    def se_definition(self, s: sp.Symbol):
+        """The definition of the intermediate ``s`` as a SymEngine expression."""
+        return self._se_of(self._defs[s])
+
     def inline(self, exprs: Sequence, only: Iterable | None = None, keep=None) -> list:
         """Substitute definitions into ``exprs``.
 
@@ -297,9 +356,11 @@ class Graph:
         exprs = [sp.sympify(e) for e in exprs]
         only = None if only is None else set(only)
         values: dict = {}
-        for s, e in self.assignments(exprs):
-            if (only is None or s in only) and not (keep is not None and keep(s)):
-                values[s] = e.xreplace(values)
+        # a kept symbol stays: what only its definition reaches is not needed
+        need = self._needed(exprs, stop=keep)
+        for s, d in self._defs.items():
+            if s in need and (only is None or s in only) and not (keep is not None and keep(s)):
+                values[s] = self._expr(d).xreplace(values)
         return [e.xreplace(values) for e in exprs]
 
     # -- read-only access for the code generator -------------------------------
@@ -311,3 +372,11 @@ class Graph:
     def symbol_table(self) -> dict:
         """Every symbol name the graph has seen -> its SymPy symbol (a copy)."""
         return dict(self._symbols)
+
+def _xreplace(e, values: dict):
+    """``e`` with the SymEngine symbols in ``values`` replaced, passing only those ``e`` has
+    (a dictionary crosses into SymEngine entry by entry on every call)."""
+    if not values:
+        return e
+    local = {x: values[x] for x in e.free_symbols if x in values}
+    return e.xreplace(local) if local else e

@@ -27,7 +27,16 @@ import mpmath
 import sympy as sp
 
 from ..design.result import Design, Slack
-from .evaluate import P61, Degree, HighPrecision, ModP, Singular, evaluate, is_rational_expression
+from .evaluate import (
+    P61,
+    Degree,
+    HighPrecision,
+    ModP,
+    NotRational,
+    Singular,
+    evaluate,
+    is_rational_expression,
+)
 
 __all__ = ["verify", "ProofReport", "ProofCheck", "Status", "symbolic_identity",
            "randomized_identity", "slack_check", "slack_checks", "assumption_checks", "base_rates",
@@ -210,6 +219,12 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
 
         def kept(sym):
             return sym in keep or (graph.is_derivative(sym) and graph.stem(sym) in stems)
+        how = plan.description
+        if _z_identity_se(design, R, subs, kept):
+            return _check(IDENTITY, True, "exact symbolic", f"{how}: V' − claim ≡ 0",
+                          time.perf_counter() - t0)
+        # SymEngine did not reduce it to 0: SymPy decides (a wrong law, or an identity
+        # that needs SymPy's simplification)
         keys = set(plan.subs)
         R = sp.expand(graph.inline([R], keep=kept)[0].xreplace(subs))
         for _ in range(2 * len(design.states) + 2):
@@ -221,7 +236,6 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
         if R != 0:
             # rational gains (a matrix Γ⁻¹) leave terms over a common denominator
             R = sp.expand(sp.fraction(sp.together(R))[0])
-        how = plan.description
     else:
         # expand everything: V as an explicit function, differentiated by SymPy
         # every Float denotes the rational its repr prints as: convert the definitions
@@ -246,6 +260,59 @@ def symbolic_identity(design: Design, *, max_ops: int = 200_000) -> ProofCheck:
     ok = R == 0
     detail = f"{how}: V' − claim ≡ 0" if ok else f"{how}: residual {_short(R)} ≠ 0"
     return _check(IDENTITY, ok, "exact symbolic", detail, time.perf_counter() - t0)
+
+
+def _z_identity_se(design: Design, R, subs, kept) -> bool:
+    """The z-coordinate residual ``R`` (SymPy, over the graph's symbols) expands to 0 in
+    SymEngine: True is a proof, False means "not shown" (SymPy then decides).
+
+    The same computation as SymPy's route, in SymEngine: substitute every intermediate not
+    ``kept``, then ``proof_subs``, expand; while a rewritten variable (``plan.subs``) is
+    left, rewrite it, substitute and expand again; a nonzero polynomial over a common
+    denominator (rational gains) is reduced to its expanded numerator. SymEngine's
+    symbols are names: the route is used only when every symbol involved has a name of
+    its own, and without floating-point numbers (whose SymEngine arithmetic rounds).
+    """
+    import symengine as se
+    graph = design.graph
+    plan = design.proof_plan
+    names: dict = {}
+    for e in [R, *subs.keys(), *subs.values(), *plan.subs.keys(), *plan.subs.values()]:
+        for x in sp.sympify(e).free_symbols:
+            known = graph.symbol_named(x.name)
+            if names.setdefault(x.name, x) != x or (known is not None and known != x):
+                return False
+    try:
+        to_se = [(se.sympify(a), se.sympify(b)) for a, b in subs.items()]
+        rewrite = {se.sympify(a): se.sympify(b) for a, b in plan.subs.items()}
+        Rs = se.sympify(R)
+    except Exception:  # pragma: no cover - an object SymEngine does not know
+        return False
+    subs_se = dict(to_se)
+    keys = set(rewrite)
+
+    def step(e):
+        e = graph.se_inline([e], keep=kept)[0]
+        if e.atoms(se.RealDouble):
+            raise _Inexact()
+        return se.expand(e.xreplace(subs_se) if subs_se else e)
+    try:
+        Rs = step(Rs)
+        for _ in range(2 * len(design.states) + 2):
+            if not (Rs.free_symbols & keys):
+                break
+            # x_{k+1} -> z_{k+1} + y_r^(k) + α_k brings α_k back: substitute it once more
+            Rs = step(se.expand(Rs.xreplace(rewrite)))
+    except _Inexact:
+        return False
+    if Rs != 0:
+        # rational gains (a matrix Γ⁻¹) leave terms over a common denominator
+        Rs = se.expand(Rs.as_numer_denom()[0])
+    return Rs == 0
+
+
+class _Inexact(Exception):
+    """A floating-point number in the z-coordinate residual."""
 
 
 def _inline_exact(graph, exprs) -> list:
@@ -435,8 +502,84 @@ def _judge_precisions(residual_at, digits=HP_DIGITS, max_digits=HP_MAX_DIGITS):
     return "undecided", float(abs(prev) / scale), d
 
 
+def _randomized_mod_p_se(design: Design, *, points: int, seed: int, t0: float):
+    """The randomised test of a rational design on the graph's SymEngine definitions
+    (:mod:`.program`); None when it does not apply (a function, a root, an approximate
+    intermediate, two symbols of one name), and the SymPy evaluation runs instead.
+
+    The same test as :func:`_randomized_identity`'s modulo p: values of every intermediate,
+    V, the claim and the rates at a random point; tangents of V seeded by the rates.
+    """
+    import symengine as se
+
+    from .program import Program, degrees, tangents_mod_p, values_mod_p
+    graph = design.graph
+    if design.proof_plan is not None and design.proof_plan.exact:
+        return None
+    rates = base_rates(design)
+    subs = dict(design.claim.proof_subs)
+    target = _target(design).xreplace(subs)
+    outputs = [design.lyapunov, target] + list(rates.values())
+    names: dict = {}
+    for e in outputs + list(rates) + list(subs) + list(subs.values()):
+        for x in sp.sympify(e).free_symbols:
+            known = graph.symbol_named(x.name)
+            if names.setdefault(x.name, x) != x or (known is not None and known != x):
+                return None
+    try:
+        out_se = [se.sympify(e) for e in outputs]
+        prog = Program()
+        for s, e in graph.se_assignments(out_se):
+            prog.bind(s, e)
+        roots = [prog.add(e) for e in out_se]
+    except NotRational:
+        return None
+    except Exception:  # pragma: no cover - an object SymEngine does not know
+        return None
+    iV, itarget, irates = roots[0], roots[1], dict(zip((v.name for v in rates), roots[2:]))
+    order = prog.reach([iV])
+    base = sorted(prog.symbols)
+    alias = [(a.name, b.name) for a, b in subs.items()]
+    rng = random.Random(seed)
+    done = tried = 0
+    while done < points and tried < 20 * points:
+        tried += 1
+        point = {s: rng.randrange(1, P61) for s in base}
+        for a, b in alias:
+            point[a] = point[b]
+        try:
+            val = values_mod_p(prog, point)
+        except Singular:
+            continue
+        seed_t = {v: val[i] for v, i in irates.items()}
+        Vd = tangents_mod_p(prog, order, val, seed_t)[iV]
+        if (Vd - val[itarget]) % P61 != 0:
+            return _check(IDENTITY, False, "randomised exact identity test",
+                          f"residual nonzero modulo 2^61-1 at point {done + 1}",
+                          time.perf_counter() - t0)
+        done += 1
+    if done < points:
+        return _check(IDENTITY, False, "randomised identity test",
+                      f"only {done} of {points} random points were regular",
+                      time.perf_counter() - t0)
+    from .evaluate import _dadd
+    deg, tan = degrees(prog, order, irates)
+    deg = int(max(_dadd(tan[iV], deg[itarget])[0], 1))
+    return _passed_mod_p(points, deg, t0)
+
+
+def _passed_mod_p(points, deg, t0) -> ProofCheck:
+    bound = f"{deg}/(2^61-1))^{points} ≈ {(deg / P61) ** points:.1e}"
+    return _check(IDENTITY, True, "randomised exact identity test",
+                  f"{points} points modulo 2^61-1, dual-number V'; residual numerator degree "
+                  f"≤ {deg}, error probability ≤ ({bound}", time.perf_counter() - t0)
+
+
 def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofCheck:
     t0 = time.perf_counter()
+    fast = _randomized_mod_p_se(design, points=points, seed=seed, t0=t0)
+    if fast is not None:
+        return fast
     graph = design.graph
     rates = base_rates(design)
     target = _target(design).xreplace(dict(design.claim.proof_subs))
@@ -520,11 +663,7 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
                       f"only {done} of {points} random points were regular",
                       time.perf_counter() - t0)
     if rational:
-        deg = _degree_bound(design, assigns, rates, target)
-        bound = f"{deg}/(2^61-1))^{points} ≈ {(deg / P61) ** points:.1e}"
-        return _check(IDENTITY, True, "randomised exact identity test",
-                     f"{points} points modulo 2^61-1, dual-number V'; residual numerator degree "
-                     f"≤ {deg}, error probability ≤ ({bound}", time.perf_counter() - t0)
+        return _passed_mod_p(points, _degree_bound(design, assigns, rates, target), t0)
     if undecided:
         return ProofCheck(IDENTITY, Status.SKIPPED, "randomised high-precision identity test",
                           f"undecided at point(s) {', '.join(map(str, undecided))} even at "

@@ -204,7 +204,8 @@ class Degree:
 
     def inv(self, a):
         (n, d), (tn, td) = a
-        return ((d, n), (tn + 2 * n, td + 2 * n) if tn != NEG else (NEG, 0))
+        # a = N/D, a' = T/S: 1/a = D/N, (1/a)' = -a'/a² = -T D²/(S N²)
+        return ((d, n), (tn + 2 * d, td + 2 * n) if tn != NEG else (NEG, 0))
 
     def powi(self, a, k):
         (n, d), (tn, td) = a
