@@ -1,28 +1,36 @@
-"""Derivation and proof cost of tuning-function backstepping versus order n.
+"""Design cost of tuning-function backstepping versus order n, in-process and end to end.
 
-For the chain x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n², tracking y_r, this prints
-one table: lyapgen's derivation time (CPU), proof times (exact z-coordinate
-identity; randomised dual-number identity test), the number of named
-intermediates behind u, and the operations of the emitted control law; beside
-them the naive SymPy derivation (every partial derivative a `diff` of the fully
-expanded virtual control), run in the same process under a time cap, with the
-operations of its law as a tree and after `sympy.cse`.
+For the chain x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n², tracking y_r, θ unknown, this
+prints one table: lyapgen's derivation time (CPU), proof times (exact z-coordinate
+identity; randomised dual-number identity test), the number of named intermediates
+behind u, and the operations of the emitted control law; then the end-to-end wall time of
+``lyapgen design <chain.yaml> --target all -o <tmpdir>`` in a subprocess (process start to
+files written) and, from a second fresh process doing the same work, its split into
+import, design, verify (both proofs) and generate (NumPy + C); beside them the naive SymPy
+derivation (every partial derivative a `diff` of the fully expanded virtual control), run
+in the same process under a time cap, with the operations of its law as a tree and after
+`sympy.cse`.
 
-    python benchmarks/derive.py                 # n = 2..10, naive cap 60 s
+    python benchmarks/derive.py                     # n = 2..10, naive cap 60 s
     python benchmarks/derive.py --max-n 8 --cap 20
+    python benchmarks/derive.py --min-n 4 --max-n 6 --no-naive
 
-Goals on the 2-core reference machine: derivation n = 6 < 1 s, n = 8 < 10 s,
-n = 10 < 120 s; proof n = 8 < 60 s; emitted operations ≤ naive + CSE wherever the
-naive route finishes.
+Goals, quiet 2-core reference machine: end to end n = 6 < 1.5 s, n = 8 < 6 s,
+n = 10 < 40 s; proof n = 8 < 3 s, and the exact proof at an order costs about what the
+derivation costs; emitted operations ≤ naive + CSE wherever the naive route finishes.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import signal
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
+import symengine as se
 import sympy as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -30,7 +38,28 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from lyapgen.codegen.ir import build_function  # noqa: E402
 from lyapgen.design import design  # noqa: E402
 from lyapgen.verify import randomized_identity, symbolic_identity  # noqa: E402
-from tests.helpers import chain_plant  # noqa: E402
+from tests.helpers import chain_plant, chain_text  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# one fresh process: the phases of `lyapgen design --target all`, wall clock
+PHASES = r"""
+import json, sys, time
+t0 = time.perf_counter()
+from lyapgen.codegen import generate
+from lyapgen.design import design
+from lyapgen.plant import load_plant
+from lyapgen.verify import verify
+t1 = time.perf_counter()
+d = design(load_plant(sys.argv[1]))
+t2 = time.perf_counter()
+ok = verify(d).passed
+t3 = time.perf_counter()
+generate(d, sys.argv[2], target="all")
+t4 = time.perf_counter()
+print(json.dumps(dict(ok=ok, t_import=t1 - t0, t_design=t2 - t1, t_verify=t3 - t2,
+                      t_generate=t4 - t3)))
+"""
 
 
 def chain(n: int):
@@ -71,6 +100,31 @@ def naive(n: int):
     return alpha[-1] + yr[n]
 
 
+def _lyapgen() -> list:
+    exe = Path(sys.executable).with_name("lyapgen")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "lyapgen"]
+
+
+def end_to_end(n: int) -> dict:
+    """Wall time of ``lyapgen design chain<n>.yaml --target all`` (a subprocess) and the
+    phases of the same work in a second fresh process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"chain{n}.yaml"
+        path.write_text(chain_text(n, name=f"chain{n}", nominal=None))
+        t = time.perf_counter()
+        run = subprocess.run(_lyapgen() + ["design", str(path), "--target", "all",
+                                           "-o", str(Path(tmp) / "out")],
+                             capture_output=True, text=True, cwd=tmp)
+        wall = time.perf_counter() - t
+        if run.returncode != 0:
+            raise SystemExit(f"lyapgen design failed for n = {n}:\n{run.stderr}")
+        ph = subprocess.run([sys.executable, "-c", PHASES, str(path), str(Path(tmp) / "out2")],
+                            capture_output=True, text=True, cwd=ROOT, check=True)
+        out = json.loads(ph.stdout.strip().splitlines()[-1])
+        out["wall"] = wall
+        return out
+
+
 def run_naive(n: int, cap: float):
     signal.signal(signal.SIGALRM, _alarm)
     out = {"derive": None, "tree": None, "cse": None}
@@ -103,18 +157,21 @@ def main(argv=None):
     ap.add_argument("--max-n", type=int, default=10)
     ap.add_argument("--cap", type=float, default=60.0, help="time cap of each naive step (s)")
     ap.add_argument("--proof-max-n", type=int, default=10)
+    ap.add_argument("--no-naive", action="store_true", help="leave out the naive SymPy route")
+    ap.add_argument("--no-e2e", action="store_true", help="leave out the subprocess columns")
     args = ap.parse_args(argv)
     head = ("n", "derive", "proof exact", "proof random", "intermediates", "emitted ops",
+            "end to end", "import", "design", "verify", "generate",
             "naive derive", "naive tree ops", "naive+CSE ops")
     print(" | ".join(head))
     print(" | ".join("---" for _ in head))
-    naive_done = True
+    naive_done = not args.no_naive
     for n in range(args.min_n, args.max_n + 1):
         plant = chain(n)
         t = time.process_time()
         d = design(plant)
-        inter = len(d.graph.assignments(d.control))     # includes the conversion to SymPy
         t_derive = time.process_time() - t
+        inter = len(d.graph.se_assignments([se.sympify(u) for u in d.control]))
         f = build_function(d, "control", d.control,
                            {"x": d.states, "xi": d.controller_states, "r": d.reference})
         p_exact = p_rand = None
@@ -127,13 +184,22 @@ def main(argv=None):
             cr = randomized_identity(d, points=4)
             p_rand = time.process_time() - t
             ok = "" if ce.passed and cr.passed else " (FAILED)"
+        e2e = None if args.no_e2e else end_to_end(n)
         nv = run_naive(n, args.cap) if naive_done else {"derive": None, "tree": None, "cse": None}
         naive_done = nv["derive"] is not None
         skipped = n > args.proof_max_n
-        print(" | ".join([str(n), fmt(t_derive), "—" if skipped else fmt(p_exact) + ok,
-                          "—" if skipped else fmt(p_rand), f"{inter:,}",
-                          f"{f.ops:,}", fmt(nv["derive"]), fmt(nv["tree"], ""),
-                          fmt(nv["cse"], "")]), flush=True)
+        cols = [str(n), fmt(t_derive), "—" if skipped else fmt(p_exact) + ok,
+                "—" if skipped else fmt(p_rand), f"{inter:,}", f"{f.ops:,}"]
+        if e2e is None:
+            cols += ["—"] * 5
+        else:
+            cols += [fmt(e2e["wall"])] + [fmt(e2e[k]) for k in
+                                          ("t_import", "t_design", "t_verify", "t_generate")]
+            if not e2e["ok"]:
+                cols[-2] += " (FAILED)"
+        cols += ["—"] * 3 if args.no_naive else [fmt(nv["derive"]), fmt(nv["tree"], ""),
+                                                 fmt(nv["cse"], "")]
+        print(" | ".join(cols), flush=True)
 
 
 if __name__ == "__main__":

@@ -138,7 +138,9 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     _progress = Progress()
     try:
-        return _run(args)
+        from .progress import listening
+        with listening(_progress.phase):
+            return _run(args)
     except LyapgenError as exc:
         print(f"lyapgen: error: {exc}", file=sys.stderr)
         return 2

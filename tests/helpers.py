@@ -26,6 +26,12 @@ def chain_plant(n: int, method: str = "tuning_functions", tracking: bool = True,
     """x_i' = x_{i+1} + θ x_i², x_n' = u + θ x_n² (the benchmark chain; also used by
     benchmarks/derive.py and benchmarks/evaluate.py). θ is unknown with the given nominal
     value (None: the default), or known θ = 0.7 for ``backstepping``."""
+    return plant_from_text(chain_text(n, method, tracking, name, extra, nominal), f"{name}.yaml")
+
+
+def chain_text(n: int, method: str = "tuning_functions", tracking: bool = True,
+               name: str = "chain", extra: str = "", nominal="0.1") -> str:
+    """The plant file of :func:`chain_plant`."""
     dyn = "\n".join(f"  x{i + 1}: {'x%d' % (i + 2) if i < n - 1 else 'u'} + theta*x{i + 1}**2"
                     for i in range(n))
     theta = "{unknown: true}" if nominal is None else f"{{unknown: true, nominal: {nominal}}}"
@@ -40,7 +46,7 @@ inputs: [u]
 design:
   method: {method}
 {extra}"""
-    return plant_from_text(text, f"{name}.yaml")
+    return text
 
 
 def expanded_residual(design) -> se.Basic:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .. import progress
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import BacksteppingOptions
@@ -161,6 +162,7 @@ def block_backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     z, alpha, plan_rates, subs = {}, {}, {}, {}
     zb, ab = [], []
     for i, block in enumerate(blocks):
+        progress.step(i + 1, len(blocks))
         if i == 0:
             zi = [G.define(f"z{x.index(s) + 1}", s - (yr[s][0] if s in yr else 0)) for s in block]
         else:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from .. import progress
 from ..plant.model import Plant
 from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
 from . import adaptation as ad
@@ -166,6 +167,7 @@ def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     rates = {v: r + _delta(s, k) for k, (v, r) in enumerate(law_rates.items())}  # true plant
     z, alpha, slack = [], [], []
     for i in range(n):
+        progress.step(i + 1, n)
         if i == 0:
             zi = G.define("z1", x[0] - s.yr[0])
         else:
@@ -269,6 +271,7 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     z, alpha, w, tau, slack = [], [], [], [], []
     dadth = []          # ∂α_{i}/∂θ̂ as row vectors
     for i in range(n):
+        progress.step(i + 1, n)
         zi = G.define(f"z{i + 1}", x[i] - yr[i] - (alpha[i - 1] if i else 0))
         z.append(zi)
         if i == 0:
@@ -336,6 +339,7 @@ def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) ->
         G.add_base(v)
     z, alpha, w, upd, slack, ests, layers = [], [], [], [], [], [], []
     for i in range(n):
+        progress.step(i + 1, n)
         zi = G.define(f"z{i + 1}", x[i] - yr[i] - (alpha[i - 1] if i else 0))
         z.append(zi)
         prev = alpha[i - 1] if i else sp.Integer(0)

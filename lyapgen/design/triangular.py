@@ -34,6 +34,7 @@ from types import SimpleNamespace
 
 import sympy as sp
 
+from .. import progress
 from ..errors import PlantError
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
@@ -442,8 +443,12 @@ class _Recursion:
         return tuple(per_step[k] for k in range(len(self.x)))
 
     def steps(self):
+        n = sum(len(row) for row in self.by_chain)
+        k = 0
         for row in self.by_chain:
             for s in row:
+                k += 1
+                progress.step(k, n)
                 yield row, s
 
 

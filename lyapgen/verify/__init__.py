@@ -26,6 +26,7 @@ from enum import Enum
 import mpmath
 import sympy as sp
 
+from .. import progress
 from ..design.result import Design, Slack
 from .evaluate import (
     P61,
@@ -745,8 +746,12 @@ def verify(design: Design, *, points: int = 4, seed: int = 0,
     one is ``failed``.
     """
     report = ProofReport(design)
+    progress.phase("proving: exact symbolic identity")
     report.checks.append(symbolic_identity(design, max_ops=max_ops))
+    progress.phase("proving: randomised identity test")
     report.checks.append(randomized_identity(design, points=points, seed=seed))
+    if design.claim.slack:
+        progress.phase("proving: slack terms ≤ 0")
     report.checks.extend(slack_checks(design))
     report.checks.extend(assumption_checks(design))
     return report
