@@ -26,9 +26,10 @@ from ..errors import DesignError
 
 
 class _Def:
-    __slots__ = ("symbol", "_expr", "_se", "deps", "stem", "wrt")
+    __slots__ = ("symbol", "_expr", "_se", "deps", "stem", "wrt", "names")
 
     def __init__(self, symbol, expr, se_expr, deps, stem, wrt):
+        self.names = None         # names of the SymEngine definition's free symbols
         self.symbol = symbol
         self._expr = expr
         self._se = se_expr
@@ -147,7 +148,7 @@ class Graph:
     def redefine(self, symbol: sp.Symbol, expr) -> None:
         """Replace a definition in place (for tests that mutate a derived law)."""
         d = self._defs[symbol]
-        d._expr, d._se = sp.sympify(expr), None
+        d._expr, d._se, d.names = sp.sympify(expr), None, None
         self._grads.pop(symbol.name, None)
 
     # -- queries ---------------------------------------------------------------
@@ -214,9 +215,11 @@ class Graph:
     def _gradient_of(self, se_expr, sympy_expr=None) -> dict:
         names = sorted(str(s) for s in se_expr.free_symbols)
         out = {}
+        # a derivative SymEngine leaves unevaluated can only come from a function
+        plain = not se_expr.atoms(se.Function, se.Piecewise)
         for n in names:
             d = se_expr.diff(se.Symbol(n))
-            if d.atoms(se.Derivative) or d.atoms(se.Subs):
+            if not plain and (d.atoms(se.Derivative) or d.atoms(se.Subs)):
                 # SymEngine leaves Abs, sign, Min, Max underived: SymPy knows them
                 src = sympy_expr if sympy_expr is not None else self._to_sp(se_expr)
                 d = self._to_se(src.diff(self._symbols[n]))
@@ -271,6 +274,7 @@ class Graph:
             name = "d" + stem_name + "".join(f"_d{v.name}" for v in wrt)
             names = [str(x) for x in value.free_symbols]
             result = self._new(name, None, value, self._deps_names(names), stem=d.stem, wrt=wrt)
+            self._defs[result].names = names
             result_se = se.Symbol(result.name)
         self._partials[key] = result
         self._by_var[(s, var)] = (result, result_se)
@@ -334,7 +338,9 @@ class Graph:
             if d is None or (stop is not None and stop(d.symbol)):
                 continue
             need.append(d)
-            stack.extend(str(x) for x in self._se_of(d).free_symbols)
+            if d.names is None:
+                d.names = [str(x) for x in self._se_of(d).free_symbols]
+            stack.extend(d.names)
         need.sort(key=lambda d: self._positions[d.symbol])
         return [(se.Symbol(d.symbol.name), self._se_of(d)) for d in need]
 

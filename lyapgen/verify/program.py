@@ -35,51 +35,36 @@ class Program:
         self.symbols: dict = {}        # base variable name -> instruction index
 
     def bind(self, symbol, expr) -> int:
-        """Compile ``expr`` and let the SymEngine ``symbol`` (an intermediate) denote it."""
+        """Compile ``expr`` and let the SymEngine ``symbol`` (an intermediate) denote it.
+        (The recursion's depth is that of one definition: intermediates are symbols.)"""
         i = self.add(expr)
         self._memo[symbol] = i
         return i
 
-    def add(self, root) -> int:
-        """Compile the SymEngine expression ``root``; raises :class:`NotRational` outside
+    def add(self, e) -> int:
+        """Compile the SymEngine expression ``e``; raises :class:`NotRational` outside
         the rational functions with rational (or floating-point) coefficients."""
         memo = self._memo
-        hit = memo.get(root)
+        hit = memo.get(e)
         if hit is not None:
             return hit
-        stack = [(root, False)]
-        while stack:
-            e, ready = stack.pop()
-            if e in memo:
-                continue
-            if isinstance(e, se.Symbol):
-                memo[e] = self.symbols[str(e)] = self._emit(SYM, str(e))
-                continue
-            if e.is_Number:
-                memo[e] = self._emit(CONST, _rational(e))
-                continue
-            if isinstance(e, se.Pow):
-                base, ex = e.args
-                if not isinstance(ex, se.Integer):
-                    raise NotRational("power")
-                if not ready:
-                    stack.append((e, True))
-                    if base not in memo:
-                        stack.append((base, False))
-                    continue
-                memo[e] = self._emit(POW, (memo[base], int(ex)))
-                continue
-            if isinstance(e, (se.Add, se.Mul)):
-                args = e.args
-                if not ready:
-                    stack.append((e, True))
-                    stack.extend((a, False) for a in args if a not in memo)
-                    continue
-                memo[e] = self._emit(ADD if isinstance(e, se.Add) else MUL,
-                                     tuple(memo[a] for a in args))
-                continue
+        kind = _KIND.get(type(e))
+        if kind is ADD or kind is MUL:
+            add = self.add
+            i = self._emit(kind, tuple([add(a) for a in e.args]))
+        elif kind is POW:
+            base, ex = e.args
+            if not isinstance(ex, se.Integer):
+                raise NotRational("power")
+            i = self._emit(POW, (self.add(base), int(ex)))
+        elif kind is SYM or isinstance(e, se.Symbol):
+            i = self.symbols[str(e)] = self._emit(SYM, str(e))
+        elif e.is_Number:
+            i = self._emit(CONST, _rational(e))
+        else:
             raise NotRational(type(e).__name__)
-        return memo[root]
+        memo[e] = i
+        return i
 
     def _emit(self, kind, operand) -> int:
         self.ops.append((kind, operand))
@@ -101,6 +86,9 @@ class Program:
             elif kind == POW:
                 stack.append(arg[0])
         return sorted(seen)
+
+
+_KIND = {se.Add: ADD, se.Mul: MUL, se.Pow: POW, se.Symbol: SYM}
 
 
 def _rational(e):

@@ -33,6 +33,7 @@ def test_symengine_route_decides_the_chain(method, monkeypatch):
                         lambda *a: calls.append(real(*a)) or calls[-1])
     exact = symbolic_identity(d)
     assert exact.passed and calls == [True]
+    assert verify_mod._randomized_mod_p_se(d, points=1, seed=0, t0=0.0) is not None
     fast = randomized_identity(d, points=3, seed=1)
     monkeypatch.setattr(verify_mod, "_randomized_mod_p_se", lambda *a, **k: None)
     slow = randomized_identity(d, points=3, seed=1)
