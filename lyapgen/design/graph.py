@@ -379,6 +379,7 @@ class Graph:
         """Every symbol name the graph has seen -> its SymPy symbol (a copy)."""
         return dict(self._symbols)
 
+
 def _xreplace(e, values: dict):
     """``e`` with the SymEngine symbols in ``values`` replaced, passing only those ``e`` has
     (a dictionary crosses into SymEngine entry by entry on every call)."""
