@@ -81,7 +81,7 @@ def design_summary(design, result, report=None) -> str:
     ir = result.ir
     lines.append(f"  emitted: {ir.total_ops} operations "
                  f"({', '.join(f'{f.name} {f.ops}' for f in ir.functions)}), "
-                 f"{len(design.graph.assignments(design.control))} named intermediates in u")
+                 f"{design.graph.count_needed(design.control)} named intermediates in u")
     for path in result.files:
         differs = path.name in result.changed
         if getattr(result, "checked", False):

@@ -302,6 +302,11 @@ class Graph:
                              if t in self._defs and t not in need)
         return need
 
+    def count_needed(self, outputs: Iterable) -> int:
+        """How many definitions ``outputs`` need (``len(assignments(outputs))``, with no
+        conversion to SymPy)."""
+        return len(self._needed(list(outputs)))
+
     def assignments(self, outputs: Iterable) -> list:
         """The definitions ``outputs`` need, as (symbol, expr) pairs in dependency order."""
         need = self._needed(list(outputs))

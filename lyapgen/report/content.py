@@ -500,7 +500,7 @@ def _code_section(doc, design, emitted):
     ir, files = emitted
     doc.add(Heading(2, "7. Emitted code"))
     doc.para(f"lyapgen design writes these files (default directory generated/); the law "
-             f"uses {len(design.graph.assignments(design.control))} named intermediates and "
+             f"uses {design.graph.count_needed(design.control)} named intermediates and "
              f"{ir.total_ops} operations in all:")
     doc.add(Table(("file", "bytes"), tuple(((name,), (str(len(text.encode('utf-8'))),))
                                            for name, text in files.items())))

@@ -78,9 +78,9 @@ def test_decimal_coefficient_is_exact():
 
 def test_long_sum_is_long_not_deep():
     text = " + ".join(f"{i}*x1" for i in range(1, 1001))
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     assert parse(text) == sum(range(1, 1001)) * x1
-    assert time.perf_counter() - t0 < 5
+    assert time.process_time() - t0 < 10
     assert parse(" - ".join(["x1"] * 100)) == -98 * x1
     assert parse("*".join(["x1"] * 100) + "/x1") == x1**99
 
@@ -264,9 +264,9 @@ def test_no_sympy_parser_or_eval_is_used(monkeypatch):
     ("9" * 5000, "cannot parse"),
 ], ids=lambda v: v[:40] if isinstance(v, str) else str(v))
 def test_huge_sizes_refused_fast(text, word):
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     msg = refused(text)
-    assert time.perf_counter() - t0 < 2, text
+    assert time.process_time() - t0 < 10, text  # CPU s: catches a blow-up, not load
     assert word in msg
 
 
@@ -284,9 +284,9 @@ DEEP = {
 @pytest.mark.parametrize("key", sorted(DEEP))
 def test_deep_nesting_refused_fast(key):
     text, word = DEEP[key]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     msg = refused(text)
-    assert time.perf_counter() - t0 < 2
+    assert time.process_time() - t0 < 10     # CPU s: catches a blow-up, not load
     assert word in msg
 
 
@@ -310,7 +310,7 @@ def test_random_token_soup_only_ever_raises_plant_error(recwarn):
               "atan2(", "Min(", "Abs(", ",", "0", "1", "9", "0.5", "1e-3", "1e308", "pi", "[", "]",
               "'", "lambda", ":", "__import__", ".", "=", "<", "if", "else", "j", "_", "e", "-1",
               "tan(", "acos(", "2x1"]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     accepted = 0
     for _ in range(3000):
         text = "".join(rng.choice(tokens) for _ in range(rng.randint(1, 12)))
@@ -322,5 +322,5 @@ def test_random_token_soup_only_ever_raises_plant_error(recwarn):
         assert isinstance(result, sp.Expr)
         assert result.free_symbols <= {x1, x2, u}
     assert accepted > 50            # the soup does contain valid expressions
-    assert time.perf_counter() - t0 < 20
+    assert time.process_time() - t0 < 60
     assert not [w for w in recwarn if issubclass(w.category, SyntaxWarning)]

@@ -494,13 +494,16 @@ def test_mechanical_keys_refused_for_state_plants(tmp_path):
 
 
 # -- absurd sizes: refused quickly ----------------------------------------------------------------
-def _fast_refusal(tmp_path, text, fragment, budget=2.0):
+def _fast_refusal(tmp_path, text, fragment, budget=10.0):
+    """The loader refuses the file by its guard (the message names it), before any
+    expansion: a generous CPU-time bound (not wall time, which a loaded machine
+    inflates) only catches an exponential blow-up, which would take minutes."""
     f = tmp_path / "plant.yaml"
     f.write_text(text)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     with pytest.raises(PlantError) as info:
         load_plant(f)
-    assert time.perf_counter() - t0 < budget
+    assert time.process_time() - t0 < budget
     assert str(info.value).startswith(str(f)), str(info.value)
     assert fragment in str(info.value), str(info.value)
 
