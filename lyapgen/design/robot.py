@@ -76,6 +76,16 @@ def _quad(a, M, b):
 
 
 # -- robot_pd -------------------------------------------------------------------
+
+def _require_known(plant: Plant, why: str) -> None:
+    """Refuse, at ``parameters``, a plant with unknown parameters (``why`` says what
+    needs them known)."""
+    if plant.unknowns:
+        names = ", ".join(p.name for p in plant.unknown_parameters)
+        raise _err(plant, "parameters", f"{why}, so every parameter must be known; {names} "
+                                        f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
+                                        "unknown (give values, or use robot_adaptive)")
+
 def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
     """PD control plus gravity compensation to a set point (docs/theory.md §7, eq. 105–112).
 
@@ -99,12 +109,7 @@ def robot_pd(plant: Plant, options: RobotPdOptions) -> Design:
         Unknown parameters, a time-varying reference, a malformed set point,
         or a plant refused by :func:`~lyapgen.design.mechanics.mechanics`.
     """
-    if plant.unknowns:
-        names = ", ".join(p.name for p in plant.unknown_parameters)
-        raise _err(plant, "parameters", f"robot_pd compensates gravity with the true G(q), so "
-                                        f"every parameter must be known; {names} "
-                                        f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
-                                        "unknown (give values, or use robot_adaptive)")
+    _require_known(plant, "robot_pd compensates gravity with the true G(q)")
     options.refuse("cancellation")
     act.refuse_unused(plant, options)
     mech = mechanics(plant)
@@ -276,12 +281,7 @@ def robot_tracking(plant: Plant, options: RobotTrackingOptions) -> Design:
         Unknown parameters, ``Kz`` without actuators, or a plant refused by
         :func:`mechanics`.
     """
-    if plant.unknowns:
-        names = ", ".join(p.name for p in plant.unknown_parameters)
-        raise _err(plant, "parameters", f"robot_tracking uses the model D, C, G, so every "
-                                        f"parameter must be known; {names} "
-                                        f"{'is' if len(plant.unknowns) == 1 else 'are'} declared "
-                                        "unknown (give values, or use robot_adaptive)")
+    _require_known(plant, "robot_tracking uses the model D, C, G")
     options.refuse("cancellation")
     act.refuse_unused(plant, options)
     mech = mechanics(plant)
