@@ -7,8 +7,7 @@ printers and templates see only this, never the Design.
 """
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import symengine as se
 import sympy as sp
@@ -67,14 +66,6 @@ class ControllerIR:
             if f.name == name:
                 return f
         raise KeyError(name)
-
-    def to_json(self) -> str:
-        def conv(o):
-            if isinstance(o, sp.Basic):
-                return sp.srepr(o)
-            raise TypeError(type(o))
-        d = asdict(self)
-        return json.dumps(d, default=conv, indent=1, sort_keys=True)
 
 
 def _ops(exprs) -> int:
