@@ -51,7 +51,17 @@ def _nominal(plant: Plant, options: RedesignOptions, md: Matched, summary: list)
         V0 = quadratic_form(x, exact_matrix(sol.P))
         summary.extend(lqr_summary(sol))
         return u0, V0, "nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation"
-    u0, V0 = nominal.control, nominal.lyapunov
+    (u0,), V0 = nominal.controls(1), nominal.lyapunov
+    check_nominal(plant, nominal, md.f, sp.Matrix(md.g), (u0,))
+    return u0, V0, "nominal u0 and V0 from the plant file"
+
+
+def check_nominal(plant: Plant, nominal, f, G: sp.Matrix, u0: tuple) -> None:
+    """Refuse, at the key, a nominal pair from the file unless V0 vanishes at 0 (exactly), is
+    positive away from 0 and decreases along x' = f + G u0 (∂V0/∂x (f + G u0) < 0) at the
+    sample points. These are checks of the input before any long work; the claim itself (V'
+    against the nominal derivative W, whatever W is) is proven by the verifier."""
+    x, V0 = plant.states, nominal.lyapunov
     at0 = sp.simplify(V0.xreplace({s: sp.Integer(0) for s in x}))
     if at0 != 0:
         raise nominal.error(f"V0 must vanish at x = 0; it is {at0} there", "lyapunov")
@@ -61,13 +71,14 @@ def _nominal(plant: Plant, options: RedesignOptions, md: Matched, summary: list)
         where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
         raise nominal.error(f"V0 is not positive definite: V0 = {bad[1]:.3g} at {where}",
                             "lyapunov")
-    W = sp.Add(*[sp.diff(V0, s) * (fi + gi * u0) for s, fi, gi in zip(x, md.f, md.g)])
+    grad = sp.Matrix([[sp.diff(V0, s) for s in x]])
+    W = (grad * (sp.Matrix(f) + G * sp.Matrix(u0)))[0]
     bad = first_violation(W, pts, lambda v: v <= 1e-12)
     if bad is not None:
         where = ", ".join(f"{s.name} = {bad[0][s]:.3g}" for s in x)
+        gu = "g u0" if G.cols == 1 else "G u0"
         raise nominal.error(f"the nominal law does not make V0 decrease: "
-                            f"∂V0/∂x (f + g u0) = {bad[1]:.3g} > 0 at {where}")
-    return u0, V0, "nominal u0 and V0 from the plant file"
+                            f"∂V0/∂x (f + {gu}) = {bad[1]:.3g} > 0 at {where}")
 
 
 def check_disturbance(plant: Plant, bound, delta_node_path="simulation.disturbance"):

@@ -3,15 +3,16 @@
 Adaptive. Plant x' = f(x) + G(x)[u + Ω(x)θ] with G an n×m matrix and θ the unknown parameters:
 each column ∂x'/∂θ_l of the dynamics must be G(x) ω_l(x) for some ω_l(x) ∈ R^m (found by
 solving G ω_l = ∂x'/∂θ_l exactly; a column outside the range of G is refused as unmatched).
-The nominal law u_0 = −Kx with V_0 = xᵀPx comes from LQR on the linearisation; with the
-row w = ∂V_0/∂x G (= L_GV_0, one entry per input)
+The nominal law comes from the file (``nominal: {control: [u0_1, …, u0_m], lyapunov: V0}``,
+checked as for one input) or is u_0 = −Kx with V_0 = xᵀPx from LQR on the linearisation; with
+the row w = ∂V_0/∂x G (= L_GV_0, one entry per input)
 
     u = u_0 − Ωθ̂,   θ̂' = Γ Ωᵀ wᵀ,   V = V_0 + ½θ̃ᵀΓ⁻¹θ̃,   V' = ∂V_0/∂x (f + G u_0),
 
 since V_0' = ∂V_0/∂x (f + G u_0) + w Ω θ̃ and the update cancels w Ω θ̃ exactly.
 
 Robust. Plant x' = f(x) + G(x)[u + δ(x, t)], δ ∈ R^m unknown with |δ| ≤ Δ(x) (the
-Euclidean norm), every parameter known, u_0 = −Kx and V_0 = xᵀPx from LQR. With
+Euclidean norm), every parameter known, u_0 and V_0 as above. With
 w = Gᵀ∇V_0 ∈ R^m, W = ∂V_0/∂x (f + G u_0) and u = u_0 + u_r,
 
     V_0' = W + wᵀu_r + wᵀδ,   wᵀδ ≤ |w||δ| ≤ Δ|w|   (Cauchy–Schwarz, then the bound).
@@ -20,7 +21,7 @@ w = Gᵀ∇V_0 ∈ R^m, W = ∂V_0/∂x (f + G u_0) and u = u_0 + u_r,
   law is discontinuous on the set w = 0.
 * ``mode: saturation`` — u_r = −Δ w / max(|w|, ε) (the unit vector outside the boundary
   layer |w| < ε, −Δw/ε inside): wᵀu_r + Δ|w| is 0 outside and Δ|w|(1 − |w|/ε) ≤ Δε/4
-  inside, so V_0' ≤ W + Δε/4. With W = −xᵀMx and a constant Δ, V_0 ends in
+  inside, so V_0' ≤ W + Δε/4. With V_0 = xᵀPx, W = −xᵀMx and a constant Δ, V_0 ends in
   {V_0 ≤ λ_max(P) Δε / (4 λ_min(M))}.
 
 The claim's two slack terms are wᵀu_r + Δ|w| − (0 or Δε/4) ≤ 0 (proven, no assumption)
@@ -89,9 +90,7 @@ def multi_input(plant: Plant, options: RedesignOptions) -> Design:
     """Lyapunov redesign for m > 1 inputs, adaptive or robust (see the module docstring)."""
     unc = options.uncertainty
     if options.nominal is not None:
-        raise options.nominal.error("a nominal law from the file is one expression: with "
-                                    f"{len(plant.inputs)} inputs omit 'nominal' (LQR on the "
-                                    "linearisation gives u0 = -Kx, V0 = xᵀPx)")
+        options.nominal.controls(len(plant.inputs))      # the count, before any long work
     if unc.kind != "adaptive":
         return robust(plant, options)
     if plant.simulation is not None and plant.simulation.disturbance is not None:
@@ -105,7 +104,7 @@ def multi_input(plant: Plant, options: RedesignOptions) -> Design:
     m, p = len(u), len(theta)
     f, Gx, Omega = matched_columns(plant, "lyapunov_redesign")
     G = Graph(list(x))
-    sol, V0, u0, w, W = _nominal_lqr(plant, options, f, Gx, G)
+    V0, u0, w, W, source = _nominal(plant, options, f, Gx, G)
     om = sp.Matrix(m, p, lambda j, q: G.define(f"omega_{u[j].name}" +
                                                  (f"_{theta[q].name}" if p > 1 else ""),
                                                  Omega[j, q]))
@@ -129,8 +128,7 @@ def multi_input(plant: Plant, options: RedesignOptions) -> Design:
                   + ("δ = Ω(x)θ matched: G ω_l = ∂x'/∂θ_l solved exactly",),
                   proof_subs=gsubs, invariants=claim.invariants)
     gains = list(gains) + list(extra)
-    summary = ("nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation",) + \
-        lqr_summary(sol) + ("δ = Ω(x)θ with Ω = " + str(Omega.tolist()),) + tuple(notes)
+    summary = source + ("δ = Ω(x)θ with Ω = " + str(Omega.tolist()),) + tuple(notes)
     return Design(
         method="lyapunov_redesign", plant=plant, states=x, inputs=u,
         controller_states=th_hat, xi0=xi0,
@@ -140,17 +138,29 @@ def multi_input(plant: Plant, options: RedesignOptions) -> Design:
         summary=summary, ultimate_bound=bound, rate_check=bound is None and bool(extra))
 
 
-def _nominal_lqr(plant: Plant, options: RedesignOptions, f, Gx, G: Graph):
-    """u_0 = −Kx, V_0 = xᵀPx from LQR on the linearisation; w = Gᵀ∇V_0 (intermediates)."""
+def _nominal(plant: Plant, options: RedesignOptions, f, Gx, G: Graph):
+    """(V_0, u_0, w = Gᵀ∇V_0, W = ∂V_0/∂x (f + G u_0), summary lines): the file's
+    ``nominal: {control: [u0_1, …, u0_m], lyapunov: V0}`` (checked as for one input:
+    V_0(0) = 0, V_0 > 0 and W < 0 at the sample points, else refused at the key), or
+    u_0 = −Kx, V_0 = xᵀPx from LQR on the linearisation. u_0 and w are intermediates."""
     x, u = plant.states, plant.inputs
-    sol, A, B = lqr_on_linearisation(plant, options, f, Gx, method="lyapunov_redesign")
-    V0 = quadratic_form(x, sol.P)
-    X = sp.Matrix(x)
-    u0 = [G.define(f"u0_{uj.name}", -(sol.K.row(j) * X)[0], keep=True) for j, uj in enumerate(u)]
+    nominal = options.nominal
+    if nominal is None:
+        sol, A, B = lqr_on_linearisation(plant, options, f, Gx, method="lyapunov_redesign")
+        V0, K = quadratic_form(x, sol.P), sol.K
+        laws = [-(K.row(j) * sp.Matrix(x))[0] for j in range(len(u))]
+        source = ("nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation",) + \
+            tuple(lqr_summary(sol))
+    else:
+        from .redesign import check_nominal
+        laws, V0 = list(nominal.controls(len(u))), nominal.lyapunov
+        check_nominal(plant, nominal, f, Gx, tuple(laws))
+        source = ("nominal u0 and V0 from the plant file",)
+    u0 = [G.define(f"u0_{uj.name}", e, keep=True) for uj, e in zip(u, laws)]
     grad = sp.Matrix([[sp.diff(V0, s) for s in x]])
     w = [G.define(f"LgV0_{uj.name}", (grad * Gx.col(j))[0], keep=True) for j, uj in enumerate(u)]
     W = (grad * (sp.Matrix(f) + Gx * sp.Matrix(u0)))[0]
-    return sol, V0, u0, w, W
+    return V0, u0, w, W, source
 
 
 def _refuse_unmatched_disturbance(plant: Plant, Gx) -> None:
@@ -188,7 +198,7 @@ def robust(plant: Plant, options: RedesignOptions) -> Design:
     _refuse_unmatched_disturbance(plant, Gx)
     bound = single.robust_bound(plant, unc)
     G = Graph(list(x))
-    sol, V0, u0, w, W = _nominal_lqr(plant, options, f, Gx, G)
+    V0, u0, w, W, source = _nominal(plant, options, f, Gx, G)
     deltas = tuple(sp.Symbol(single.fresh_name(plant, f"delta_{uj.name}"), real=True)
                    for uj in u)
     plant_rhs = tuple(e.xreplace({uj: uj + d for uj, d in zip(u, deltas)})
@@ -224,8 +234,7 @@ def robust(plant: Plant, options: RedesignOptions) -> Design:
         Slack(wd - Delta * norm, "Cauchy–Schwarz wᵀδ ≤ |w||δ|, and |δ| ≤ Δ(x) (Euclidean)",
               given=(bounded,))),
         assumptions=(bounded,))
-    summary = ["nominal u0 = -Kx, V0 = xᵀPx from LQR on the linearisation"]
-    summary += list(lqr_summary(sol))
+    summary = list(source)
     summary.append(f"robust redesign, mode {mode}, {m} inputs; δ ∈ R^{m} enters as the symbols "
                    f"{names} (simulation.disturbance gives δ(x, t): one expression on every "
                    "input, or a list with one per input); |δ| ≤ Δ(x) in the Euclidean norm")

@@ -270,12 +270,20 @@ def read_uncertainty(ctx: Context, node: Optional[YNode], origin: Origin):
 
 
 def read_nominal(ctx: Context, node: Optional[YNode], origin: Origin) -> Optional[Nominal]:
-    """``{control: u0(x), lyapunov: V0(x)}``."""
+    """``{control: u0(x), lyapunov: V0(x)}``; with several inputs ``control`` is a list, one
+    u0_j(x) per input in the order of ``inputs`` (its length is checked by the design)."""
     if node is None:
         return None
     node.require_map("a mapping {control: u0(x), lyapunov: V0(x)}")
     node.check_keys(("control", "lyapunov"), required=("control", "lyapunov"))
-    u0 = _state_expression(ctx, node.get("control"), "nominal.control")
+    cnode = node.get("control")
+    if cnode.is_seq:
+        if not cnode.value:
+            raise cnode.error("nominal.control is an empty list: give one u0_j(x) per input")
+        u0 = tuple(_state_expression(ctx, item, f"nominal.control[{i}]")
+                   for i, item in enumerate(cnode.value))
+    else:
+        u0 = _state_expression(ctx, cnode, "nominal.control")
     V0 = _state_expression(ctx, node.get("lyapunov"), "nominal.lyapunov")
     return Nominal(u0, V0, origin=origin)
 

@@ -150,10 +150,23 @@ class Uncertainty(Option):
 
 @dataclass(frozen=True)
 class Nominal(Option):
-    """``design.nominal``: the nominal law u0(x) and its Lyapunov function V0(x)."""
+    """``design.nominal``: the nominal law u0(x) and its Lyapunov function V0(x).
 
-    control: sp.Expr
+    ``control`` is one expression, or a tuple of them when the file gave a list (one per
+    input); :meth:`controls` checks the count against the plant's inputs."""
+
+    control: object
     lyapunov: sp.Expr
+
+
+    def controls(self, m: int) -> tuple:
+        """u0 as one expression per input (m of them), or a DesignError at ``control``."""
+        u0 = self.control if isinstance(self.control, tuple) else (self.control,)
+        if len(u0) != m:
+            got = f"a list of {len(u0)}" if isinstance(self.control, tuple) else "one expression"
+            raise self.error(f"nominal.control needs one u0_j(x) per input ({m}), got {got}",
+                             "control")
+        return u0
 
 
 @dataclass(frozen=True)

@@ -192,6 +192,45 @@ def test_robust_slacks_hold_at_samples():
         assert np.all(np.asarray(f(*X, *D)) <= 1e-12)
 
 
-def test_nominal_from_the_file_with_two_inputs_is_refused():
-    _refused(TEXT + "  nominal: {control: -x1, lyapunov: x1**2 + x2**2 + x3**2}\n",
-             "omit 'nominal'")
+# u0 puts (x1, x2) in x1'' = −x1 − x1' and x3 in x3' = −x3; V0 = xᵀPx with P from the
+# Lyapunov equation for Q = I on the first block: W = −x1² − x2² − 2x3²
+NOMINAL = ("  nominal:\n    control: [-x1 - x2 - a_nom*x1**2, -x3 - x1]\n"
+           "    lyapunov: 1.5*x1**2 + x1*x2 + x2**2 + x3**2\n")
+
+
+def test_nominal_from_the_file_with_two_inputs_adaptive():
+    """The file's u0 (one entry per input) and V0 replace LQR's; the claim V' = W is proven,
+    W is the file pair's nominal derivative, and a flipped update still fails."""
+    text = TEXT.replace("  a: {unknown: true}\n", "  a: {unknown: true}\n  a_nom: 0\n")
+    d = design(plant_from_text(text + NOMINAL, "r.yaml"))
+    x1, x2, x3 = d.states
+    u0 = [sp.expand(e) for e in d.graph.inline(list(d.quantities["u0"]))]
+    assert u0 == [-x1 - x2, -x3 - x1]
+    assert d.quantities["V0"][0] == sp.Rational(3, 2) * x1 ** 2 + x1 * x2 + x2 ** 2 + x3 ** 2
+    assert sp.expand(d.graph.inline([d.claim.V_dot])[0]) == -x1 ** 2 - x2 ** 2 - 2 * x3 ** 2
+    assert "nominal u0 and V0 from the plant file" in d.summary
+    assert verify(d).passed
+    assert not verify(replace(d, xi_dot=(-d.xi_dot[0],))).passed
+
+
+@pytest.mark.parametrize("control, fragment", [
+    ("-x1 - x2", "one u0_j(x) per input (2), got one expression"),
+    ("[-x1 - x2]", "one u0_j(x) per input (2), got a list of 1"),
+    ("[]", "empty list"),
+    ("[-x1 - x2, x3 - x1]", "does not make V0 decrease"),
+])
+def test_nominal_from_the_file_with_two_inputs_bad(control, fragment):
+    nominal = f"  nominal:\n    control: {control}\n    lyapunov: 1.5*x1**2 + x1*x2 + x2**2 + x3**2\n"
+    _refused(TEXT + nominal, fragment)
+
+
+def test_nominal_from_the_file_robust_saturation_example():
+    """Example redesign_nominal2: a feedback-linearising u0 from the file; its W is quadratic,
+    so the ultimate level is computed as for the LQR nominal."""
+    d = design(load_plant(str(ROOT / "examples" / "redesign_nominal2.yaml")))
+    report = verify(d)
+    assert report.ok, report.lines()
+    assert d.ultimate_bound is not None and 0 < float(d.ultimate_bound) < 0.05
+    px, py, vx, vy = d.states
+    W = sp.expand(d.graph.inline([d.claim.V_dot])[0]) - sp.Rational(1, 40)   # − Δε/4
+    assert W == -px ** 2 - py ** 2 - vx ** 2 - vy ** 2
