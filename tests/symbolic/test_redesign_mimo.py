@@ -220,8 +220,7 @@ def test_nominal_from_the_file_with_two_inputs_adaptive():
     ("[-x1 - x2, x3 - x1]", "does not make V0 decrease"),
 ])
 def test_nominal_from_the_file_with_two_inputs_bad(control, fragment):
-    nominal = f"  nominal:\n    control: {control}\n    lyapunov: 1.5*x1**2 + x1*x2 + x2**2 + x3**2\n"
-    _refused(TEXT + nominal, fragment)
+    _refused(TEXT + NOMINAL.replace("[-x1 - x2 - a_nom*x1**2, -x3 - x1]", control), fragment)
 
 
 def test_nominal_from_the_file_robust_saturation_example():
