@@ -147,6 +147,13 @@ def _numpy_function(ir: ControllerIR, f: FunctionIR, shared: _NumPyShared | None
                 body=k.lines, ufuncs=ufuncs)
 
 
+def _numpy_wrapper(ir: ControllerIR, f: FunctionIR) -> dict:
+    """The template's fields of control or xi_dot as a thin wrapper over closed_loop
+    (:func:`numpy_layout`): the law is printed once, in closed_loop."""
+    return dict(name=f.name, signature=f"{f.name}(x, xi, r, gains=None)",
+                doc=_DOCS[f.name], wrapper=0 if f.name == "control" else 1, ops=f.ops)
+
+
 def _tuple_text(names) -> str:
     if not names:
         return "()"
@@ -183,10 +190,14 @@ def _render_numpy(ir: ControllerIR) -> str:
     tpl = "numpy/controller.py.jinja"
     gains = "{" + ", ".join(f"{n!r}: {number_literal(v)}" for n, v in ir.gains) + "}"
     shared = _NumPyShared()
+    wrapped = numpy_layout(ir)
     # closed_loop first: control and xi_dot take what they share with it from its lowering
-    combined = [_numpy_function(ir, closed_loop, shared, record=True)] \
+    # (unless both are wrappers: then nothing is taken from it)
+    record = not {"control", "xi_dot"} <= wrapped
+    combined = [_numpy_function(ir, closed_loop, shared, record=record)] \
         if closed_loop is not None else []
-    funcs = [_numpy_function(ir, f, shared) for f in ir.functions]
+    funcs = [_numpy_wrapper(ir, f) if f.name in wrapped else _numpy_function(ir, f, shared)
+             for f in ir.functions]
     model = [_numpy_function(ir, f, shared) for f in ir.model]
     return env.get_template(tpl).render(
         ir=ir, header=header(ir, tpl, "#"), functions=funcs, combined=combined, model=model,
@@ -546,12 +557,37 @@ def _wrapped(ir: ControllerIR, ratio: float) -> frozenset:
     cl = ir.closed_loop
     if cl is None or len(cl.assignments) <= C_SPLIT:
         return frozenset()
+    return _wrappable(ir, ratio)
+
+
+def _wrappable(ir: ControllerIR, ratio: float) -> frozenset:
+    """control, and xi_dot if it has outputs, where closed_loop has at most ``ratio`` times
+    the function's operations (none if control fails it)."""
+    cl = ir.closed_loop
     control = ir.function("control")
     if cl.ops > ratio * control.ops:
         return frozenset()
     xi_dot = ir.function("xi_dot")
     both = xi_dot.outputs and cl.ops <= ratio * xi_dot.ops
     return frozenset(("control", "xi_dot") if both else ("control",))
+
+
+# NumPy: control and xi_dot become wrappers over closed_loop (numpy_layout) when closed_loop
+# has at least NUMPY_SHARED_OPS operations and at most NUMPY_SHARED times the function's.
+NUMPY_SHARED_OPS = 2000
+NUMPY_SHARED = 1.25
+
+
+def numpy_layout(ir: ControllerIR) -> frozenset:
+    """The NumPy functions emitted as thin wrappers over ``closed_loop`` (which they call
+    once, returning its part of the result): control, and xi_dot where the same holds for
+    it, when closed_loop has at least :data:`NUMPY_SHARED_OPS` operations and at most
+    :data:`NUMPY_SHARED` times the function's. Otherwise (every bundled example) each has
+    a body of its own."""
+    cl = ir.closed_loop
+    if cl is None or cl.ops < NUMPY_SHARED_OPS:
+        return frozenset()
+    return _wrappable(ir, NUMPY_SHARED)
 
 
 def c_layout(ir: ControllerIR) -> frozenset:
