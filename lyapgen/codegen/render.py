@@ -177,20 +177,25 @@ def without_gc():
             gc.enable()
 
 
-def render_numpy(ir: ControllerIR) -> str:
+def render_numpy(ir: ControllerIR, layout: str = "auto") -> str:
     """The NumPy module; ``ir.closed_loop`` (control and xi_dot as one FunctionIR), when
-    the IR has it, adds ``closed_loop(x, xi, r, gains)``."""
+    the IR has it, adds ``closed_loop(x, xi, r, gains)``. ``layout``: ``"auto"``
+    (:func:`numpy_layout`), ``"separate"`` (every function a body of its own) or
+    ``"shared"`` (control, and xi_dot if it has outputs, wrappers over closed_loop
+    whatever their size)."""
+    if layout != "auto" and layout not in _NUMPY_LAYOUTS:
+        raise ValueError(f"layout must be auto, {', '.join(_NUMPY_LAYOUTS)}, got {layout!r}")
     with without_gc():
-        return _render_numpy(ir)
+        return _render_numpy(ir, numpy_layout(ir) if layout == "auto" else
+                             _NUMPY_LAYOUTS[layout](ir))
 
 
-def _render_numpy(ir: ControllerIR) -> str:
+def _render_numpy(ir: ControllerIR, wrapped: frozenset) -> str:
     closed_loop = ir.closed_loop
     env = environment()
     tpl = "numpy/controller.py.jinja"
     gains = "{" + ", ".join(f"{n!r}: {number_literal(v)}" for n, v in ir.gains) + "}"
     shared = _NumPyShared()
-    wrapped = numpy_layout(ir)
     # closed_loop first: control and xi_dot take what they share with it from its lowering
     # (unless both are wrappers: then nothing is taken from it)
     record = not {"control", "xi_dot"} <= wrapped
@@ -574,8 +579,12 @@ def _wrappable(ir: ControllerIR, ratio: float) -> frozenset:
 
 # NumPy: control and xi_dot become wrappers over closed_loop (numpy_layout) when closed_loop
 # has at least NUMPY_SHARED_OPS operations and at most NUMPY_SHARED times the function's.
+# Measured (benchmarks/wrappers.py): a wrapped call costs what closed_loop costs, about the
+# operation ratio more, plus ~1-3 µs per call (chain n = 5, 1328 operations: control's
+# one-state call +6 %, for 0.01 s less rendering); xi_dot in closed_loop at n = 6 (1.20x
+# its operations) +21-24 % per call, at n = 7 (1.15x) +14-15 %.
 NUMPY_SHARED_OPS = 2000
-NUMPY_SHARED = 1.25
+NUMPY_SHARED = 1.2
 
 
 def numpy_layout(ir: ControllerIR) -> frozenset:
@@ -606,3 +615,9 @@ def c_layout(ir: ControllerIR) -> frozenset:
 # is split, whatever the operation counts.
 _LAYOUTS = {"separate": lambda ir: frozenset(),
             "shared": lambda ir: _wrapped(ir, float("inf"))}
+# render_numpy(layout=...): "auto" is numpy_layout; "separate" every function on its own (the
+# layout of every bundled example); "shared" wraps whatever the size and operation counts
+# (benchmarks/wrappers.py measures both against each other).
+_NUMPY_LAYOUTS = {"separate": lambda ir: frozenset(),
+                  "shared": lambda ir: frozenset() if ir.closed_loop is None
+                  else _wrappable(ir, float("inf"))}

@@ -14,10 +14,10 @@ RENDER = importlib.import_module("lyapgen.codegen.render")
 BOTH = frozenset(("control", "xi_dot"))
 
 
-def _module(ir, tmp_path, tag):
-    path = tmp_path / tag / f"{ir.name}.py"
+def _module(ir, tmp_path, layout):
+    path = tmp_path / layout / f"{ir.name}.py"
     path.parent.mkdir()
-    path.write_text(RENDER.render_numpy(ir))
+    path.write_text(RENDER.render_numpy(ir, layout=layout))
     return load_module(path), path.read_text()
 
 
@@ -60,29 +60,34 @@ def _compare(ir, wrapped, separate, rng):
         wrapped.control(x[:, :-1], xi, r)
 
 
-def test_large_law_is_wrapped_and_equals_the_separate_bodies(tmp_path, monkeypatch):
-    """chain n = 6 (closed_loop 4773 operations) is past the threshold: control and xi_dot
-    call closed_loop, the law is printed once, and both give what their own bodies give
-    (scalar, small and large batches, broadcast, gains); with the wrappers off (threshold
-    raised) the module is the old layout and larger."""
+def test_large_law_is_wrapped_and_equals_the_separate_bodies(tmp_path):
+    """chain n = 6 (closed_loop 4773 operations) is past the threshold: control calls
+    closed_loop (which has its operations), xi_dot does not (closed_loop has 1.2x its
+    operations); forced, xi_dot does too. The law is printed once, and each wrapper gives
+    what its own body gives (scalar, small and large batches, broadcast, gains)."""
     ir = build_ir(design(chain_plant(6)))
-    assert ir.closed_loop.ops >= RENDER.NUMPY_SHARED_OPS
-    assert RENDER.numpy_layout(ir) == BOTH
-    wrapped, text = _module(ir, tmp_path, "wrapped")
-    for name in ("control", "xi_dot"):
-        assert f"def _{name}_kernel(" not in text and f"def _{name}_point(" not in text
-    assert "return np.ascontiguousarray(closed_loop(x, xi, r, gains)[0])" in text
-    assert "return np.ascontiguousarray(closed_loop(x, xi, r, gains)[1])" in text
-    monkeypatch.setattr(RENDER, "NUMPY_SHARED_OPS", float("inf"))
-    assert RENDER.numpy_layout(ir) == frozenset()
+    cl, xi_dot = ir.closed_loop, ir.function("xi_dot")
+    assert cl.ops >= RENDER.NUMPY_SHARED_OPS and cl.ops > RENDER.NUMPY_SHARED * xi_dot.ops
+    assert RENDER.numpy_layout(ir) == {"control"}
     separate, old = _module(ir, tmp_path, "separate")
     assert "def _control_kernel(" in old and "def _xi_dot_kernel(" in old
-    assert len(text) < 0.6 * len(old)
-    _compare(ir, wrapped, separate, np.random.default_rng(11))
+    auto, text = _module(ir, tmp_path, "auto")
+    assert "def _control_kernel(" not in text and "def _control_point(" not in text
+    assert "return np.ascontiguousarray(closed_loop(x, xi, r, gains)[0])" in text
+    assert "def _xi_dot_kernel(" in text
+    assert len(text) < 0.75 * len(old)
+    _compare(ir, auto, separate, np.random.default_rng(11))
+    shared, text = _module(ir, tmp_path, "shared")
+    assert "def _control_kernel(" not in text and "def _xi_dot_kernel(" not in text
+    assert "return np.ascontiguousarray(closed_loop(x, xi, r, gains)[1])" in text
+    assert len(text) < 0.5 * len(old)
+    _compare(ir, shared, separate, np.random.default_rng(12))
+    with pytest.raises(ValueError, match="layout"):
+        RENDER.render_numpy(ir, layout="inline")
 
 
 @pytest.mark.parametrize("name, expect", [
-    ("arm2", BOTH),                              # two inputs, two estimates
+    ("arm2", BOTH),                              # two inputs; 1.12x, 1.12x
     ("chain3", frozenset(("control",))),         # xi_dot costs 1.56x in closed_loop
     ("backstepping3", frozenset(("control",))),  # a static law: no xi_dot to wrap
 ])
@@ -95,9 +100,9 @@ def test_small_laws_wrapped_on_request(name, expect, example_design, tmp_path, m
     separate, _ = _module(ir, tmp_path, "separate")
     monkeypatch.setattr(RENDER, "NUMPY_SHARED_OPS", 0)
     assert RENDER.numpy_layout(ir) == expect
-    wrapped, text = _module(ir, tmp_path, "wrapped")
+    wrapped, text = _module(ir, tmp_path, "auto")
     assert ("def _xi_dot_kernel(" in text) == ("xi_dot" not in expect)
-    _compare(ir, wrapped, separate, np.random.default_rng(12))
+    _compare(ir, wrapped, separate, np.random.default_rng(13))
 
 
 def test_layout_rule(example_design, monkeypatch):
