@@ -579,10 +579,11 @@ def _wrappable(ir: ControllerIR, ratio: float) -> frozenset:
 
 # NumPy: control and xi_dot become wrappers over closed_loop (numpy_layout) when closed_loop
 # has at least NUMPY_SHARED_OPS operations and at most NUMPY_SHARED times the function's.
-# Measured (benchmarks/wrappers.py): a wrapped call costs what closed_loop costs, about the
-# operation ratio more, plus ~1-3 µs per call (chain n = 5, 1328 operations: control's
-# one-state call +6 %, for 0.01 s less rendering); xi_dot in closed_loop at n = 6 (1.20x
-# its operations) +21-24 % per call, at n = 7 (1.15x) +14-15 %.
+# Measured (benchmarks/wrappers.py, chain): a wrapped call costs what closed_loop costs,
+# about the operation ratio more, plus ~1 µs (n = 5, 1328 operations: control's one-state
+# call +4-6 %, for 0.01 s less rendering); control (closed_loop has its operations) -2..+4 %
+# at n = 6..8; xi_dot at n = 6 (1.20x) +18-24 %, n = 7 (1.15x) +14-21 %, n = 8 (1.11x)
+# -2..+11 %.
 NUMPY_SHARED_OPS = 2000
 NUMPY_SHARED = 1.2
 
