@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..errors import InternalError
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import RobotAdaptiveOptions, RobotPdOptions, RobotTrackingOptions
@@ -373,7 +374,8 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     p = reg.Y.shape[1]
     if p == 0:
         raise _err(plant, "parameters", "the unknown parameters do not enter the dynamics")
-    qdes, reference, rates, rmap = _trajectory(plant, q, 2)
+    motored = bool(plant.actuators)
+    qdes, reference, rates, rmap = _trajectory(plant, q, 3 if motored else 2)
     Lam, g_l, sub_l = matrix_gain(options.gains, "Lambda", n, DEFAULT_LAMBDA)
     K, g_k, sub_k = matrix_gain(options.gains, "K", n, DEFAULT_K)
     Gamma, g_g, sub_g = matrix_gain(options.gains, "gamma", p, DEFAULT_GAMMA)
@@ -397,39 +399,78 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     Y = sp.Matrix(n, p, lambda k, j: graph.define(f"Y{k + 1}_{j + 1}", reg.Y[k, j].xreplace(place)))
     Y0 = sp.Matrix([graph.define(f"Y0_{k + 1}", reg.Y0[k].xreplace(place)) for k in range(n)])
     TH = sp.Matrix(hats)
-    u = [graph.define(f"u{k + 1}", (Y * TH + Y0 - K * s)[k]) for k in range(n)]
+    torque = Y * TH + Y0 - K * s
     rob = ad.robust(options.adaptation, list(E))
-    est = ad.Estimate(tuple(hats), tuple(reg.lumped), tuple(xi0), Gamma, -(Y.T * s),
-                      law=-(Gamma * Y.T * s))
+    boxes = None
     if rob.mode == "projection":
         ad.check_projection(plant, rob, Gamma)
         boxes = ad.interval_bounds(plant, reg.lumped)
         if boxes is None:
             raise _err(plant, "design.adaptation", "projection needs finite bounds of the lumped "
                                                    "parameters over the box of the bounds")
-        est = ad.Estimate(est.hat, est.true, est.nominal, Gamma, est.tau, est.mu, boxes)
-    law, layers = ad.update(graph, rob, est, "theta_hat")
-    xi_dot = tuple(law)
-    Dsym = _define_D(graph, mech.D)
+    layers = []
+
+    def update_law(tau_z):
+        """θ̂' = Γτ (modified), τ = −Yᵀs (+ the motors' part ``tau_z``)."""
+        tau = -(Y.T * s)
+        if tau_z is not None:
+            tau = tau + sp.Matrix(tau_z)
+        est = ad.Estimate(tuple(hats), tuple(reg.lumped), tuple(xi0), Gamma, tau,
+                          law=Gamma * tau if tau_z is not None else -(Gamma * Y.T * s),
+                          bounds=boxes)
+        law, lay = ad.update(graph, rob, est, "theta_hat")
+        layers.append((est, lay))
+        return law
+
+    motors = None
+    if motored:
+        Dsym = _define_D(graph, mech.D)
+        tau_d = [graph.define(f"tau{k + 1}_des", torque[k]) for k in range(n)]
+        # Ĝ = G_0 + φθ̂: the gravity at the estimate (D, C known: Y = φ(q), no v, a)
+        zero = {x: 0 for x in reg.v + reg.a}
+        if reg.Y.has(*(reg.v + reg.a)):   # pragma: no cover - refuse_adaptive refused it
+            raise InternalError("robot_adaptive with actuators: the regressor depends on the "
+                                "accelerations or velocities although D is known")
+        phi = sp.Matrix(n, p, lambda k, j: graph.define(f"phi{k + 1}_{j + 1}",
+                                                        reg.Y[k, j].xreplace(zero)))
+        Ghat = [graph.define(f"G{k + 1}_hat", (phi * TH)[k] + reg.Y0[k].xreplace(zero))
+                for k in range(n)]
+        motors = act.through_motors(
+            plant, options, mech, graph, Dsym, _Cqd(graph, mech), Ghat, tau_d, list(s),
+            dict(zip(reference, rates)),
+            adaptive=act.Adaptive(phi, tuple(hats), tuple(reg.lumped), update_law))
+        u = list(motors.control)
+        xi_dot = motors.xi_dot
+    else:
+        u = [graph.define(f"u{k + 1}", torque[k]) for k in range(n)]
+        xi_dot = tuple(update_law(None))
+        Dsym = _define_D(graph, mech.D)
+    est, lay = layers[0]
     theta_true = sp.Matrix(reg.lumped)
     err = theta_true - TH
     V = sp.Rational(1, 2) * _quad(s, Dsym, s) + sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
     V_dot = -_quad(s, K, s)
+    text = "V' = -sᵀ K s ≤ 0"
     subs = {}
     for d in (sub_l, sub_k, sub_g):
         subs.update(d)
-    claim = Claim(V_dot, "V' = -sᵀ K s ≤ 0", assumptions=(
-        "K = Kᵀ ≻ 0, Λ = Λᵀ ≻ 0, Γ = Γᵀ ≻ 0",
-        "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
-        "the unknown parameters are constant"), proof_subs=subs)
+    assumptions = ("K = Kᵀ ≻ 0, Λ = Λᵀ ≻ 0, Γ = Γᵀ ≻ 0",
+                   "D(q) = D(q)ᵀ ≻ 0 (checked at sample configurations)",
+                   "the unknown parameters are constant")
+    if motors is not None:
+        V += motors.V
+        V_dot += motors.V_dot
+        subs.update(motors.proof_subs)
+        text = "V' = -sᵀ K s - zᵀ K_z z ≤ 0"
+        assumptions += _MOTOR_ASSUMPTIONS
+    claim = Claim(V_dot, text, assumptions=assumptions, proof_subs=subs)
     if rob.active:
         V_dot2, slack, text, _, _ = ad.modified_claim(
-            rob, [est], [layers], V_dot, claim.text,
+            rob, [est], [lay], V_dot, claim.text,
             why="sᵀKs is not compared with ½sᵀD(q)s: D(q) need not be bounded in q")
         claim = Claim(V_dot2, text, slack=slack, assumptions=claim.assumptions +
                       (("θ ∈ Ω (the box of bounds)",) if rob.mode == "projection" else ()),
                       proof_subs=subs)
-    plan = _plan(plant, mech, list(s), "the Slotine–Li law and Y θ = D q_r'' + C q_r' + G")
     mapping = "; ".join(f"{h.name} estimates {th}" for h, th in zip(hats, reg.lumped))
     merged = [m for m in reg.monomials if m not in reg.base]
     summary = [
@@ -438,21 +479,33 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
         f"regressor: Y is {n}x{p}; {len(reg.monomials)} parameter monomial(s) "
         f"({', '.join(str(m) for m in reg.monomials)}) reduced to {p} base parameter(s)",
         "lumped (base) parameters, physical -> lumped: " + mapping,
-        "convergence: V ≥ 0 and V' = -sᵀKs ≤ 0 bound s and θ̂; s ∈ L2 with s' bounded gives s → 0 "
-        "(Barbalat), and s = e' + Λe then gives e → 0 and e' → 0",
     ]
-    if merged:
-        summary.append("merged into base parameters (dependent regressor columns): "
-                       + ", ".join(str(m) for m in merged))
     quantities = dict(e=tuple(E), qr_d1=tuple(qr1), qr_d2=tuple(qr2), s=tuple(s),
                       Y=tuple(tuple(Y.row(k)) for k in range(n)), Y0=tuple(Y0),
                       lumped=reg.lumped, theta_hat=tuple(hats))
+    if motors is None:
+        plan = _plan(plant, mech, list(s), "the Slotine–Li law and Y θ = D q_r'' + C q_r' + G")
+        states, plant_rhs, gains = tuple(q) + tuple(qd), _plant_rhs(mech, plant.inputs), ()
+        summary.append("convergence: V ≥ 0 and V' = -sᵀKs ≤ 0 bound s and θ̂; s ∈ L2 with s' "
+                       "bounded gives s → 0 (Barbalat), and s = e' + Λe then gives e → 0 and "
+                       "e' → 0")
+    else:
+        plan, states, plant_rhs = motors.plan, motors.states, motors.plant_rhs
+        gains = motors.gains
+        quantities.update(tau_des=tuple(tau_d), **motors.quantities)
+        summary += list(motors.summary)
+        summary.append("convergence: V ≥ 0 and V' = -sᵀKs - zᵀK_z z ≤ 0 bound s, z and θ̂; "
+                       "s, z ∈ L2 with s', z' bounded give s → 0 and z → 0 (Barbalat), and "
+                       "s = e' + Λe then gives e → 0 and e' → 0")
+    if merged:
+        summary.append("merged into base parameters (dependent regressor columns): "
+                       + ", ".join(str(m) for m in merged))
     return Design(
-        method="robot_adaptive", plant=plant, states=tuple(q) + tuple(qd), inputs=plant.inputs,
+        method="robot_adaptive", plant=plant, states=states, inputs=plant.inputs,
         controller_states=tuple(hats), xi0=tuple(xi0), reference=reference, reference_rates=rates,
         reference_map=rmap, parameters=plant.unknowns,
-        gains=tuple(g_l + g_k + g_g + list(rob.gains)), graph=graph,
+        gains=tuple(g_l + g_k + g_g + list(rob.gains) + list(gains)), graph=graph,
         control=tuple(u), xi_dot=xi_dot, lyapunov=V, claim=claim,
-        plant_rhs=_plant_rhs(mech, plant.inputs), quantities=quantities, error=tuple(E),
+        plant_rhs=plant_rhs, quantities=quantities, error=tuple(E),
         proof_plan=plan,
         summary=tuple(summary), rate_check=rob.leaks)

@@ -90,7 +90,7 @@ def _table():
         ("robot_pd", "mechanical", o.RobotPdOptions, ("Kp", "Kd", "Kz"), "robot:robot_pd"),
         ("robot_tracking", "mechanical", o.RobotTrackingOptions, ("Lambda", "K", "Kz"),
          "robot:robot_tracking"),
-        ("robot_adaptive", "mechanical", o.RobotAdaptiveOptions, ("Lambda", "K", "gamma"),
+        ("robot_adaptive", "mechanical", o.RobotAdaptiveOptions, ("Lambda", "K", "gamma", "Kz"),
          "robot:robot_adaptive"),
         ("integral_adaptive", "state", o.IntegralOptions, ("k", "gamma", "Lambda"),
          "integral:integral_adaptive"),

@@ -52,9 +52,8 @@ CASES = {
     "tracking_with_unknowns": (_swap("  g1: 21.6", "  g1: {unknown: true, nominal: 20}"),
                                "parameters", "robot_tracking uses the model D, C, G, so every "
                                              "parameter must be known; g1 is declared unknown"),
-    "adaptive_inertial": (ADAPTIVE_D, "actuators", "enter the inertia matrix D"),
-    "adaptive_gravity_only": (ADAPTIVE, "actuators", "robot_adaptive with actuators is not "
-                                                     "available"),
+    "adaptive_inertial": (ADAPTIVE_D, "actuators", "unknown parameters enter the inertia "
+                                                   "matrix: a enters D"),
     "kz_without_actuators": (GOOD.split("actuators:")[0].replace("inputs: [v1, v2]",
                                                                  "inputs: [t1, t2]")
                              + "design:" + GOOD.split("design:")[1].replace(
