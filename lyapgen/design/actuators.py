@@ -51,7 +51,8 @@ of q̂''), and the plant's q'' is q̂'' − wθ̃, with w = adj D·φ / det D: t
 rational function whose numerator expands to 0 (D·adj D = det D·I).
 
 Unknowns in D are refused: q'' = D(q, θ)⁻¹(…) is then a rational, not affine, function
-of θ, so i_d' can neither be computed nor cancelled by an estimate. The motor constants
+of θ, so i_d' is not linear in θ and this step (one estimate entering linearly) cannot
+cancel it; lyapgen derives no other design for that case. The motor constants
 L, R, K_t are numbers in the plant file (never unknown).
 """
 from __future__ import annotations
@@ -108,7 +109,9 @@ def refuse_adaptive(plant: Plant) -> None:
                    f"{'enters' if len(inertial) == 1 else 'enter'} D, so q'' = "
                    "D(q, θ)⁻¹(K_t i − C q' − G) depends on them through D⁻¹, not linearly: the "
                    "derivative of the desired current i_d = K_t⁻¹(Y θ̂ − K s), which the "
-                   "voltage law needs, can neither be computed nor cancelled by an estimate; "
+                   "voltage law needs, is not linear in them, so the backstepping step with "
+                   "one linearly entering estimate (the design for unknowns outside D) cannot "
+                   "cancel it; "
                    "make the inertial parameters known (unknowns in the potential energy "
                    "only are estimated), use robot_tracking, or drop 'actuators' and "
                    "command the torques")

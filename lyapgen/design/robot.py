@@ -13,7 +13,9 @@ The plant D(q) q'' + C(q, q') q' + G(q) = u comes from :mod:`lyapgen.design.mech
   V = ½ sᵀ D s, V' = −sᵀ K s.
 
 With ``actuators`` (motors L i' = −R i + v, torque K_t i) robot_pd and robot_tracking
-backstep their torque law through the motor currents (:mod:`lyapgen.design.actuators`).
+backstep their torque law through the motor currents (:mod:`lyapgen.design.actuators`);
+robot_adaptive too when the unknowns do not enter D, with one estimate and the tuning
+function τ = −Yᵀs + wᵀMᵀLz (V' = −sᵀKs − zᵀK_z z).
 
 The proofs use the plant's accelerations only through D q'' = u − C q' − G (the
 :class:`~lyapgen.design.result.ProofPlan`'s ``implicit`` equations): ∂V/∂q' = D λ
@@ -347,20 +349,24 @@ def robot_adaptive(plant: Plant, options: RobotAdaptiveOptions) -> Design:
     ----------
     plant : Plant
         A mechanical plant with at least one unknown parameter; the dynamics must
-        be linear in some combinations of the unknown parameters.
+        be linear in some combinations of the unknown parameters. With ``actuators``
+        the unknowns must not enter the inertia matrix D.
 
     Returns
     -------
     Design
-        REFERENCE = (q_d, q_d', q_d'') per coordinate; ξ = θ̂ (the base lumped
-        parameters); ``parameters`` = the unknown physical parameters, V uses
-        θ̃ = θ(physical) − θ̂. V' = −sᵀ K s.
+        REFERENCE = (q_d, q_d', q_d'') per coordinate (and q_d''' with actuators);
+        ξ = θ̂ (the base lumped parameters); ``parameters`` = the unknown physical
+        parameters, V uses θ̃ = θ(physical) − θ̂. V' = −sᵀ K s; with ``actuators``
+        (:func:`lyapgen.design.actuators.through_motors` with the tuning function)
+        V = ½sᵀDs + ½zᵀLz + ½θ̃ᵀΓ⁻¹θ̃, V' = −sᵀ K s − zᵀK_z z.
 
     Raises
     ------
     DesignError
         No unknown parameter, parameters entering without a linear
-        reparameterisation, or a plant refused by :func:`mechanics`.
+        reparameterisation, unknowns in D with ``actuators``, ``Kz`` without
+        actuators, or a plant refused by :func:`mechanics`.
     """
     if not plant.unknowns:
         raise _err(plant, "parameters", "robot_adaptive estimates unknown parameters, but none is "

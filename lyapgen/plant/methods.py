@@ -53,7 +53,8 @@ PLANT_CLASSES = {
     "robot_tracking": "mechanical, every parameter known: Slotine-Li tracking of a joint "
                       "trajectory (with actuators: through the motor currents)",
     "robot_adaptive": "mechanical with unknown physical parameters: Slotine-Li adaptive "
-                      "tracking, regressor derived",
+                      "tracking, regressor derived (with actuators: through the motor "
+                      "currents, unknowns outside the inertia matrix)",
     "integral_adaptive": "m(x) x' = f(x) + u (or the chain form) with m, f linear in theta, "
                          "m > 0: integral Lyapunov function",
     "structured_adaptive": "x1' = theta (x2 - lambda x1), x2' = f20 + theta f21 + g(x) u with "

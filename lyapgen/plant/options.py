@@ -325,7 +325,8 @@ class RobotTrackingOptions(DesignOptions):
 
 @dataclass(frozen=True)
 class RobotAdaptiveOptions(DesignOptions):
-    """``robot_adaptive``: gains ``Lambda``, ``K``, ``gamma``; ``adaptation``."""
+    """``robot_adaptive``: gains ``Lambda``, ``K``, ``gamma`` (and ``Kz`` with actuators);
+    ``adaptation``."""
 
     adaptation: Adaptation = Adaptation()
 
