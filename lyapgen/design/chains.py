@@ -18,13 +18,13 @@ from .result import Design
 def _run(name: str, plant: Plant, options) -> Design:
     adaptive = name != "backstepping"
     if len(plant.inputs) > 1:
-        # weights are implemented for one chain; triangular chains take σ, e1, projection
-        # and damping (block strict feedback refuses damping itself)
-        options.refuse("weights")
+        # triangular chains take σ, e1, projection, damping and weights (one list per
+        # chain); an error at a design key is the option's, not the plant's form, so it is
+        # not retried as block strict feedback
         try:
             return getattr(triangular, name)(plant, options)
         except DesignError as exc:
-            if adaptive:
+            if adaptive or exc.problems[0].path.startswith("design."):
                 raise
             from . import block
             try:

@@ -29,6 +29,9 @@ Robust adaptation (docs/theory.md §10, §13): σ; e1 with the smooth leakage ν
 projection with adaptive backstepping, each law C^k where the recursion differentiates it k
 times (measured, :func:`projection_orders`), and with tuning functions when every chain has
 one state. Nonlinear damping −κ_k|ψ_k|²z_k, ψ_k = ∂z_k/∂x over every state (§11).
+Weighted V (eq. 149, §12) along each chain: ``design.weights`` is one list κ_2..κ_ρ per input's
+chain (:func:`_chain_weights`), V = Σ ρ_k z_k²/2, α_k cancels κ_k z_(k−1) of its own chain,
+τ_s = τ_(s−1) + ρ_s w_s z_s and adaptive backstepping's estimates carry ρ_k.
 
 Quantities are numbered by the state whose equation the step belongs to: z_k, α_k,
 c_k, w_k, τ_k (and θ̂_k) go with the k-th state of ``states``.
@@ -269,7 +272,6 @@ class _Recursion:
     equation has its law)."""
 
     def __init__(self, plant: Plant, options: BacksteppingOptions, method: str, adaptive: bool):
-        options.refuse("weights")
         self.rob = _robust(options) if adaptive else ad.Robust("none")
         self.robust_summary = ()
         self.e1: dict = {}          # chain index -> its smooth e1 Robust (leakage ν√(z² + ε²))
@@ -325,6 +327,10 @@ class _Recursion:
                 self.known[s.x] = nxt + s.f if adaptive else s.f + s.g * nxt
                 self.regressor[s.x] = s.phi
             self.by_chain.append(row)
+        # weighted V (eq. 149, docs/theory.md §12) per chain: κ_k per state (1 at a chain's
+        # first state), ρ_k = Π κ over the later steps of its chain, V ⊃ Σ ρ_k z_k²/2
+        self.weight, self.rho, wgains = _chain_weights(plant, options.weights, tri, x)
+        self.gains.extend(wgains)
 
     def leak_for(self, chain_index: int) -> ad.Robust:
         """The leakage of the estimates of chain ``chain_index`` (σ: the one Robust; e1: ν√(z² +
@@ -462,17 +468,23 @@ class _Recursion:
         sq = self.graph.define(f"psi{s.k + 1}_sq", sp.Add(*[q ** 2 for q in psi.values()]))
         return -self.kappa[s.k] * sq * s.z
 
+    def z_rates(self, zs):
+        """(ρ_k c_k, ρ_k/2, z_k²) per step: −Σρ_k c_k z_k² against V ⊃ Σρ_k z_k²/2."""
+        half = sp.Rational(1, 2)
+        return [(r * g.symbol, r * half, zi ** 2) for r, g, zi in zip(self.rho, self.gains, zs)]
+
     def damping_claim(self, zs):
-        """(d, slack) of the damping: z_kψ_kᵀδ − κ_k|ψ_k|²z_k² = −κ_kΣ_v(ψ_{k,v}z_k −
-        δ_v/(2κ_k))² + Σ_v δ_v²/(4κ_k), v over ψ_k's states; (0, ()) without damping."""
+        """(d, slack) of the damping: ρ_k(z_kψ_kᵀδ − κ_k|ψ_k|²z_k²) = −ρ_kκ_kΣ_v(ψ_{k,v}z_k −
+        δ_v/(2κ_k))² + ρ_kΣ_v δ_v²/(4κ_k), v over ψ_k's states; (0, ()) without damping."""
         if not self.kappa:
             return sp.Integer(0), ()
         d, slack = sp.Integer(0), []
         for k, zk in enumerate(zs):
             kap, psi = self.kappa[k], self.psi[k]
             dl = [self.delta[self.x.index(v)] for v in psi]
-            d += sp.Add(*[v ** 2 for v in dl]) / (4 * kap)
-            term = -kap * sp.Add(*[(q * zk - dv / (2 * kap)) ** 2
+            r = self.rho[k]
+            d += r * sp.Add(*[v ** 2 for v in dl]) / (4 * kap)
+            term = -r * kap * sp.Add(*[(q * zk - dv / (2 * kap)) ** 2
                                    for q, dv in zip(psi.values(), dl)])
             slack.append((term, f"−κ{k + 1}|ψ{k + 1} z{k + 1} − δ/(2κ{k + 1})|² ≤ 0 (completing "
                                 "the square of the damping term)"))
@@ -514,7 +526,59 @@ class _Recursion:
                 yield row, s
 
 
-def _claim_text(slack) -> str:
+def _chain_weights(plant: Plant, weights, tri: Triangular, x):
+    """``design.weights`` on triangular chains (eq. 149 along each chain, docs/theory.md §12).
+
+    The key is one list per input's chain, in the order of ``inputs``: chain j's list is
+    κ_2..κ_ρ of V_(j,i) = κ_(j,i) V_(j,i−1) + z_(j,i)²/2, exactly the single-chain key of
+    that chain (``[]`` for a chain of one state). Returns (κ per state in STATES order, 1 at a
+    chain's first state; ρ per state, ρ_(j,i) = Π_(l>i) κ_(j,l); the Gain records, named
+    ``weight<k>`` after the state's index k like the gains c<k>). V = Σ_j Σ_i ρ_(j,i)z_(j,i)²/2:
+    the chains' terms only add, since every step cancels the cross terms along its own chain
+    and treats the other chains' states through their known closed-loop rates."""
+    n = len(x)
+    one = sp.Integer(1)
+    kappa = [one] * n
+    gains, given = [], {}
+    if weights is not None:
+        per = weights.per_chain
+        shape = ", ".join(f"{c.input.name}: {len(c.states) - 1} (chain {c.describe()})"
+                          for c in sorted(tri.chains, key=lambda c: plant.inputs.index(c.input)))
+        if per is None:
+            raise weights.error(f"weights on triangular chains is one list κ_2..κ_ρ per input's "
+                                f"chain, in the order of inputs (V_i = κ_i V_(i-1) + z_i²/2 "
+                                f"along each chain), e.g. [[4], []]; values per chain: {shape}")
+        if all(len(c.states) == 1 for c in tri.chains):
+            raise weights.error("weights need a chain of at least two steps (V_i = κ_i V_(i-1) "
+                                f"+ z_i²/2, i ≥ 2); every chain has one state ({shape})")
+        by_input = {c.input: c for c in tri.chains}
+        for j, u in enumerate(plant.inputs):
+            c = by_input[u]
+            if len(per[j]) != len(c.states) - 1:
+                raise weights.error(f"the chain of {u.name} ({c.describe()}) has "
+                                    f"{len(c.states)} states: its list needs "
+                                    f"{len(c.states) - 1} values κ_2..κ_{len(c.states)} (one per "
+                                    f"step after the chain's first), got {len(per[j])}", f"[{j}]")
+            given.update((x.index(xi), v) for xi, v in zip(c.states[1:], per[j]))
+        from .gains import Gain
+        for k in sorted(given):
+            g = Gain(f"weight{k + 1}", sp.Symbol(f"weight{k + 1}", positive=True),
+                     sp.nsimplify(given[k]))
+            gains.append(g)
+            kappa[k] = g.symbol
+    rho = [one] * n
+    for c in tri.chains:
+        ks = [x.index(v) for v in c.states]
+        for i, k in enumerate(ks):
+            rho[k] = sp.Mul(*[kappa[q] for q in ks[i + 1:]])
+    return tuple(kappa), tuple(rho), gains
+
+
+def _claim_text(R: _Recursion, slack) -> str:
+    if any(r != 1 for r in R.rho):
+        return ("V' = -Σ ρ_i c_i z_i², ρ_i = Π κ_j over the later steps j of z_i's chain "
+                "(weighted, eq. 149)" + (" + Σ ρ_i z_i h_i ≤ that (h_i: drift terms kept by "
+                                         "selective cancellation)" if slack else ""))
     if not slack:
         return "V' = -Σ c_i z_i²  (every step of every chain)"
     return ("V' = -Σ c_i z_i² + Σ z_i h_i ≤ -Σ c_i z_i²  (h_i: drift terms kept by selective "
@@ -529,7 +593,7 @@ def _plan(R: _Recursion, zs, alphas, subs, rates, tracking_form: str) -> ProofPl
 
 
 def _V_dot(R: _Recursion, zs):
-    return -sp.Add(*[g.symbol * zi ** 2 for g, zi in zip(R.gains, zs)])
+    return -sp.Add(*[r * g.symbol * zi ** 2 for r, g, zi in zip(R.rho, R.gains, zs)])
 
 
 def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
@@ -555,29 +619,28 @@ def backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
         f = R.last_terms(s)[0] if s.last else s.f
         h, why = R.selective(s, s.z, s.raw_f if s.f is not None else f)
         if why:
-            slack.append((s.z * h, why))
+            slack.append((R.rho[s.k] * s.z * h, why))
         num = -s.c * s.z - (f - h) + R.damp(s, row[s.i - 1].alpha if s.i else 0)
         if s.i == 0:
             num += s.yr[1]
         else:
             p = row[s.i - 1]
-            num += -p.g * p.z + R.derivative_terms(s, p.alpha)
+            num += -R.weight[k] * p.g * p.z + R.derivative_terms(s, p.alpha)
         s.alpha = G.define(f"alpha{k + 1}", num / s.g)
         if s.last:
             R.close_chain(s, s.alpha, f, ())
         z[k], alpha[k] = s.z, s.alpha
         rates[s.x] = R.plan_rate(s)
     zs, alphas = R.ordered(z), R.ordered(alpha)
-    V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in zs])
-    claim = Claim(_V_dot(R, zs), _claim_text(slack), slack=tuple(slack),
+    V = sp.Rational(1, 2) * sp.Add(*[r * zi ** 2 for r, zi in zip(R.rho, zs)])
+    claim = Claim(_V_dot(R, zs), _claim_text(R, slack), slack=tuple(slack),
                   assumptions=("g_i ≠ 0 and every chain's input gain g_jj(x) ≠ 0",))
     plan = _plan(R, zs, alphas, subs, rates, "x_{i+1} = z_{i+1} + α_i")
     bound = None
     if R.kappa:
         # V' ≤ −Σc z² + d ≤ −c0V + d, c0 = min(2c_k) (docs/theory.md §11)
         d_dist, dslack = R.damping_claim(zs)
-        half = sp.Rational(1, 2)
-        lc = ad.decay_claim([(g.symbol, half, zi ** 2) for g, zi in zip(R.gains, zs)], V, d_dist)
+        lc = ad.decay_claim(R.z_rates(zs), V, d_dist)
         claim = Claim(lc.V_dot, lc.text + " (nonlinear damping)",
                       slack=tuple(slack) + lc.slack + dslack, assumptions=claim.assumptions)
         bound = lc.d / lc.c0
@@ -635,13 +698,12 @@ def _adaptive_finish(R: _Recursion, method, zs, alphas, slack, gsubs, subs, rate
     """The Design, with the claim of the modification: ``estimates`` every estimate,
     ``groups`` (chain index, estimate) for e1's per-chain leakage, ``layers`` the
     projection's (s±, g±) per estimate."""
-    claim = Claim(_V_dot(R, zs), _claim_text(slack), slack=tuple(slack),
+    claim = Claim(_V_dot(R, zs), _claim_text(R, slack), slack=tuple(slack),
                   assumptions=("Γ = Γᵀ > 0", "every chain's input gain β_j(x) ≠ 0"),
                   proof_subs=gsubs)
     plan = _plan(R, zs, alphas, subs, rates, "x_{i+1} = z_{i+1} + y_r^(i) + α_i")
     bound, rate_check = None, False
-    half = sp.Rational(1, 2)
-    zrates = [(g.symbol, half, zi ** 2) for g, zi in zip(R.gains, zs)]
+    zrates = R.z_rates(zs)
     mode = R.rob.mode
     d_dist, dslack = R.damping_claim(zs)
     damp = " (nonlinear damping)" if R.kappa else ""
@@ -712,8 +774,8 @@ def _adaptive_step(R: _Recursion, row, s: _Step, z, subs, slack):
     ws = R.regressor_of(s, prev, phi, s.k + 1)
     h, why = R.selective(s, s.z, s.raw_f if s.f is not None else f)
     if why:
-        slack.append((s.z * h, why))
-    a = -(row[s.i - 1].z if s.i else 0) - s.c * s.z - (f - h) + R.damp(s, prev)
+        slack.append((R.rho[s.k] * s.z * h, why))
+    a = -(R.weight[s.k] * row[s.i - 1].z if s.i else 0) - s.c * s.z - (f - h) + R.damp(s, prev)
     if s.i:
         a += R.derivative_terms(s, prev)
     z[s.k] = s.z
@@ -758,7 +820,8 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
             leak = ad.leakage(R.leak_for(0), ad.Estimate(th_hat, theta, nominal, Gamma, None))
         # every step names its τ, also where w_s = 0 (τ_s = τ_{s−1}), as the textbook does
         tau = sp.Matrix([G.define(f"tau{s.k + 1}" + (f"_{theta[ix].name}" if p > 1 else ""),
-                                  tau[ix] + ws[ix] * s.z, keep=tau[ix] != 0 or ws[ix] != 0)
+                                  tau[ix] + R.rho[s.k] * ws[ix] * s.z,
+                                  keep=tau[ix] != 0 or ws[ix] != 0)
                          for ix in range(p)])
         a -= (ws.T * TH)[0]
         for zq, dq in corrections:
@@ -766,12 +829,12 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
         if s.i:
             dth = sp.Matrix([[G.diff(prev, t) for t in th_hat]])
             a += (dth * Gamma * (tau - leak))[0]      # θ̂' with τ_n replaced by τ_s
-            corrections.append((s.z, dth))
+            corrections.append((R.rho[s.k] * s.z, dth))
         _close(R, s, a, f, phi, alpha, rates)
         w[s.k], taus[s.k] = tuple(ws), tuple(tau)
     zs, alphas = R.ordered(z), R.ordered(alpha)
     err = sp.Matrix(theta) - TH
-    V = sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in zs]) + \
+    V = sp.Rational(1, 2) * sp.Add(*[r * zi ** 2 for r, zi in zip(R.rho, zs)]) + \
         sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
     # projection only with chains of length 1 (_adaptive_setup): no α holds θ̂', so the
     # Lipschitz ramps serve
@@ -846,7 +909,7 @@ def _adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions, o
             TH = sp.Matrix(hat)
             a -= (ws.T * TH)[0]
             err = sp.Matrix([theta[ix] for ix in used]) - TH
-            V += sp.Rational(1, 2) * (err.T * Gk.inv() * err)[0]
+            V += R.rho[s.k] * sp.Rational(1, 2) * (err.T * Gk.inv() * err)[0]
         _close(R, s, a, f, phi, alpha, rates)
         est[s.k], est0[s.k] = hat, tuple(unknown[ix].nominal for ix in used)
         upd[s.k] = ()
@@ -854,7 +917,7 @@ def _adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions, o
             bounds = tuple(R.rob.bounds[ix] for ix in used) if R.rob.bounds else None
             k = len(R.x) if orders is None else orders.get(s.k)
             e = ad.Estimate(hat, tuple(theta[ix] for ix in used), est0[s.k], Gk, ws * s.z,
-                            bounds=bounds, smoothness=k)
+                            mu=R.rho[s.k], bounds=bounds, smoothness=k)
             law, lay = ad.update(G, R.leak_for(s.chain.index), e, f"theta_hat{s.k + 1}")
             upd[s.k] = tuple(law)
             ests.append(e)
@@ -864,7 +927,7 @@ def _adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions, o
         R.estimate_rates.update(zip(hat, upd[s.k]))
         w[s.k] = tuple(ws)
     zs, alphas = R.ordered(z), R.ordered(alpha)
-    V += sp.Rational(1, 2) * sp.Add(*[zi ** 2 for zi in zs])
+    V += sp.Rational(1, 2) * sp.Add(*[r * zi ** 2 for r, zi in zip(R.rho, zs)])
     n = len(R.x)
     return _adaptive_finish(R, "adaptive_backstepping", zs, alphas, slack, gsubs, subs, rates,
                             tuple(v for k in range(n) for v in est[k]),

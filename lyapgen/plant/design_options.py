@@ -42,6 +42,7 @@ class Context:
     design: YNode                    # the design: mapping
     states: tuple
     parameters: tuple                # Parameter records
+    inputs: tuple = ()
 
     @property
     def known_values(self) -> dict:
@@ -358,12 +359,28 @@ def read_damping(ctx: Context, node: Optional[YNode], origin: Origin) -> Optiona
 
 
 def read_weights(ctx: Context, node: Optional[YNode], origin: Origin) -> Optional[Weights]:
-    """κ_2..κ_n > 0 (``V_i = κ_i V_(i−1) + z_i²/2``): one per step after the first."""
+    """κ_2..κ_n > 0 (``V_i = κ_i V_(i−1) + z_i²/2``): one per step after the first.
+
+    With several inputs the plant is triangular chains or block strict feedback, whose step
+    count only the design knows: a list of lists (one list κ_2..κ_ρ per chain, in the order
+    of ``inputs``; :mod:`lyapgen.design.triangular`) or a flat list (one κ per block after the
+    first; :mod:`lyapgen.design.block`), each entry > 0; the design checks the lengths."""
     if node is None:
         return None
     n = len(ctx.states)
-    items = node.require_seq(f"a list of {n - 1} numbers κ_2..κ_{n} (V_i = κ_i V_(i-1) + "
-                             "z_i²/2)")
+    m = len(ctx.inputs)
+    what = f"a list of {n - 1} numbers κ_2..κ_{n} (V_i = κ_i V_(i-1) + z_i²/2)" if m < 2 else \
+        (f"a list of {m} lists (one list κ_2..κ_ρ per chain, in the order of inputs) or a list "
+         f"of numbers (one per block after the first)")
+    items = node.require_seq(what)
+    if m >= 2:
+        if items and all(i.is_seq for i in items):
+            if len(items) != m:
+                raise node.error(f"weights for triangular chains needs one list per input's "
+                                 f"chain ({m} inputs), got {len(items)} lists")
+            per = tuple(tuple(positive(v, "weight") for v in i.value) for i in items)
+            return Weights((), per_chain=per, origin=origin)
+        return Weights(tuple(positive(i, "weight") for i in items), origin=origin)
     if n < 2:
         raise node.error("weights need at least two steps (V_i = κ_i V_(i-1) + z_i²/2, i ≥ 2)")
     if len(items) != n - 1:

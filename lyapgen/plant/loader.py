@@ -196,7 +196,7 @@ class _Reader:
         outputs = self.outputs(states, names)
         plant_kw["outputs"] = outputs
         plant_kw["output"] = outputs[0] if outputs else None
-        ctx = Context(self.file, self.method, design, states, parameters)
+        ctx = Context(self.file, self.method, design, states, parameters, inputs)
         plant_kw["options"] = read_options(ctx)
         snode = root.get("simulation")
         if snode is not None:

@@ -208,9 +208,13 @@ class Damping(Option):
 
 @dataclass(frozen=True)
 class Weights(Option):
-    """``design.weights``: κ_2..κ_n > 0 in V_i = κ_i V_(i−1) + z_i²/2 (eq. 149)."""
+    """``design.weights``: κ_2..κ_n > 0 in V_i = κ_i V_(i−1) + z_i²/2 (eq. 149).
+
+    ``values`` the flat list (one chain, or one κ per block after the first); ``per_chain``
+    (triangular chains) one tuple κ_2..κ_ρ per input's chain, in the order of ``inputs``."""
 
     values: tuple
+    per_chain: Optional[tuple] = None
 
 
 # -- the options of each method family ---------------------------------------------------------

@@ -7,7 +7,6 @@ the refusal must point at exactly that line and key.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import pytest
 import sympy as sp
@@ -235,9 +234,6 @@ def test_new_keys_only_where_the_method_takes_them(tmp_path):
 
 
 @pytest.mark.parametrize("text, path, fragment", [
-    ((Path(__file__).resolve().parents[2] / "examples" / "triangular2.yaml").read_text()
-     .replace("    c: 2\n", "    c: 2\n  weights: [2, 2, 2]\n"), "design.weights",
-     "weights (eq. 149) is not available"),
     (fill(MRAC, "  cancellation: selective\n"), "design.cancellation",
      "cancellation 'selective' is not available for method mrac"),
 ])
