@@ -17,6 +17,19 @@ With vectors z_1 = x_1 − y_r, z_i = x_i − α_{i−1} and C_i = diag(c_k) (on
 
 V = ½Σ|z_i|² and V' = −Σ z_iᵀC_i z_i. G_i⁻¹ is emitted as adj(G_i)/det G_i with the
 determinant a named quantity. Known parameters (method ``backstepping``).
+
+``design.weights`` (eq. 149 with vector steps, docs/theory.md §12): κ_2..κ_r, one per block after
+the first, V_i = κ_i V_{i−1} + ½|z_i|², so V = Σ ρ_i|z_i|²/2 with ρ_i = Π_{j>i} κ_j, α_i cancels
+κ_i G_{i−1}ᵀz_{i−1} and V' = −Σ ρ_i z_iᵀC_i z_i.
+
+``design.damping`` (docs/theory.md §11, vector form): κ_i per block. With x' = f + δ (δ on
+every state) z_i' gains Ψ_iδ, Ψ_i = ∂z_i/∂x (m × n), and v_i gets −κ_iΨ_iΨ_iᵀz_i, so
+ρ_i(z_iᵀΨ_iδ − κ_i|Ψ_iᵀz_i|²) = −ρ_iκ_i|Ψ_iᵀz_i − δ/(2κ_i)|² + ρ_i|δ|²/(4κ_i) (|δ|² over the
+states Ψ_i has a column for) and V' ≤ −c0V + d, c0 = min(2c_k), d = Σ_i ρ_i|δ|²/(4κ_i).
+
+``cancellation`` stays refused: its selective mode keeps a drift term h of a scalar step when
+z_i·h ≤ 0 is provable; with vector steps the drift enters through G_i⁻¹, so the kept term
+z_iᵀh needs a sign of a vector inner product, which this design does not analyse.
 """
 from __future__ import annotations
 
@@ -26,7 +39,8 @@ from .. import progress
 from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import BacksteppingOptions
-from .gains import step_gains
+from . import adaptation as ad
+from .gains import Gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .strict_feedback import DEFAULT_C
@@ -110,13 +124,55 @@ def _decompose(plant: Plant, blocks: list):
     return out
 
 
+def _block_weights(weights, r: int):
+    """(κ per block, 1 for the first; ρ per block; Gain records weight2..weightr) from
+    ``design.weights``: a flat list κ_2..κ_r, one per block after the first."""
+    one = sp.Integer(1)
+    kappa, gains = [one] * r, []
+    if weights is not None:
+        if weights.per_chain is not None:
+            raise weights.error(f"block strict feedback takes one list κ_2..κ_{r} (one weight per "
+                                f"block after the first, V_i = κ_i V_(i-1) + |z_i|²/2), not one "
+                                f"list per chain")
+        if r < 2:
+            raise weights.error("weights need at least two blocks (V_i = κ_i V_(i-1) + |z_i|²/2, "
+                                "i ≥ 2); the plant is one block")
+        if len(weights.values) != r - 1:
+            raise weights.error(f"block strict feedback with {r} blocks needs {r - 1} weights "
+                                f"κ_2..κ_{r} (one per block after the first), got "
+                                f"{len(weights.values)}")
+        for i, v in enumerate(weights.values, 2):
+            g = Gain(f"weight{i}", sp.Symbol(f"weight{i}", positive=True), sp.nsimplify(v))
+            gains.append(g)
+            kappa[i - 1] = g.symbol
+    rho = tuple(sp.Mul(*kappa[i + 1:]) for i in range(r))
+    return tuple(kappa), rho, gains
+
+
+def _block_damping(damping, r: int) -> list:
+    """``design.damping`` as one gain κ_i per block (a number: the same κ for every block)."""
+    if damping is None:
+        return []
+    if damping.uniform:
+        values = [damping.values[0]] * r
+    elif len(damping.values) != r:
+        raise damping.error(f"damping for block strict feedback is one κ per block (the vector "
+                            f"term −κ_iΨ_iΨ_iᵀz_i of step i): {r} values, got "
+                            f"{len(damping.values)}")
+    else:
+        values = list(damping.values)
+    return [Gain(f"kappa{i + 1}", sp.Symbol(f"kappa{i + 1}", positive=True), sp.nsimplify(v))
+            for i, v in enumerate(values)]
+
+
 def block_backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
     """Backstepping for a block strict-feedback plant with known parameters.
 
     Returns
     -------
     Design
-        Vector z_i, α_i (module docstring); V = ½Σ|z_i|², V' = −Σ c_k z_k².
+        Vector z_i, α_i (module docstring); V = ½Σρ_i|z_i|², V' = −Σ ρ_i c_k z_k² (ρ = 1
+        without ``weights``); with ``damping`` V' ≤ −c0V + d for x' = f + δ.
     """
     if plant.unknowns:
         th = plant.unknowns[0]
@@ -133,9 +189,17 @@ def block_backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
             raise _err(plant, "output", f"output {y.name} is not in the first block "
                                         f"({_names(blocks[0])})")
     G = Graph(list(x))
-    options.refuse("cancellation", "damping", "weights")
+    options.refuse("cancellation")
     gains = step_gains(options.gains, "c", len(x), DEFAULT_C)
     c = {s: gains[x.index(s)].symbol for s in x}
+    kgains = _block_damping(options.damping, r)
+    gains.extend(kgains)
+    kap = [k.symbol for k in kgains]
+    weight, rho, wgains = _block_weights(options.weights, r)
+    gains.extend(wgains)
+    # with damping the plant model carries δ on every state equation (x' = f + δ)
+    delta = {s: sp.Symbol(f"delta_{s.name}", real=True) for s in x} if kap else {}
+    psis = []               # per block: ({state v: column of Ψ_i}, z_i)
     # references: y_r, y_r', …, y_r^(r) per output (the last entry's rate past the end)
     reference, rates, rmap, yr = [], [], [], {}
     for o, y in enumerate(outputs):
@@ -169,13 +233,14 @@ def block_backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
             zi = [G.define(f"z{x.index(s) + 1}", s - a) for s, a in zip(block, ab[i - 1])]
             for s, zz, a in zip(block, zi, ab[i - 1]):
                 subs[s] = zz + a
+        damp = _damping_terms(G, i, block, zi, ab[i - 1] if i else None, x, kap, psis)
         v = []
         for a, s in enumerate(block):
-            e = -c[s] * zi[a] - f[i][a]
+            e = -c[s] * zi[a] - f[i][a] + damp[a]
             if i == 0:
                 e += yr[s][1] if s in yr else 0
             else:
-                e -= (Gm[i - 1].col(a).T * sp.Matrix(zb[i - 1]))[0]
+                e -= weight[i] * (Gm[i - 1].col(a).T * sp.Matrix(zb[i - 1]))[0]
                 prev = ab[i - 1][a]
                 deps = G.deps(prev)
                 e += sp.Add(*[G.diff(prev, w) * known[w] for w in x if w in deps])
@@ -189,16 +254,30 @@ def block_backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
         nxt = sp.Matrix(blocks[i + 1]) if i < r - 1 else sp.Matrix(u)
         for a, s in enumerate(block):
             z[s], alpha[s] = zi[a], ai[a]
-            plan_rates[s] = f[i][a] + (Gm[i].row(a) * nxt)[0]
+            plan_rates[s] = f[i][a] + (Gm[i].row(a) * nxt)[0] + delta.get(s, 0)
         zb.append(zi)
         ab.append(ai)
     zs = tuple(z[s] for s in x)
     alphas = tuple(alpha[s] for s in x)
-    V = sp.Rational(1, 2) * sp.Add(*[zk ** 2 for zk in zs])
-    V_dot = -sp.Add(*[c[s] * z[s] ** 2 for s in x])
+    rho_of = {s: rho[i] for i, b in enumerate(blocks) for s in b}
+    V = sp.Rational(1, 2) * sp.Add(*[rho_of[s] * z[s] ** 2 for s in x])
+    V_dot = -sp.Add(*[rho_of[s] * c[s] * z[s] ** 2 for s in x])
     assumptions = tuple(f"det G_{i + 1} ≠ 0 on the domain (G_{i + 1} invertible)"
                         for i in range(r))
-    claim = Claim(V_dot, "V' = -Σ c_k z_k²  (vector z_i, V = ½Σ|z_i|²)", assumptions=assumptions)
+    text = "V' = -Σ c_k z_k²  (vector z_i, V = ½Σ|z_i|²)" if wgains == [] else \
+        ("V' = -Σ ρ_i z_iᵀC_i z_i, V = ½Σ ρ_i|z_i|², ρ_i = Π_{j>i} κ_j (vector z_i; weighted, "
+         "eq. 149)")
+    claim = Claim(V_dot, text, assumptions=assumptions)
+    bound, summary_extra = None, ()
+    if kap:
+        d, dslack = _damping_claim(psis, kap, rho, delta)
+        half = sp.Rational(1, 2)
+        lc = ad.decay_claim([(rho_of[s] * c[s], rho_of[s] * half, z[s] ** 2) for s in x], V, d)
+        claim = Claim(lc.V_dot, lc.text + " (nonlinear damping, vector form)",
+                      slack=tuple(lc.slack) + dslack, assumptions=assumptions)
+        bound = lc.d / lc.c0
+        summary_extra = (f"nonlinear damping: V' ≤ -c0 V + d with c0 = {lc.c0}, d = {lc.d}; "
+                         f"ultimate bound V ≤ d/c0",)
     keep = [zk for zk in zs if G.is_intermediate(zk)]
     keep += [v for fi in f for v in fi if G.is_intermediate(v)]
     keep += [v for Gi in Gm for v in Gi if G.is_intermediate(v)]
@@ -209,10 +288,50 @@ def block_backstepping(plant: Plant, options: BacksteppingOptions) -> Design:
                                  "kept as symbols, G_i⁻¹ = adj G_i / det G_i)")
     control = tuple(ab[-1])
     summary = tuple(f"block {i + 1}: ({_names(b)})" for i, b in enumerate(blocks)) + \
-        tuple(f"G_{i + 1} = {p[1].tolist()}" for i, p in enumerate(parts))
+        tuple(f"G_{i + 1} = {p[1].tolist()}" for i, p in enumerate(parts)) + summary_extra
+    dsyms = tuple(delta[s] for s in x) if delta else ()
     return Design(
         method="backstepping", plant=plant, states=x, inputs=u, controller_states=(), xi0=(),
         reference=tuple(reference), reference_rates=tuple(rates), reference_map=tuple(rmap),
         parameters=(), gains=tuple(gains), graph=G, control=control, xi_dot=(), lyapunov=V,
-        claim=claim, plant_rhs=plant.dynamics,
-        quantities={"z": zs, "alpha": alphas}, proof_plan=plan, summary=summary)
+        claim=claim, plant_rhs=tuple(e + delta.get(s, 0) for s, e in zip(x, plant.dynamics)),
+        quantities={"z": zs, "alpha": alphas}, proof_plan=plan, summary=summary,
+        ultimate_bound=bound, uncertain=dsyms,
+        disturbance_map=tuple((dk, k) for k, dk in enumerate(dsyms)))
+
+
+def _damping_terms(G, i, block, zi, prev, x, kap, psis) -> list:
+    """−κ_iΨ_iΨ_iᵀz_i, row by row (zeros without damping). Ψ_i = ∂z_i/∂x: row a is
+    e_(s_a) − ∂α_(i−1,a)/∂x over the states α_(i−1) depends on; (Ψ_iᵀz_i)_v is named
+    ``psiz<i>_<v>`` once per state v with a column."""
+    m = len(block)
+    if not kap:
+        return [sp.Integer(0)] * m
+    cols: dict = {}                         # state v -> column (Ψ_i[a, v])_a
+    for a, s in enumerate(block):
+        cols.setdefault(s, [sp.Integer(0)] * m)[a] += 1
+        if prev is not None:
+            deps = G.deps(prev[a])
+            for w in x:
+                if w in deps:
+                    cols.setdefault(w, [sp.Integer(0)] * m)[a] -= G.diff(prev[a], w)
+    order = [w for w in x if w in cols]
+    psis.append(({w: cols[w] for w in order}, zi))
+    y = {w: G.define(f"psiz{i + 1}_{w.name}", sp.Add(*[q * za for q, za in zip(cols[w], zi)]))
+         for w in order}
+    return [-kap[i] * sp.Add(*[cols[w][a] * y[w] for w in order]) for a in range(m)]
+
+
+def _damping_claim(psis, kap, rho, delta):
+    """(d, slack): ρ_i(z_iᵀΨ_iδ − κ_i|Ψ_iᵀz_i|²) = −ρ_iκ_iΣ_v((Ψ_iᵀz_i)_v − δ_v/(2κ_i))² +
+    ρ_iΣ_v δ_v²/(4κ_i), v over the states with a column in Ψ_i."""
+    d, slack = sp.Integer(0), []
+    for i, (cols, zi) in enumerate(psis):
+        k, r = kap[i], rho[i]
+        d += r * sp.Add(*[delta[v] ** 2 for v in cols]) / (4 * k)
+        term = -r * k * sp.Add(*[(sp.Add(*[q * za for q, za in zip(col, zi)]) -
+                                  delta[v] / (2 * k)) ** 2 for v, col in cols.items()])
+        slack.append((term, f"−κ{i + 1}|Ψ{i + 1}ᵀz{i + 1} − δ/(2κ{i + 1})|² ≤ 0 (completing the "
+                            "square of the vector damping term of block {i + 1})".replace(
+                                "{i + 1}", str(i + 1))))
+    return d, tuple(slack)

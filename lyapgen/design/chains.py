@@ -31,6 +31,8 @@ def _run(name: str, plant: Plant, options) -> Design:
                 return block.block_backstepping(plant, options)
             except DesignError as other:
                 p, q = exc.problems[0], other.problems[0]
+                if q.path.startswith("design."):
+                    raise          # a block plant whose option is wrong: the option's error
                 note = f"; nor is it a block strict-feedback plant: {q.message}"
                 raise DesignError((Problem(p.file, p.path, p.line, p.message + note),)
                                   + exc.problems[1:]) from None

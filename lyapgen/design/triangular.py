@@ -283,6 +283,10 @@ class _Recursion:
         self.graph = G = Graph(list(x))
         self.gains = step_gains(options.gains, "c", len(x), DEFAULT_C)
         # nonlinear damping (docs/theory.md §11): κ_k per state, x' = f + δ in the plant model
+        if options.damping is not None and len(options.damping.values) != len(x):
+            raise options.damping.error(f"damping on triangular chains needs {len(x)} values "
+                                        f"(one per state: each state's equation is one step), "
+                                        f"got {len(options.damping.values)}")
         self.kappa = tuple(k.symbol for k in _damping_gains(options.damping, len(x)))
         self.gains.extend(_damping_gains(options.damping, len(x)))
         self.delta = tuple(sp.Symbol(f"delta_{v.name}", real=True) for v in x) \

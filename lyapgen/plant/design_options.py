@@ -344,7 +344,9 @@ def read_adaptation(ctx: Context, node: Optional[YNode], origin: Origin) -> Adap
 
 
 def read_damping(ctx: Context, node: Optional[YNode], origin: Origin) -> Optional[Damping]:
-    """κ > 0, or one κ_i > 0 per step (per state)."""
+    """κ > 0, or one κ_i > 0 per step: per state for one chain (checked here); with several
+    inputs the design checks the length (triangular chains: one per state; block strict
+    feedback: one per block)."""
     if node is None:
         return None
     n = len(ctx.states)
@@ -353,7 +355,7 @@ def read_damping(ctx: Context, node: Optional[YNode], origin: Origin) -> Optiona
     d = _numbers(node, origin, "damping", lambda v: positive(v, "damping"))
     if d.form == "scalar":
         return Damping((d.value,) * n, True, origin=origin)
-    if len(d.value) != n:
+    if len(ctx.inputs) < 2 and len(d.value) != n:
         raise node.error(f"damping needs {n} values (one per step), got {len(d.value)}")
     return Damping(d.value, False, origin=origin)
 
