@@ -152,3 +152,36 @@ def test_bad_keys_refused_at_their_line(extra, on_line, path, fragment):
     prob = info.value.problems[0]
     assert prob.path == path and fragment in prob.message, prob
     assert prob.line == line_of(text, on_line)
+
+
+def test_triangular_damping_list_length_checked_by_the_design():
+    """With several inputs the reader leaves a damping list's length to the design: one per
+    state on triangular chains."""
+    text = (ROOT / "examples" / "triangular2.yaml").read_text().replace(
+        "    c: 2\n", "    c: 2\n  damping: [1, 2]\n")
+    with pytest.raises(DesignError) as info:
+        design(plant_from_text(text, "triangular2.yaml"))
+    prob = info.value.problems[0]
+    assert prob.path == "design.damping" and "needs 4 values (one per state" in prob.message
+    assert prob.line == line_of(text, "damping: [1, 2]")
+
+
+def test_damping_keeps_the_blocks_in_the_proven_bound_and_reduces_the_error():
+    """examples/block2_damping (δ on x1', x2', x4'): V stays below max(V(0), d/c0) at every
+    output point, and the same plant without damping, under the same disturbance, tracks worse."""
+    import numpy as np
+
+    from lyapgen.sim import checks, make_setup, simulate
+    from lyapgen.sim.core import ultimate_bound_value
+    text = (ROOT / "examples" / "block2_damping.yaml").read_text()
+    d = design(plant_from_text(text, "block2_damping.yaml"))
+    run = simulate(make_setup(d, "numpy"))
+    assert all(c.passed for c in checks(run)), [c.line() for c in checks(run)]
+    bound = ultimate_bound_value(d, float(run.t[-1]))
+    assert np.all(run.V[0] <= max(run.V[0][0], bound) * (1 + 1e-6))
+    late = run.t > 5
+    damped = np.max(run.error[0][late])
+    plain_d = design(plant_from_text(text.replace("  damping: 0.5\n", ""), "block2_plain.yaml"))
+    plain = simulate(make_setup(plain_d, "numpy"))
+    undamped = np.max(plain.error[0][late])
+    assert damped < undamped, (damped, undamped)
