@@ -36,6 +36,24 @@ design:
 """
 
 
+#: one block: x' = f(x) + G(x)u with a full 2 × 2 input matrix
+BLOCK1 = """name: block1
+states: [x1, x2]
+inputs: [u1, u2]
+dynamics:
+  x1: x1**2 + (2 + cos(x1))*u1 + u2/2
+  x2: sin(x1) + u1/2 + (2 + cos(x2))*u2
+output: [x1, x2]
+design:
+  method: backstepping
+  gains: {c: 2}
+"""
+
+
+def _block1(extra):
+    return design(plant_from_text(BLOCK1 + extra, "block1.yaml"))
+
+
 def _block2(extra):
     return design(plant_from_text(BLOCK2.replace("    c: 2\n", "    c: 2\n" + extra),
                                   "block2.yaml"))
@@ -83,10 +101,11 @@ def test_weighted_blocks_proven(make, blocks, weights):
 
 
 @pytest.mark.parametrize("make,extra", [
+    (_block1, "  damping: 0.5\n"),
     (_block2, "  damping: 0.5\n"),
     (_block2, "  damping: [0.5, 1]\n  weights: [3]\n"),
     (_block3, "  damping: 0.5\n  weights: [2, 5]\n"),
-], ids=["r2", "r2-weights", "r3-weights"])
+], ids=["r1", "r2", "r2-weights", "r3-weights"])
 def test_damping_ultimate_bound_proven(make, extra):
     d = make(extra)
     _proven(d)
@@ -142,6 +161,8 @@ def test_damping_claim_without_its_square_fails():
      "block strict feedback with 2 blocks needs 1 weights"),
     ("  damping: [1, 2, 3]\n", "damping: [1, 2, 3]", "design.damping",
      "one κ per block (the vector term −κ_iΨ_iΨ_iᵀz_i of step i): 2 values, got 3"),
+    ("  weights: []\n", "weights: []", "design.weights",
+     "block strict feedback with 2 blocks needs 1 weights κ_2..κ_2"),
     ("  cancellation: selective\n", "cancellation: selective", "design.cancellation",
      "cancellation 'selective' is not available for method backstepping"),
 ])
