@@ -312,8 +312,59 @@ def _z_identity_se(design: Design, R, subs, kept) -> bool:
         return False
     if Rs != 0:
         # rational gains (a matrix Γ⁻¹) leave terms over a common denominator
-        Rs = se.expand(Rs.as_numer_denom()[0])
+        Rs = _se_expand_fully(Rs.as_numer_denom()[0])
     return Rs == 0
+
+
+def _se_expand_fully(e, rounds: int = 4):
+    """``symengine.expand`` until nothing changes (at most ``rounds`` times), then the radicals
+    in normal form (:func:`_se_radicals_reduced`): one expansion can leave a product with a sum
+    in it (√(τ² + m²)·√(τ² + m²) = τ² + m² formed while expanding: a projection's boundary
+    layer times the law's smoothed |τ|), and SymEngine keeps X·√X and X^(3/2) apart when X is
+    a sum."""
+    import symengine as se
+    for _ in range(rounds):
+        f = se.expand(e)
+        if f == e:
+            break
+        e = f
+    if e != 0:
+        e = _se_radicals_reduced(e)
+    return e
+
+
+def _se_radicals_reduced(e):
+    """``e`` with every power X^(p/q) (p > 0, q > 1) written S^p for one new symbol S per
+    expanded radicand X and q, expanded, and S^k reduced to S^(k mod q)·X^(k div q): an
+    identity (S^q = X and S^p = X^(p/q) for the principal root), after which equal radicals
+    in different forms cancel. ``e`` unchanged if a power has a negative fractional
+    exponent."""
+    import symengine as se
+    roots: dict = {}
+    sub = {}
+    for p in e.atoms(se.Pow):
+        base, k = p.args
+        if k.is_integer or not k.is_Rational:
+            continue
+        num, den = k.get_num_den()
+        if num < 0:
+            return e
+        key = (se.expand(base), int(den))
+        S = roots.setdefault(key, se.Dummy("root"))
+        sub[p] = S ** int(num)
+    if not sub:
+        return e
+    f = se.expand(e.xreplace(sub))
+    for (X, q), S in roots.items():
+        powers = {a for a in f.atoms(se.Pow) if a.args[0] == S}
+        red = {}
+        for a in powers:
+            k = int(a.args[1])
+            if k >= q:
+                red[a] = S ** (k % q) * X ** (k // q)
+        if red:
+            f = se.expand(f.xreplace(red))
+    return f
 
 
 class _Inexact(Exception):
