@@ -76,7 +76,20 @@ def prove_nonpositive(term, graph=None, given=(), subs=None) -> SignResult:
         ok, how = _nonpositive(term)
         if ok:
             return SignResult(True, (), how + " (intermediates as free real symbols)")
-    e = _inline(term, graph, keep)
+        # then with the intermediates a max/min argument is made of opaque (a ramp
+        # max(0, w·z) of a long chain's regressor w and error z is ≥ 0 whatever w·z is):
+        # the same steps on a far smaller expression; all of them inlined if that fails
+        e = _inline(term, graph, keep, ramps=True)
+        if any(graph.is_intermediate(v) and v not in keep for v in e.free_symbols):
+            res = _prove_inlined(e, named, bounds)
+            if res.proven:
+                return SignResult(True, res.used, res.detail + " (the intermediates of max/min "
+                                  "arguments as free real symbols)")
+    return _prove_inlined(_inline(term, graph, keep), named, bounds)
+
+
+def _prove_inlined(e, named, bounds) -> SignResult:
+    """Steps 2-4 for the term with its intermediates inlined (step 1 done)."""
     e, norms = _norm_atoms(e, named)
     ok, how = _nonpositive(e, norms=norms)
     if ok:
@@ -239,16 +252,24 @@ def _ramp_cases(e, general=False):
     return None
 
 
-def _inline(term, graph, keep) -> sp.Expr:
-    """Inline intermediates, keeping those sign()/|·| arguments are made of (step 1)."""
+def _inline(term, graph, keep, ramps=False) -> sp.Expr:
+    """Inline intermediates, keeping those sign()/|·| arguments are made of (step 1), with
+    ``ramps`` also those of max/min arguments."""
     if graph is None:
         return term
     from . import exact
     keep = set(keep)
     e = term
+    kinds = (sp.sign, sp.Abs, sp.Max, sp.Min) if ramps else (sp.sign, sp.Abs)
     for _ in range(64):
         changed = False
-        for f in sorted(e.atoms(sp.sign, sp.Abs), key=sp.default_sort_key):
+        for f in sorted(e.atoms(*kinds), key=sp.default_sort_key):
+            if ramps and isinstance(f, (sp.Max, sp.Min)):
+                syms = set().union(*(a.free_symbols for a in f.args))
+                for s in sorted(syms, key=sp.default_sort_key):
+                    if graph.is_intermediate(s):
+                        keep.add(s)
+                continue
             for s in sorted(f.args[0].free_symbols, key=sp.default_sort_key):
                 if not graph.is_intermediate(s) or s in keep:
                     continue
