@@ -835,6 +835,11 @@ def invariance_check(design: Design, inv) -> ProofCheck:
     rate = rates[inv.hat]
     linked = inv.law.xreplace({inv.arg: inv.value})
     if sp.expand(linked - rate) != 0:
+        witness = _differs_at_a_point(design, exact(linked), exact(rate))
+        if witness:
+            return _check(INVARIANCE, False, "sign argument on the faces",
+                          f"{what}: the stated law is not the design's rate of {inv.hat} "
+                          f"({witness})", time.perf_counter() - t0)
         a, b = graph.inline([linked, rate])
         if sp.expand(a - b) != 0:
             return _check(INVARIANCE, False, "sign argument on the faces",
@@ -858,6 +863,49 @@ def invariance_check(design: Design, inv) -> ProofCheck:
     if ok:
         detail += " — the rate is locally Lipschitz, so the set is invariant (Nagumo)"
     return _check(INVARIANCE, ok, "sign argument on the faces", detail, time.perf_counter() - t0)
+
+
+def _differs_at_a_point(design: Design, a, b, seed: int = 0):
+    """A point where ``a`` and ``b`` (over the design's graph) differ, described, or None.
+
+    Both are evaluated on the graph at random points — one with every projected estimate
+    inside the interior of its bounds, one inside its upper and one inside its lower boundary
+    layer (where the projected branches act) — at 60 and at 120 digits; they differ where
+    the two precisions reproduce one nonzero difference (:func:`_judge_precisions`). A
+    cheap refutation before the expansion of both fully inlined: it can only find a real
+    difference, and finding none decides nothing."""
+    graph = design.graph
+    assigns = graph.assignments([a, b])
+    base = set()
+    for e in [a, b] + [e for _, e in assigns]:
+        base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
+    base = sorted(base, key=lambda s: s.name)
+    layers = _projection_layers(design, base)
+    rng = random.Random(seed)
+    for side in (0, 1, 2):
+        values = {s: sp.Rational(rng.randint(250, 1250), 1000) for s in base}
+        if side:
+            _into_layers(values, layers, side, rng)
+
+        def at(digits, values=values):
+            with mpmath.workdps(digits + 10):
+                dom = HighPrecision(digits)
+                env = {s: dom.const(v) for s, v in values.items()}
+                cache: dict = {}
+                for s, e in assigns:
+                    env[s] = evaluate(exact(e), env, dom, cache)
+                va, vb = evaluate(a, env, dom, cache)[0], evaluate(b, env, dom, cache)[0]
+                return va - vb, max(abs(va), abs(vb), 1)
+        try:
+            verdict, rel, digits = _judge_precisions(at, max_digits=2 * HP_DIGITS)
+        except (Singular, ZeroDivisionError, ValueError, TypeError):
+            continue
+        if verdict == "nonzero":
+            where = ("inside the bounds", "in the upper boundary layers",
+                     "in the lower boundary layers")[side]
+            return (f"they differ at a point {where}: relative difference {rel:.3g}, the same "
+                    f"at {digits // 2} and {digits} digits")
+    return None
 
 
 def invariance_checks(design: Design) -> list:
