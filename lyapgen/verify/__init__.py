@@ -817,7 +817,8 @@ def invariance_check(design: Design, inv) -> ProofCheck:
     """Prove an :class:`~lyapgen.design.result.Invariance`: [lo, hi] is invariant for ``hat``.
 
     Two steps, both exact: (1) the stated ``law`` with ``arg = value`` is the design's rate
-    of ``hat`` (their difference expands to 0, intermediates as symbols); (2) with every
+    of ``hat`` (their difference expands to 0, intermediates as symbols or all inlined;
+    :func:`_differs_at_a_point` refutes a wrong law first, without expanding); (2) with every
     intermediate inlined but ``arg``, and ``arg`` then a free real symbol, the sign prover
     shows ``law ≤ 0`` at ``hat = hi`` and ``−law ≤ 0`` at ``hat = lo`` — for every value of
     ``arg`` and of every other variable, so for every state of the loop. With the rate

@@ -6,7 +6,11 @@ A slack term (:class:`~lyapgen.design.result.Slack`) is proven ≤ 0 in four ste
    |·| is made of (a product of them is inlined: ``w = L·Δ`` becomes ``L·Δ``), the
    right-hand sides Δ of the bounds in use, and Euclidean norms: an intermediate
    n = sqrt(a_1² + … + a_k²) of symbols a_j stays a nonnegative symbol with its a_j,
-   and n² = Σ a_j² is used in step 4. Each stays a real symbol.
+   and n² = Σ a_j² is used in step 4. Each stays a real symbol. Before that, two cheaper
+   attempts, each sufficient: every intermediate a free real symbol, then every intermediate
+   a max/min argument is made of (a ramp max(0, w·z) ≥ 0 whatever w·z is, so a long chain's
+   regressor w and error z stay symbols); ≤ 0 for all values of such symbols is ≤ 0 for the
+   actual ones.
 2. **Bounds.** For an assumption ``|δ| ≤ Δ`` (``Assumption.bound``) the term must be
    affine in δ; it is replaced by its worst case ``term(δ = 0) + |∂term/∂δ|·Δ`` and Δ
    (≥ 0, as it bounds |δ|) by a nonnegative symbol. For a vector δ = (δ_1, …, δ_m)
@@ -594,12 +598,16 @@ def _quadratic_form_signs(e) -> frozenset:
 
 
 def _minmax_signs(e, depth) -> frozenset:
-    """min(a, b, ...) ≤ each argument, ≥ 0 if all are; max the other way round."""
-    parts = [_signs(a, depth) for a in e.args]
+    """min(a, b, ...) ≤ each argument, ≥ 0 if all are; max the other way round. The numbers
+    first: one argument of the sign that decides (max(0, w) ≥ 0) spares the others."""
     lo, hi = (_NONPOS, frozenset((0, 1))) if isinstance(e, sp.Min) else \
         (frozenset((0, 1)), _NONPOS)
-    if any(p <= lo for p in parts):
-        return lo
+    parts = []
+    for a in sorted(e.args, key=lambda a: not a.is_number):
+        p = _signs(a, depth)
+        if p <= lo:
+            return lo
+        parts.append(p)
     if all(p <= hi for p in parts):
         return hi
     return _ALL

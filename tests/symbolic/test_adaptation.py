@@ -148,7 +148,7 @@ def test_epsilon_refused_where_e1_is_not_smoothed():
     assert "design.adaptation.epsilon" in str(err.value)
 
 
-@pytest.mark.parametrize("n", [2, 3])
+@pytest.mark.parametrize("n", [2, 3, 4])
 def test_tuning_functions_projection_proven(n):
     """Proj(Γτ_i) in α_i and w_i∘e_i in the cross terms: V' = −Σc_iz_i² + the projection's
     slack, proven exactly (the slack assumed given θ in its bounds), θ̂'s box a proven line."""

@@ -99,8 +99,7 @@ def test_e1_wrong_square_fails():
     assert not verify(replace(d, claim=replace(d.claim, slack=tuple(slack))), points=2).ok
 
 
-@pytest.mark.parametrize("lengths,shared", [((1, 1), True), ((2, 2), True), ((2, 1), False),
-                                            ((1, 2, 2), True)], ids=str)
+@pytest.mark.parametrize("lengths,shared", LENGTHS, ids=str)
 def test_projection_proven_given_the_bounds(lengths, shared):
     d = design(bounded_plant(lengths, "adaptive_backstepping", shared))
     report = verify(d, points=2)
@@ -112,6 +111,21 @@ def test_projection_proven_given_the_bounds(lengths, shared):
     assert len(box) == len(d.controller_states) and all(c.passed for c in box)
     assert symbolic_identity(d).passed
     assert d.ultimate_bound is not None and d.ultimate_bound.is_positive is not False
+
+
+@pytest.mark.parametrize("mutant", ["min", "negated"])
+def test_ramp_slack_proven_with_opaque_arguments_and_mutants_fail(mutant):
+    """s⁺(θ − θ̂_2)·max(0, w_2 z_2) is proven with w_2 and z_2 as free real symbols (the ramp
+    is ≥ 0 whatever w_2 z_2 is); with min for max, or negated, the sign argument fails."""
+    from lyapgen.verify import slack_check
+    d = design(bounded_plant((2, 2), "adaptive_backstepping", True))
+    k = next(i for i, t in enumerate(d.claim.slack) if t.term.has(sp.Max) and
+             "theta_hat2_up1_" in {v.name for v in t.term.free_symbols})
+    good = d.claim.slack[k]
+    c = slack_check(d, good)
+    assert c.status.name == "ASSUMED" and "max/min arguments as free real symbols" in c.detail
+    term = good.term.replace(sp.Max, sp.Min) if mutant == "min" else -good.term
+    assert slack_check(d, replace(good, term=term)).failed
 
 
 @pytest.mark.parametrize("lengths,expected", [
