@@ -899,7 +899,7 @@ def _differs_at_a_point(design: Design, a, b, seed: int = 0):
                 return va - vb, max(abs(va), abs(vb), 1)
         try:
             verdict, rel, digits = _judge_precisions(at, max_digits=2 * HP_DIGITS)
-        except (Singular, ZeroDivisionError, ValueError, TypeError):
+        except Exception:         # a point the evaluator cannot take: the expansion decides
             continue
         if verdict == "nonzero":
             where = ("inside the bounds", "in the upper boundary layers",
