@@ -52,7 +52,8 @@ from . import adaptation as ad
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
-from .strict_feedback import DEFAULT_C, DEFAULT_GAMMA, _damping_gains, _selective_terms
+from .strict_feedback import (DEFAULT_C, DEFAULT_GAMMA, _damping_gains, _proj_increment,
+                              _proj_rate, _selective_terms)
 from .structure import split_equation, unknowns_for
 
 # -- structure --------------------------------------------------------------------
@@ -437,7 +438,7 @@ class _Recursion:
             for s in row:
                 if s.f is not None:
                     syms.append(s.f)
-                    syms.extend(s.phi)
+                syms.extend(s.phi)
                 syms.append(s.g)
         return tuple(v for v in syms if self.graph.is_intermediate(v))
 
@@ -451,7 +452,7 @@ class _Recursion:
         theta = self.tri.theta
         nxt = s.chain.input if s.last else s.chain.states[s.i + 1]
         f = s.f if s.f is not None else s.raw_f
-        phi = s.phi if s.f is not None else s.raw_phi
+        phi = s.phi if s.f is not None or s.phi else s.raw_phi
         dk = self.delta[s.k] if self.delta else sp.Integer(0)
         if self.adaptive:
             gain = s.g if s.last else 1
@@ -661,24 +662,9 @@ def _adaptive_setup(plant: Plant, options: AdaptiveBacksteppingOptions, method: 
     R.gains.extend(ggains)
     R.gains.extend(R.rob.gains)
     if R.rob.mode == "projection":
-        long = [c for c in R.tri.chains if len(c.states) > 1]
-        if method == "tuning_functions" and long:
-            raise options.adaptation.error(
-                f"modification projection is available for tuning_functions on triangular "
-                f"chains only when every chain has length 1 (chain {long[0].describe()} has "
-                f"{len(long[0].states)} states): {TRI_TF_PROJECTION}")
         bounds = ad.check_projection(plant, R.rob, Gamma)
         R.rob = ad.Robust("projection", origin=R.rob.origin, bounds=bounds)
     return R, p, Gamma, gsubs
-
-
-#: why tuning functions with projection stop at chains of length 1 here
-TRI_TF_PROJECTION = (
-    "with one state per chain no α holds θ̂', so V' = −Σ c z² + θ̃ᵀ(τ_n − Γ⁻¹Proj(Γτ_n)) holds "
-    "as for n = 1; on a longer chain α_i must hold Proj(Γτ_i) and the divided-difference cross "
-    "terms of the single-chain design (docs/theory.md §10), which are not carried over to "
-    "triangular chains in this version. Use adaptive_backstepping (projection on chains of "
-    "every length) or sigma / e1 with tuning_functions")
 
 
 def _robust(options):
@@ -804,8 +790,40 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     Design
         The steps of all chains, in design order, share θ̂ and the running tuning
         function τ (so τ_n sums every chain's w z); θ̂' = Γτ_n,
-        V = ½Σz² + ½θ̃ᵀΓ⁻¹θ̃, V' = −Σc z².
+        V = ½Σz² + ½θ̃ᵀΓ⁻¹θ̃, V' = −Σc z² (with ``weights``: ½Σρ_k z_k², τ_s = τ_(s−1) +
+        ρ_s w_s z_s, V' = −Σρ_k c_k z_k²). With projection and a chain longer than one
+        state (docs/theory.md §10, §13): θ̂' = Proj(Γτ_n), α_s holds ∂α_prev/∂θ̂ Proj(Γτ_s) and
+        w_s∘e_s in its cross terms (e_s from τ_(s−1), τ_s in design order), so that
+        Proj(Γτ_n) − Proj(Γτ_s) = Σ_(t>s) ρ_t z_t Γ(w_t∘e_t) cancels as Γτ_n − Γτ_s does;
+        the layers are C^m with m the highest order the recursion differentiates them
+        (:func:`tf_projection_order`); V' = −Σρ_k c_k z_k² + the projection's slack.
     """
+    if options.adaptation.modification == "projection" and _tf_projects_in_alpha(plant, options):
+        return _tuning_functions(plant, options, tf_projection_order(plant, options))[0]
+    return _tuning_functions(plant, options, None)[0]
+
+
+def _tf_projects_in_alpha(plant: Plant, options) -> bool:
+    """Some chain has a second step, whose α holds ∂α_prev/∂θ̂ θ̂' (so Proj(Γτ_s))."""
+    tri = find_chains(plant, method="tuning_functions", adaptive=True)
+    return any(len(c.states) > 1 for c in tri.chains)
+
+
+def tf_projection_order(plant: Plant, options: AdaptiveBacksteppingOptions) -> int:
+    """How often the recursion differentiates the layers H(s±_j) of the projected tuning
+    functions, measured: a first derivation with C^n layers (n states; no step differentiates
+    more often than there are steps) records the highest order of the partial derivatives
+    the graph takes of every s±_j (with respect to θ̂); C^m then suffices, m that order, or 0
+    (the ramps max(0, s)) if the layers are never differentiated."""
+    probe, ramps = _tuning_functions(plant, options, len(plant.states))
+    orders = [probe.graph.derivative_order(v) for pair in ramps for v in pair]
+    return max([m for m in orders if m is not None], default=0)
+
+
+def _tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions, smooth):
+    """``smooth``: None — θ̂' = Γτ_n or its modification, no α holds the projection (chains
+    of length 1: the Lipschitz ramps); k — α_s holds Proj(Γτ_s) with C^k layers.
+    Returns (Design, the layers (s⁺_j, s⁻_j) per component or None)."""
     R, p, Gamma, gsubs = _adaptive_setup(plant, options, "tuning_functions")
     G, theta = R.graph, R.tri.theta
     unknown = plant.unknown_parameters
@@ -814,25 +832,54 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
         G.add_base(v)
     TH = sp.Matrix(th_hat)
     nominal = tuple(q.nominal for q in unknown)
+    proj = smooth is not None
+    sfx = [f"_{t.name}" if p > 1 else "" for t in theta]
+    ramps = None
+    if proj:
+        ramps = ad.projection_layers(G, ad.Estimate(th_hat, theta, nominal, Gamma, None,
+                                                    bounds=R.rob.bounds, smoothness=smooth),
+                                     "theta_hat")
     leak = None
     tau = sp.zeros(p, 1)
+    root = None             # √(τ_(s−1)² + m²) of the previous step (projection)
     z, alpha, w, taus, slack, subs, rates = {}, {}, {}, {}, [], {}, {}
-    corrections = []        # (z, ∂α_prev/∂θ̂) of every earlier step with a predecessor
+    corrections = []        # (ρz, ∂α_prev/∂θ̂) of every earlier step with a predecessor
     for row, s in R.steps():
         prev, f, phi, ws, a = _adaptive_step(R, row, s, z, subs, slack)
+        if proj and s.f is None and not any(e.has(*plant.inputs) for e in s.raw_phi):
+            # a last step whose drift holds earlier inputs, its φ none: φ becomes an opaque
+            # term of the proof, as every other step's is, so that the plan's x' holds it (not
+            # x inside the roots √(τ² + m²), which the z-coordinate rewriting
+            # x_(i+1) = z_(i+1) + y_r^(i) + α_i would expand)
+            s.phi = tuple(phi)
         if leak is None:        # the first step of the first chain: e1 leaks with its z
             leak = ad.leakage(R.leak_for(0), ad.Estimate(th_hat, theta, nominal, Gamma, None))
         # every step names its τ, also where w_s = 0 (τ_s = τ_{s−1}), as the textbook does
-        tau = sp.Matrix([G.define(f"tau{s.k + 1}" + (f"_{theta[ix].name}" if p > 1 else ""),
+        last_tau = tau
+        tau = sp.Matrix([G.define(f"tau{s.k + 1}" + sfx[ix],
                                   tau[ix] + R.rho[s.k] * ws[ix] * s.z,
                                   keep=tau[ix] != 0 or ws[ix] != 0)
                          for ix in range(p)])
         a -= (ws.T * TH)[0]
+        ws_k = ws
+        if proj:
+            last_root = root
+            root = [G.define(f"tau{s.k + 1}_root{sfx[ix]}",
+                             sp.sqrt(tau[ix] ** 2 + ad.PROJECTION_SMOOTHING ** 2))
+                    for ix in range(p)]
+            if corrections:
+                # Proj(Γτ_s) − Proj(Γτ_(s−1)) = ρ_s z_s Γ(w_s∘e_s), e_s = 1 − s⁺D⁺_s − s⁻D⁻_s
+                # (D± the divided differences of g± between τ_(s−1) and τ_s, design order)
+                ws_k = _proj_increment(G, ramps, ws, last_tau, tau, last_root, root,
+                                       f"e{s.k + 1}", sfx)
         for zq, dq in corrections:
-            a += zq * (dq * Gamma * ws)[0]
+            a += zq * (dq * Gamma * ws_k)[0]
         if s.i:
             dth = sp.Matrix([[G.diff(prev, t) for t in th_hat]])
-            a += (dth * Gamma * (tau - leak))[0]      # θ̂' with τ_n replaced by τ_s
+            if proj:    # θ̂' = Proj(Γτ_n) with τ_n replaced by τ_s
+                a += (dth * _proj_rate(Gamma, ramps, tau, root))[0]
+            else:
+                a += (dth * Gamma * (tau - leak))[0]      # θ̂' with τ_n replaced by τ_s
             corrections.append((R.rho[s.k] * s.z, dth))
         _close(R, s, a, f, phi, alpha, rates)
         w[s.k], taus[s.k] = tuple(ws), tuple(tau)
@@ -840,14 +887,13 @@ def tuning_functions(plant: Plant, options: AdaptiveBacksteppingOptions) -> Desi
     err = sp.Matrix(theta) - TH
     V = sp.Rational(1, 2) * sp.Add(*[r * zi ** 2 for r, zi in zip(R.rho, zs)]) + \
         sp.Rational(1, 2) * (err.T * Gamma.inv() * err)[0]
-    # projection only with chains of length 1 (_adaptive_setup): no α holds θ̂', so the
-    # Lipschitz ramps serve
-    est = ad.Estimate(th_hat, theta, nominal, Gamma, tau, bounds=R.rob.bounds)
-    law, layers = ad.update(G, R.leak_for(0), est, "theta_hat")
+    # projection with chains of length 1 only: no α holds θ̂', so the Lipschitz ramps serve
+    est = ad.Estimate(th_hat, theta, nominal, Gamma, tau, bounds=R.rob.bounds, smoothness=smooth)
+    law, layers = ad.update(G, R.leak_for(0), est, "theta_hat", ramps=ramps)
     return _adaptive_finish(R, "tuning_functions", zs, alphas, slack, gsubs, subs, rates,
                             th_hat, tuple(law), V,
                             dict(z=zs, alpha=alphas, w=R.ordered(w), tau=R.ordered(taus)),
-                            nominal, (est,), groups=[(0, est)], layers=(layers,))
+                            nominal, (est,), groups=[(0, est)], layers=(layers,)), ramps
 
 
 def adaptive_backstepping(plant: Plant, options: AdaptiveBacksteppingOptions) -> Design:
