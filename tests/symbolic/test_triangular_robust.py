@@ -4,7 +4,8 @@
 of adaptive backstepping; e1: the smooth leakage ν√(z² + ε²), z the first chain's first error
 (tuning functions) or each chain's own first error (adaptive backstepping); projection for
 adaptive backstepping (each law C^k where the recursion differentiates it k times) and for
-tuning functions with chains of length 1 (refused otherwise, naming why). Every claim is
+tuning functions (chains of length 1 here; longer chains in test_triangular_tf_projection.py).
+Every claim is
 proven exactly, a sign-flipped modification fails, and the loop stays inside the proven
 bound."""
 from dataclasses import replace
@@ -180,14 +181,6 @@ def test_tuning_functions_projection_with_chains_of_length_1():
     report = verify(d, points=2)
     assert report.ok, report.lines()
     assert d.ultimate_bound is not None
-
-
-@pytest.mark.parametrize("lengths", [(2, 2), (1, 2)], ids=str)
-def test_tuning_functions_projection_refused_naming_why(lengths):
-    with pytest.raises(DesignError, match="every chain has length 1") as info:
-        design(bounded_plant(lengths, "tuning_functions"))
-    assert "not carried over" in str(info.value) and "adaptive_backstepping" in str(info.value)
-    assert info.value.problems[0].path == "design.adaptation"
 
 
 def test_example_stays_within_the_proven_bound():

@@ -11,7 +11,7 @@ import pytest
 import sympy as sp
 
 from lyapgen.design import design
-from lyapgen.verify import invariance_checks, randomized_identity, symbolic_identity, verify
+from lyapgen.verify import invariance_checks, symbolic_identity, verify
 from tests.symbolic.test_triangular_robust import bounded_plant
 
 tri = importlib.import_module("lyapgen.design.triangular")
@@ -83,10 +83,13 @@ def test_broken_variants_fail(mutant, monkeypatch):
         orig = tri._proj_increment
         monkeypatch.setattr(tri, "_proj_increment", lambda G, ramps, *a: orig(
             G, tuple((-up, -dn) for up, dn in ramps), *a))
-    d = design(bounded_plant((2, 2), METHOD, True))
-    assert not symbolic_identity(d).passed
-    assert not randomized_identity(d).passed
-    assert not verify(d, points=2).ok
+    d = design(bounded_plant((2, 1), METHOD, True))     # step 3 has a cross term: e_3
+    report = verify(d, points=2)
+    assert not report.ok
+    identity = [c for c in report.checks if c.name == "V' identity"]
+    assert [c.kind for c in identity] == ["exact symbolic", "randomised high-precision "
+                                          "identity test"]
+    assert all(c.failed for c in identity), report.lines()
 
 
 def test_chains_of_length_1_keep_the_lipschitz_ramps():
