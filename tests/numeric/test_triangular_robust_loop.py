@@ -3,7 +3,8 @@
 Projection: every estimate stays in its box widened by the boundary layer at every RK4 step,
 with the generated NumPy module and the compiled C, while a constant disturbance the design
 does not know pushes the estimates to the edge (the Lipschitz ramps of triangular2_projection,
-and the C^1 law of a (3, 1) pair of chains). e1: undisturbed, V stays inside the proven
+the C^1 law of a (3, 1) pair of chains, and the projected tuning functions of
+triangular2_tf_projection, one estimate with C^1 layers). e1: undisturbed, V stays inside the proven
 ultimate bound with the example's disturbance on x1' and x3' (nonlinear damping brings it into
 the claim); and the estimates stay bounded where the pure gradient law drifts.
 """
@@ -133,3 +134,31 @@ def test_e1_keeps_the_estimates_bounded_where_the_gradient_law_drifts(tmp_path):
     pure, _ = _estimates_under_disturbance(
         _example("triangular2_e1", "{modification: none}"), tmp_path / "none", 50)
     assert e1 < 4 and pure > 20, (e1, pure)
+
+
+@pytest.mark.parametrize("kind", ["numpy", "c"])
+def test_tuning_functions_projection_example_never_leaves_the_box(kind, tmp_path):
+    """triangular2_tf_projection (one estimate (a, b), Proj(Γτ_s) in α_s, C^1 layers): a
+    constant disturbance the design does not know pushes â to the edge; (â, b̂) stays in
+    [-1.3, 2.3] × [-2.3, 1.3] at every RK4 step."""
+    d = _example("triangular2_tf_projection")
+    ctl = _controller(d, tmp_path, kind)
+    a, b, d1, d3 = 1.5, -0.5, 0.8, 0.8
+    r = np.zeros(len(d.reference))
+
+    def f(y):
+        x, xi = y[:4], y[4:]
+        u1, u2 = np.asarray(ctl.control(x, xi, r)).reshape(-1)
+        return np.concatenate([[x[1] + a * x[0] ** 2 + d1, u1,
+                                x[3] + 0.5 * x[0] + a * x[2] + b * x[2] ** 2 + d3,
+                                (1 + x[2] ** 2) * u2 + u1],
+                               np.asarray(ctl.xi_dot(x, xi, r)).reshape(-1)])
+    lo, hi = np.array([-1.3, -2.3]), np.array([2.3, 1.3])
+    y0 = np.concatenate([[0.3, 0.0, 0.2, 0.0], np.zeros(2)])
+    top = np.full(2, -np.inf)
+    for t, y in rk4_steps(f, y0, 0.005, 40):
+        xi = y[4:]
+        assert np.all(xi >= lo) and np.all(xi <= hi), (t, xi)
+        assert np.all(np.isfinite(y))
+        top = np.maximum(top, xi)
+    assert top[0] > 2.25, top       # the disturbance pushes a_hat to the edge
