@@ -27,8 +27,10 @@ its own estimate of the parameters that appear in chain j.
 Robust adaptation (docs/theory.md §10, §13): σ; e1 with the smooth leakage ν√(z² + ε²)
 (tuning functions: z the first chain's first error; adaptive backstepping: each chain's own);
 projection with adaptive backstepping, each law C^k where the recursion differentiates it k
-times (measured, :func:`projection_orders`), and with tuning functions when every chain has
-one state. Nonlinear damping −κ_k|ψ_k|²z_k, ψ_k = ∂z_k/∂x over every state (§11).
+times (measured, :func:`projection_orders`), and with tuning functions: Proj(Γτ_s) in α_s and
+w_s∘e_s in its cross terms over the one sequence of steps, the layers C^m with m measured
+(:func:`tf_projection_order`; chains of length 1 only: the Lipschitz ramps). Nonlinear
+damping −κ_k|ψ_k|²z_k, ψ_k = ∂z_k/∂x over every state (§11).
 Weighted V (eq. 149, §12) along each chain: ``design.weights`` is one list κ_2..κ_ρ per input's
 chain (:func:`_chain_weights`), V = Σ ρ_k z_k²/2, α_k cancels κ_k z_(k−1) of its own chain,
 τ_s = τ_(s−1) + ρ_s w_s z_s and adaptive backstepping's estimates carry ρ_k.
@@ -52,8 +54,14 @@ from . import adaptation as ad
 from .gains import matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
-from .strict_feedback import (DEFAULT_C, DEFAULT_GAMMA, _damping_gains, _proj_increment,
-                              _proj_rate, _selective_terms)
+from .strict_feedback import (
+    DEFAULT_C,
+    DEFAULT_GAMMA,
+    _damping_gains,
+    _proj_increment,
+    _proj_rate,
+    _selective_terms,
+)
 from .structure import split_equation, unknowns_for
 
 # -- structure --------------------------------------------------------------------
@@ -674,9 +682,9 @@ def _robust(options):
     in a chain of length ≥ 3, or through a later chain that uses an earlier chain's states,
     a later step differentiates the update law through α: its Robust is made per chain
     once the chain's first error exists (:meth:`_Recursion.leak_for`). Projection: see
-    :func:`_adaptive_setup` (bounds, Γ diagonal; tuning functions only with chains of length
-    1) and :func:`adaptive_backstepping` (each estimate's law C^k where k is how often the
-    recursion differentiates it)."""
+    :func:`_adaptive_setup` (bounds, Γ diagonal), :func:`adaptive_backstepping` (each
+    estimate's law C^k where k is how often the recursion differentiates it) and
+    :func:`tuning_functions` (Proj(Γτ_s) in α_s, layers C^m, m measured likewise)."""
     opt = options.adaptation
     if opt.modification == "e1":
         return ad.Robust("e1", origin=opt)       # placeholder: the leakages are per chain
@@ -811,10 +819,13 @@ def _tf_projects_in_alpha(plant: Plant, options) -> bool:
 
 def tf_projection_order(plant: Plant, options: AdaptiveBacksteppingOptions) -> int:
     """How often the recursion differentiates the layers H(s±_j) of the projected tuning
-    functions, measured: a first derivation with C^n layers (n states; no step differentiates
-    more often than there are steps) records the highest order of the partial derivatives
-    the graph takes of every s±_j (with respect to θ̂); C^m then suffices, m that order, or 0
-    (the ramps max(0, s)) if the layers are never differentiated."""
+    functions, measured: a first derivation with C^n layers (n states) records the highest
+    order of the partial derivatives the graph takes of every s±_j (with respect to θ̂).
+    The layers first enter α of the second step in design order, and each step differentiates
+    what the earlier steps built at most once more, so that order is at most n − 2 and every
+    partial of H_n = max(0, s)^(n+1) up to it is nonzero: the probe sees them all. C^m then
+    suffices (the law, u and every α hold at most the m-th derivative, Lipschitz), m that
+    order, or 0 (the ramps max(0, s)) if the layers are never differentiated."""
     probe, ramps = _tuning_functions(plant, options, len(plant.states))
     orders = [probe.graph.derivative_order(v) for pair in ramps for v in pair]
     return max([m for m in orders if m is not None], default=0)

@@ -17,7 +17,6 @@ import sympy as sp
 
 import lyapgen
 from lyapgen.design import design
-from lyapgen.errors import DesignError
 from lyapgen.plant import plant_from_text
 from lyapgen.sim.core import ultimate_bound_value
 from lyapgen.verify import symbolic_identity, verify
