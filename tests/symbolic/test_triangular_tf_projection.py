@@ -12,7 +12,7 @@ import sympy as sp
 
 from lyapgen.design import design
 from lyapgen.verify import invariance_checks, symbolic_identity, verify
-from tests.symbolic.test_triangular_robust import bounded_plant
+from tests.symbolic.test_triangular_robust import PROJ, bounded_plant
 
 tri = importlib.import_module("lyapgen.design.triangular")
 
@@ -65,12 +65,6 @@ def test_layer_smoothness_is_what_the_recursion_differentiates(lengths, shared, 
     assert len(box) == len(d.controller_states) and all(c.passed for c in box)
 
 
-def test_three_one_proven():
-    d = design(bounded_plant((3, 1), METHOD, True))
-    report = verify(d, points=2)
-    assert report.ok, report.lines()
-
-
 @pytest.mark.parametrize("mutant", ["rate", "increment", "flip"])
 def test_broken_variants_fail(mutant, monkeypatch):
     """Γτ_s in α_s (the unprojected tuning function), w_s without e_s in the cross terms, or the
@@ -98,3 +92,20 @@ def test_chains_of_length_1_keep_the_lipschitz_ramps():
     assert sp.sympify(d.graph.definition(d.graph.symbol_named("theta_hat_up1_"))).has(sp.Max)
     assert not any(str(v).startswith("e2") for v in d.graph.symbol_table())
     assert verify(d, points=2).ok
+
+
+@pytest.mark.parametrize("lengths,weights,extra", [((2, 2), "[[3], [2]]", ""),
+                                                   ((2, 1), "[[2], []]", "  damping: 0.5\n")],
+                         ids=["weighted", "weighted+damping"])
+def test_weighted_proven(lengths, weights, extra):
+    """With ``weights`` τ_s = τ_(s−1) + ρ_s w_s z_s, so Proj(Γτ_s) − Proj(Γτ_(s−1)) =
+    ρ_s z_s Γ(w_s∘e_s) and the cross terms carry ρ_s z_s: V' = −Σρ_k c_k z_k² (+ the damping's
+    d) + the projection's slack, proven."""
+    plant = bounded_plant(lengths, METHOD, True, extra=PROJ + f"  weights: {weights}\n" + extra)
+    d = design(plant)
+    report = verify(d, points=2)
+    assert report.ok, report.lines()
+    assert not any(c.failed for c in report.checks), report.lines()
+    w = [g.symbol for g in d.gains if g.name.startswith("weight")]
+    assert w and d.claim.V_dot.has(*w) and d.lyapunov.has(*w)
+    assert all(c.passed for c in report.checks if c.name == "invariant set")
