@@ -25,6 +25,24 @@ def step(k: int, n: int, what: str = "deriving") -> None:
 
 
 @contextmanager
+def labelled(label: str):
+    """Within the block, every message reads ``label: <message>`` (a first derivation that
+    only measures something, so its steps are not taken for the design's own)."""
+    global _listener
+    old = _listener
+
+    def relabel(text: str) -> None:
+        old(f"{label}: {text}")
+
+    if old is not None:
+        _listener = relabel
+    try:
+        yield
+    finally:
+        _listener = old
+
+
+@contextmanager
 def listening(listener):
     """Send :func:`phase` and :func:`step` to ``listener(text)`` within the block."""
     global _listener

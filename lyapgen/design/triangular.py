@@ -826,7 +826,8 @@ def tf_projection_order(plant: Plant, options: AdaptiveBacksteppingOptions) -> i
     partial of H_n = max(0, s)^(n+1) up to it is nonzero: the probe sees them all. C^m then
     suffices (the law, u and every α hold at most the m-th derivative, Lipschitz), m that
     order, or 0 (the ramps max(0, s)) if the layers are never differentiated."""
-    probe, ramps = _tuning_functions(plant, options, len(plant.states))
+    with progress.labelled("measuring the layers' smoothness"):
+        probe, ramps = _tuning_functions(plant, options, len(plant.states))
     orders = [probe.graph.derivative_order(v) for pair in ramps for v in pair]
     return max([m for m in orders if m is not None], default=0)
 
@@ -931,7 +932,8 @@ def projection_orders(plant: Plant, options: AdaptiveBacksteppingOptions) -> dic
     to θ̂_k) and of its √(τ² + m²). Returns {step k: m_k} for the laws differentiated at all
     (C^(m_k) then suffices, m_k the highest order taken of s±_k, 0 if only τ is
     differentiated); a law never differentiated is absent (the Lipschitz ramps)."""
-    probe = _adaptive_backstepping(plant, options, None)
+    with progress.labelled("measuring the laws' smoothness"):
+        probe = _adaptive_backstepping(plant, options, None)
     G = probe.graph
     out = {}
     for k, layers in probe.quantities["projection_layers"].items():

@@ -46,3 +46,17 @@ def test_triangular_and_block_designs_report_steps(tmp_path, capsys, monkeypatch
         assert steps and steps[-1][0] == steps[-1][1], (name, err)
         if n is not None:
             assert steps[-1] == (str(n), str(n))
+
+
+def test_a_measuring_first_derivation_is_labelled(tmp_path, capsys, monkeypatch):
+    """Tuning functions with projection on chains of length 2 derive once to measure the
+    layers' smoothness: those steps say so, and the design's own steps follow, once each."""
+    monkeypatch.setattr(cli, "PROGRESS_AFTER", 0.0)
+    plant = EX / "triangular2_tf_projection.yaml"
+    assert main(["design", str(plant), "-o", str(tmp_path), "--target", "numpy"]) == 0
+    lines = [ln.split(" (")[0] for ln in capsys.readouterr().err.splitlines()]
+    probe = [ln for ln in lines if "measuring the layers' smoothness: deriving step" in ln]
+    own = [ln for ln in lines if ln.startswith("lyapgen: deriving step")]
+    assert [ln[-3:] for ln in probe] == ["1/4", "2/4", "3/4", "4/4"]
+    assert [ln[-3:] for ln in own] == ["1/4", "2/4", "3/4", "4/4"]
+    assert lines.index(probe[-1]) < lines.index(own[0])

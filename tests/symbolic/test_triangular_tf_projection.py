@@ -19,7 +19,8 @@ tri = importlib.import_module("lyapgen.design.triangular")
 METHOD = "tuning_functions"
 
 
-@pytest.mark.parametrize("lengths,shared", [((2, 1), False), ((2, 2), True), ((1, 2, 2), True)],
+@pytest.mark.parametrize("lengths,shared", [((2, 1), False), ((2, 2), True), ((1, 2, 2), True),
+                                            ((3, 1), False)],
                          ids=str)
 def test_proven_given_the_bounds(lengths, shared):
     d = design(bounded_plant(lengths, METHOD, shared))
