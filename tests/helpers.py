@@ -4,6 +4,7 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
+import numpy as np
 import symengine as se
 import sympy as sp
 
@@ -84,3 +85,51 @@ def rk4_steps(f, y, h: float, T: float):
         k4 = f(y + h * k3)
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         yield (k + 1) * h, y
+
+
+def highest_estimates_in_box(f, y0, lo, hi, h: float, T: float, n_states: int):
+    """RK4 of y' = f(y), y = (x, ξ) with the first ``n_states`` entries the plant's: asserts
+    at every step that ξ stays in [lo, hi] and y is finite; returns the highest ξ reached."""
+    top = np.full(len(lo), -np.inf)
+    for t, y in rk4_steps(f, y0, h, T):
+        xi = y[n_states:]
+        assert np.all(xi >= lo) and np.all(xi <= hi), (t, xi)
+        assert np.all(np.isfinite(y))
+        top = np.maximum(top, xi)
+    return top
+
+
+def install_projection_mutant(module, mutant: str, monkeypatch) -> None:
+    """Break the projected tuning functions of ``module`` (which calls ``_proj_rate`` and
+    ``_proj_increment``): ``rate`` — Γτ_i in α_i unprojected; ``increment`` — w_i without
+    e_i in the cross terms; ``flip`` — the ramps' signs flipped in e_i."""
+    if mutant == "rate":
+        monkeypatch.setattr(module, "_proj_rate", lambda Gamma, ramps, tau_i, root_i: Gamma * tau_i)
+    elif mutant == "increment":
+        monkeypatch.setattr(module, "_proj_increment", lambda G, ramps, w_i, *a: w_i)
+    else:
+        orig = module._proj_increment
+        monkeypatch.setattr(module, "_proj_increment", lambda G, ramps, *a: orig(
+            G, tuple((-up, -dn) for up, dn in ramps), *a))
+
+
+def assert_design_refused(tmp_path, text: str, key: str, fragment: str, at: str) -> None:
+    """``lyapgen design`` of ``text`` (written to bad.yaml) in a subprocess: exit 2, one line
+    naming the file, the line of the first line holding ``at`` and ``key``, with
+    ``fragment``; no traceback and no output directory."""
+    import os
+    import subprocess
+    import sys
+    plant = tmp_path / "bad.yaml"
+    plant.write_text(text)
+    out = tmp_path / "out"
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
+    r = subprocess.run([sys.executable, "-m", "lyapgen", "design", str(plant), "-o", str(out)],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    line = next(i + 1 for i, s in enumerate(text.splitlines()) if at in s)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert f"bad.yaml:{line}: {key} " in r.stderr, r.stderr
+    assert fragment in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()

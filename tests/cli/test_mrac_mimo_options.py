@@ -2,12 +2,11 @@
 the file, the line and the key, no file written (docs/plant-file.md §2)."""
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from tests.helpers import assert_design_refused
 
 ROOT = Path(__file__).resolve().parents[2]
 GOOD = (ROOT / "examples" / "mrac2_sigma.yaml").read_text()
@@ -22,10 +21,6 @@ FULL = "[" + ", ".join("[" + ", ".join("10" if i == j else ("1" if abs(i - j) ==
                                        for j in range(4)) + "]" for i in range(4)) + "]"
 
 
-def _line(text, fragment):
-    return next(i + 1 for i, s in enumerate(text.splitlines()) if fragment in s)
-
-
 @pytest.mark.parametrize("text, key, fragment, at", [
     (PROJ, "design.adaptation.modification", "projection needs bounds", "modification:"),
     (BOUNDED.replace("    gamma: 10\n", f"    gamma: {FULL}\n"), "design.gains.gamma",
@@ -34,14 +29,4 @@ def _line(text, fragment):
      "modification:"),
 ])
 def test_bad_robust_options_exit_2(tmp_path, text, key, fragment, at):
-    plant = tmp_path / "bad.yaml"
-    plant.write_text(text)
-    out = tmp_path / "out"
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    r = subprocess.run([sys.executable, "-m", "lyapgen", "design", str(plant), "-o", str(out)],
-                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2, (r.returncode, r.stderr)
-    assert f"bad.yaml:{_line(text, at)}: {key} " in r.stderr, r.stderr
-    assert fragment in r.stderr and "Traceback" not in r.stderr
-    assert not out.exists()
+    assert_design_refused(tmp_path, text, key, fragment, at)

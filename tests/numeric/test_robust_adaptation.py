@@ -15,7 +15,7 @@ from lyapgen.codegen import generate, load_module
 from lyapgen.design import design
 from lyapgen.plant import plant_from_text
 from lyapgen.sim.core import ultimate_bound_value
-from tests.helpers import rk4_steps
+from tests.helpers import highest_estimates_in_box, rk4_steps
 
 DRIFT = """name: drift_{tag}
 states: [x1]
@@ -261,14 +261,11 @@ def _highest_estimate_in_box(d, kind, tmp_path, h):
         u = np.asarray(ctl.control(x, xi, r)).reshape(-1)[0]
         return np.concatenate([[x[1] + th * x[0] + delta, x[2], u],
                                np.asarray(ctl.xi_dot(x, xi, r)).reshape(-1)])
-    top = -np.inf
-    y0 = np.zeros(3 + len(d.controller_states))
+    p = len(d.controller_states)
+    y0 = np.zeros(3 + p)
     y0[0] = 0.5
-    for t, y in rk4_steps(f, y0, h, 20):
-        assert np.all(y[3:] >= -1.3) and np.all(y[3:] <= 2.3), (t, y[3:])
-        assert np.all(np.isfinite(y))
-        top = max(top, float(np.max(y[3:])))
-    return top
+    return float(np.max(highest_estimates_in_box(f, y0, np.full(p, -1.3), np.full(p, 2.3),
+                                                 h, 20, 3)))
 
 
 @pytest.mark.parametrize("kind", ["numpy", "c"])

@@ -20,7 +20,7 @@ from lyapgen.codegen import generate, load_module
 from lyapgen.design import design
 from lyapgen.plant import plant_from_text
 from lyapgen.sim.core import ultimate_bound_value
-from tests.helpers import rk4_steps
+from tests.helpers import highest_estimates_in_box, rk4_steps
 from tests.symbolic.test_triangular_robust import bounded_plant
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -61,12 +61,7 @@ def test_projection_example_never_leaves_the_box(kind, tmp_path):
     hi = np.array([2.3, 2.3, 1.3, 1.3])
     f = _two_chains(ctl, 1.5, -0.5, 0.8, 0.8, np.zeros(3))
     y0 = np.concatenate([[0.3, 0.0, 0.2, 0.0], np.zeros(4)])
-    top = np.full(4, -np.inf)
-    for t, y in rk4_steps(f, y0, 0.005, 40):
-        xi = y[4:]
-        assert np.all(xi >= lo) and np.all(xi <= hi), (t, xi)
-        assert np.all(np.isfinite(y))
-        top = np.maximum(top, xi)
+    top = highest_estimates_in_box(f, y0, lo, hi, 0.005, 40, 4)
     assert top[0] > 2.25 or top[1] > 2.25, top       # the disturbance pushes a_hat to the edge
 
 
@@ -155,10 +150,5 @@ def test_tuning_functions_projection_example_never_leaves_the_box(kind, tmp_path
                                np.asarray(ctl.xi_dot(x, xi, r)).reshape(-1)])
     lo, hi = np.array([-1.3, -2.3]), np.array([2.3, 1.3])
     y0 = np.concatenate([[0.3, 0.0, 0.2, 0.0], np.zeros(2)])
-    top = np.full(2, -np.inf)
-    for t, y in rk4_steps(f, y0, 0.005, 40):
-        xi = y[4:]
-        assert np.all(xi >= lo) and np.all(xi <= hi), (t, xi)
-        assert np.all(np.isfinite(y))
-        top = np.maximum(top, xi)
+    top = highest_estimates_in_box(f, y0, lo, hi, 0.005, 40, 4)
     assert top[0] > 2.25, top       # the disturbance pushes a_hat to the edge

@@ -9,7 +9,7 @@ from lyapgen.design import design
 from lyapgen.errors import DesignError, LyapgenError
 from lyapgen.plant import plant_from_text
 from lyapgen.verify import randomized_identity, symbolic_identity, verify
-from tests.helpers import chain_plant
+from tests.helpers import chain_plant, install_projection_mutant
 
 SIGMA = "  adaptation: {modification: sigma, sigma: 0.1}\n"
 E1 = "  adaptation: {modification: e1, nu: 0.2}\n"
@@ -168,14 +168,7 @@ def test_tuning_functions_projection_mutants_fail(mutant, monkeypatch):
     randomised one, whose points put θ̂ inside the boundary layers too."""
     import importlib
     sf = importlib.import_module("lyapgen.design.strict_feedback")
-    if mutant == "rate":
-        monkeypatch.setattr(sf, "_proj_rate", lambda Gamma, ramps, tau_i, root_i: Gamma * tau_i)
-    elif mutant == "increment":
-        monkeypatch.setattr(sf, "_proj_increment", lambda G, ramps, w_i, *a: w_i)
-    else:
-        orig = sf._proj_increment
-        monkeypatch.setattr(sf, "_proj_increment", lambda G, ramps, *a: orig(
-            G, tuple((-up, -dn) for up, dn in ramps), *a))
+    install_projection_mutant(sf, mutant, monkeypatch)
     d = design(_chain(3, "tuning_functions", PROJ, bounds=True))
     assert not symbolic_identity(d).passed
     assert not randomized_identity(d).passed

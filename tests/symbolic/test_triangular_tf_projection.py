@@ -12,6 +12,7 @@ import sympy as sp
 
 from lyapgen.design import design
 from lyapgen.verify import invariance_checks, symbolic_identity, verify
+from tests.helpers import install_projection_mutant
 from tests.symbolic.test_triangular_robust import PROJ, bounded_plant
 
 tri = importlib.import_module("lyapgen.design.triangular")
@@ -70,14 +71,7 @@ def test_layer_smoothness_is_what_the_recursion_differentiates(lengths, shared, 
 def test_broken_variants_fail(mutant, monkeypatch):
     """Γτ_s in α_s (the unprojected tuning function), w_s without e_s in the cross terms, or the
     ramps' signs flipped in e_s: the exact identity fails, and so does the randomised one."""
-    if mutant == "rate":
-        monkeypatch.setattr(tri, "_proj_rate", lambda Gamma, ramps, tau_i, root_i: Gamma * tau_i)
-    elif mutant == "increment":
-        monkeypatch.setattr(tri, "_proj_increment", lambda G, ramps, w_i, *a: w_i)
-    else:
-        orig = tri._proj_increment
-        monkeypatch.setattr(tri, "_proj_increment", lambda G, ramps, *a: orig(
-            G, tuple((-up, -dn) for up, dn in ramps), *a))
+    install_projection_mutant(tri, mutant, monkeypatch)
     d = design(bounded_plant((2, 1), METHOD, True))     # step 3 has a cross term: e_3
     report = verify(d, points=2)
     assert not report.ok
