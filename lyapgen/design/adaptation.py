@@ -46,6 +46,7 @@ from typing import Optional
 
 import sympy as sp
 
+from .gains import given_gain
 from .result import Assumption, Gain, Invariance, Slack
 
 #: boundary layer of the smooth projection, as a fraction of each box's width
@@ -118,10 +119,10 @@ def robust(adaptation, error=None, *, graph=None, smooth=False) -> Robust:
     """
     mode = getattr(adaptation, "modification", "none") if adaptation is not None else "none"
     if mode == "sigma":
-        g = Gain("sigma", sp.Symbol("sigma", positive=True), sp.nsimplify(adaptation.sigma))
+        g = given_gain("sigma", adaptation.sigma)
         return Robust(mode, g.symbol, (g,), adaptation)
     if mode == "e1":
-        g = Gain("nu", sp.Symbol("nu", positive=True), sp.nsimplify(adaptation.nu))
+        g = given_gain("nu", adaptation.nu)
         eps_value = getattr(adaptation, "epsilon", None)
         if smooth:
             eps = Gain("epsilon", sp.Symbol("epsilon", positive=True),

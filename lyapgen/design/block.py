@@ -40,7 +40,7 @@ from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import BacksteppingOptions
 from . import adaptation as ad
-from .gains import Gain, step_gains
+from .gains import given_gain, later_products, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .strict_feedback import DEFAULT_C
@@ -142,11 +142,10 @@ def _block_weights(weights, r: int):
                                 f"κ_2..κ_{r} (one per block after the first), got "
                                 f"{len(weights.values)}")
         for i, v in enumerate(weights.values, 2):
-            g = Gain(f"weight{i}", sp.Symbol(f"weight{i}", positive=True), sp.nsimplify(v))
+            g = given_gain(f"weight{i}", v)
             gains.append(g)
             kappa[i - 1] = g.symbol
-    rho = tuple(sp.Mul(*kappa[i + 1:]) for i in range(r))
-    return tuple(kappa), rho, gains
+    return tuple(kappa), later_products(kappa), gains
 
 
 def _block_damping(damping, r: int) -> list:
@@ -161,8 +160,7 @@ def _block_damping(damping, r: int) -> list:
                             f"{len(damping.values)}")
     else:
         values = list(damping.values)
-    return [Gain(f"kappa{i + 1}", sp.Symbol(f"kappa{i + 1}", positive=True), sp.nsimplify(v))
-            for i, v in enumerate(values)]
+    return [given_gain(f"kappa{i + 1}", v) for i, v in enumerate(values)]
 
 
 def block_backstepping(plant: Plant, options: BacksteppingOptions) -> Design:

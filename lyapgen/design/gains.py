@@ -18,6 +18,18 @@ def _default(value) -> sp.Expr:
     return sp.nsimplify(value)
 
 
+def given_gain(name: str, value) -> Gain:
+    """The positive gain ``name`` with a value the plant file gave (an option's number:
+    σ, ν, a weight κ_i, a damping κ_i), exact."""
+    return Gain(name, sp.Symbol(name, positive=True), sp.nsimplify(value))
+
+
+def later_products(kappa) -> tuple:
+    """ρ_i = Π_(j>i) κ_j for the κ_1..κ_r of one chain of steps: V = Σ ρ_i|z_i|²/2 is eq. 149's
+    V_i = κ_i V_(i−1) + |z_i|²/2 unrolled (κ_1 never enters)."""
+    return tuple(sp.Mul(*kappa[i + 1:]) for i in range(len(kappa)))
+
+
 def step_gains(gains: Gains, name: str, n: int, default) -> list:
     """``c: [2, 2, 2]`` or ``c: 2`` -> Gains c1..cn (each > 0)."""
     spec = gains.get(name)

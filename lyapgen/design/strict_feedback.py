@@ -25,7 +25,7 @@ from .. import progress
 from ..plant.model import Plant
 from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
 from . import adaptation as ad
-from .gains import matrix_gain, step_gains
+from .gains import given_gain, later_products, matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .structure import StrictFeedback, strict_feedback
@@ -92,7 +92,7 @@ def _setup(plant: Plant, options: BacksteppingOptions, *, adaptive: bool, method
     gains.extend(weights)
     wsym = (sp.Integer(1),) + tuple(w.symbol for w in weights) if weights else \
         (sp.Integer(1),) * n
-    rho = tuple(sp.Mul(*wsym[i + 1:]) for i in range(n))
+    rho = later_products(wsym)
     return _Setup(plant, options, sf, graph, x, n, u, yr, reference, rates,
                   tuple(gn.symbol for gn in gains), gains, f, g, phi,
                   tuple(k.symbol for k in kappa), delta, [], wsym, rho)
@@ -568,9 +568,7 @@ def _damping_gains(damping, n: int) -> list:
     """``design.damping: κ`` (a scalar or one per step) as gains kappa1..kappan, or []."""
     if damping is None:
         return []
-    from .gains import Gain
-    return [Gain(f"kappa{i + 1}", sp.Symbol(f"kappa{i + 1}", positive=True), sp.nsimplify(v))
-            for i, v in enumerate(damping.values)]
+    return [given_gain(f"kappa{i + 1}", v) for i, v in enumerate(damping.values)]
 
 
 def _delta(s: _Setup, k: int):
@@ -619,6 +617,4 @@ def _weight_gains(weights) -> list:
     """``design.weights``: κ_2..κ_n of eq. 149 as gains weight2..weightn, or []."""
     if weights is None:
         return []
-    from .gains import Gain
-    return [Gain(f"weight{i + 2}", sp.Symbol(f"weight{i + 2}", positive=True), sp.nsimplify(v))
-            for i, v in enumerate(weights.values)]
+    return [given_gain(f"weight{i + 2}", v) for i, v in enumerate(weights.values)]

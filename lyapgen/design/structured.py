@@ -31,7 +31,7 @@ from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import StructuredOptions
 from . import adaptation as ad
-from .gains import scalar_gain
+from .gains import given_gain, scalar_gain
 from .graph import Graph
 from .result import Assumption, Claim, Design, Gain
 
@@ -168,4 +168,4 @@ def _weight(weights) -> Gain:
     """κ2 of V_2 = κ2·V_1 + z2²/2 from ``design.weights: [κ2]`` (default 1)."""
     if weights is None:
         return Gain("weight2", sp.Symbol("weight2", positive=True), sp.Integer(1), True)
-    return Gain("weight2", sp.Symbol("weight2", positive=True), sp.nsimplify(weights.values[0]))
+    return given_gain("weight2", weights.values[0])

@@ -51,7 +51,7 @@ from ..plant.model import Plant
 from ..plant.model import design_error as _err
 from ..plant.options import AdaptiveBacksteppingOptions, BacksteppingOptions
 from . import adaptation as ad
-from .gains import matrix_gain, step_gains
+from .gains import given_gain, later_products, matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .strict_feedback import (
@@ -573,17 +573,15 @@ def _chain_weights(plant: Plant, weights, tri: Triangular, x):
                                     f"{len(c.states) - 1} values κ_2..κ_{len(c.states)} (one per "
                                     f"step after the chain's first), got {len(per[j])}", f"[{j}]")
             given.update((x.index(xi), v) for xi, v in zip(c.states[1:], per[j]))
-        from .gains import Gain
         for k in sorted(given):
-            g = Gain(f"weight{k + 1}", sp.Symbol(f"weight{k + 1}", positive=True),
-                     sp.nsimplify(given[k]))
+            g = given_gain(f"weight{k + 1}", given[k])
             gains.append(g)
             kappa[k] = g.symbol
     rho = [one] * n
     for c in tri.chains:
         ks = [x.index(v) for v in c.states]
-        for i, k in enumerate(ks):
-            rho[k] = sp.Mul(*[kappa[q] for q in ks[i + 1:]])
+        for k, r in zip(ks, later_products([kappa[q] for q in ks])):
+            rho[k] = r
     return tuple(kappa), tuple(rho), gains
 
 
