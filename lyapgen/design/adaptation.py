@@ -457,6 +457,19 @@ def decay_claim(rates, V, d) -> LeakClaim:
                      f"V' ≤ −c0·V + d, c0 = {c0}, d = {d}: V ≤ max(V(0), d/c0) (ultimate bound)")
 
 
+def damping_squares(steps) -> tuple:
+    """(d, slack) of nonlinear damping (docs/theory.md §11) for x' = f + δ. ``steps``: per step
+    (ρ, κ, pairs, why), ``pairs`` the (y_v, δ_v) over the states v of the step's disturbance
+    regressor, y_v = (Ψᵀz)_v (ψ_v·z for a scalar step):
+    ρ(Σ_v y_vδ_v − κΣ_v y_v²) = −ρκΣ_v(y_v − δ_v/(2κ))² + ρΣ_v δ_v²/(4κ), so
+    d = Σ ρΣ_v δ_v²/(4κ), and each step's square is one slack term ≤ 0 with the text ``why``."""
+    d, slack = sp.Integer(0), []
+    for r, k, pairs, why in steps:
+        d += r * sp.Add(*[dv ** 2 for _, dv in pairs]) / (4 * k)
+        slack.append((-r * k * sp.Add(*[(y - dv / (2 * k)) ** 2 for y, dv in pairs]), why))
+    return d, tuple(slack)
+
+
 def sum_of_squares(vec, M: sp.Matrix) -> sp.Expr:
     """vᵀMv as Σ_k d_k (l_kᵀv)² from the exact LDLᵀ of a rational M ≻ 0 (d_k > 0): the same
     polynomial, written so that a sign argument sees a sum of nonnegative terms."""

@@ -323,13 +323,9 @@ def _damping_terms(G, i, block, zi, prev, x, kap, psis) -> list:
 def _damping_claim(psis, kap, rho, delta):
     """(d, slack): ρ_i(z_iᵀΨ_iδ − κ_i|Ψ_iᵀz_i|²) = −ρ_iκ_iΣ_v((Ψ_iᵀz_i)_v − δ_v/(2κ_i))² +
     ρ_iΣ_v δ_v²/(4κ_i), v over the states with a column in Ψ_i."""
-    d, slack = sp.Integer(0), []
-    for i, (cols, zi) in enumerate(psis):
-        k, r = kap[i], rho[i]
-        d += r * sp.Add(*[delta[v] ** 2 for v in cols]) / (4 * k)
-        term = -r * k * sp.Add(*[(sp.Add(*[q * za for q, za in zip(col, zi)]) -
-                                  delta[v] / (2 * k)) ** 2 for v, col in cols.items()])
-        slack.append((term, f"−κ{i + 1}|Ψ{i + 1}ᵀz{i + 1} − δ/(2κ{i + 1})|² ≤ 0 (completing the "
-                            "square of the vector damping term of block {i + 1})".replace(
-                                "{i + 1}", str(i + 1))))
-    return d, tuple(slack)
+    return ad.damping_squares(
+        (rho[i], kap[i],
+         [(sp.Add(*[q * za for q, za in zip(col, zi)]), delta[v]) for v, col in cols.items()],
+         f"−κ{i + 1}|Ψ{i + 1}ᵀz{i + 1} − δ/(2κ{i + 1})|² ≤ 0 (completing the square of the "
+         f"vector damping term of block {i + 1})")
+        for i, (cols, zi) in enumerate(psis))

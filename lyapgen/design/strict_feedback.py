@@ -602,14 +602,14 @@ def _damping_claim(s: _Setup, z):
         slack = ((-(c / 2) * (z1 - d1 / c) ** 2,
                   "−(c1/2)(z1 − δ_x1/c1)² ≤ 0 (half of c1 absorbs the disturbance)"),)
         return d1 ** 2 / (2 * c), slack, [(c / 2, half, z1 ** 2)]
-    dd = sp.Add(*[v ** 2 for v in s.delta])
-    d = sp.Add(*[r * dd / (4 * k) for r, k in zip(rho, s.kappa)])
-    slack = []
-    for i, (r, k, psi, zi) in enumerate(zip(rho, s.kappa, s.psi, z)):
-        term = -r * k * sp.Add(*[(p * zi - dk / (2 * k)) ** 2 for p, dk in zip(psi, s.delta)])
-        slack.append((term, f"−κ{i + 1}|ψ{i + 1} z{i + 1} − δ/(2κ{i + 1})|² ≤ 0 (completing the "
-                            "square of the damping term)"))
-    return d, tuple(slack), rates
+    d, slack = ad.damping_squares(
+        (r, k, [(p * zi, dk) for p, dk in zip(psi, s.delta)], _DAMPING_SQUARE.format(i=i + 1))
+        for i, (r, k, psi, zi) in enumerate(zip(rho, s.kappa, s.psi, z)))
+    return d, slack, rates
+
+
+#: the slack text of step i's completed damping square (one chain, triangular chains)
+_DAMPING_SQUARE = "−κ{i}|ψ{i} z{i} − δ/(2κ{i})|² ≤ 0 (completing the square of the damping term)"
 
 
 # -- weighted Lyapunov functions (eq. 149) -------------------------------------------------------

@@ -55,6 +55,7 @@ from .gains import given_gain, later_products, matrix_gain, step_gains
 from .graph import Graph
 from .result import Claim, Design, ProofPlan
 from .strict_feedback import (
+    _DAMPING_SQUARE,
     DEFAULT_C,
     DEFAULT_GAMMA,
     _damping_gains,
@@ -491,17 +492,11 @@ class _Recursion:
         δ_v/(2κ_k))² + ρ_kΣ_v δ_v²/(4κ_k), v over ψ_k's states; (0, ()) without damping."""
         if not self.kappa:
             return sp.Integer(0), ()
-        d, slack = sp.Integer(0), []
-        for k, zk in enumerate(zs):
-            kap, psi = self.kappa[k], self.psi[k]
-            dl = [self.delta[self.x.index(v)] for v in psi]
-            r = self.rho[k]
-            d += r * sp.Add(*[v ** 2 for v in dl]) / (4 * kap)
-            term = -r * kap * sp.Add(*[(q * zk - dv / (2 * kap)) ** 2
-                                   for q, dv in zip(psi.values(), dl)])
-            slack.append((term, f"−κ{k + 1}|ψ{k + 1} z{k + 1} − δ/(2κ{k + 1})|² ≤ 0 (completing "
-                                "the square of the damping term)"))
-        return d, tuple(slack)
+        return ad.damping_squares(
+            (self.rho[k], self.kappa[k],
+             [(q * zk, self.delta[self.x.index(v)]) for v, q in self.psi[k].items()],
+             _DAMPING_SQUARE.format(i=k + 1))
+            for k, zk in enumerate(zs))
 
     def finish(self, method, xi, xi_dot, V, claim, plan, quantities, xi0=(), *,
                ultimate_bound=None, rate_check=False) -> Design:
