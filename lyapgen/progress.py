@@ -28,18 +28,16 @@ def step(k: int, n: int, what: str = "deriving") -> None:
 def labelled(label: str):
     """Within the block, every message reads ``label: <message>`` (a first derivation that
     only measures something, so its steps are not taken for the design's own)."""
-    global _listener
     old = _listener
+    if old is None:
+        yield
+        return
 
     def relabel(text: str) -> None:
         old(f"{label}: {text}")
 
-    if old is not None:
-        _listener = relabel
-    try:
+    with listening(relabel):
         yield
-    finally:
-        _listener = old
 
 
 @contextmanager

@@ -158,7 +158,6 @@ class Nominal(Option):
     control: object
     lyapunov: sp.Expr
 
-
     def controls(self, m: int) -> tuple:
         """u0 as one expression per input (m of them), or a DesignError at ``control``."""
         u0 = self.control if isinstance(self.control, tuple) else (self.control,)
