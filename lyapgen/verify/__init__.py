@@ -646,10 +646,7 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
     needed = [(s, exact_defs.get(s, e)) for s, e in graph.assignments([design.lyapunov])]
     exprs = [e for _, e in assigns] + outputs
     rational = is_rational_expression(exprs)
-    base = set()
-    for e in exprs:
-        base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
-    base = sorted(base, key=lambda s: s.name)
+    base = _base_symbols(graph, exprs)
     rng = random.Random(seed)
     subs = dict(design.claim.proof_subs)
 
@@ -693,10 +690,8 @@ def _randomized_identity(design: Design, *, points: int, seed: int) -> ProofChec
         if rational:
             values = {s: sp.Integer(rng.randrange(1, P61)) for s in base}
         else:
-            values = {s: sp.Rational(rng.randint(250, 1250), 1000) for s in base}
             placed = bool(layers) and done % 3 != 0
-            if placed:
-                _into_layers(values, layers, done % 3, rng)
+            values = _real_point(rng, base, layers, done % 3 if placed else 0)
         try:
             if rational:
                 resid, _ = residual(values, ModP())
@@ -750,6 +745,25 @@ def _projection_layers(design: Design, base) -> list:
             if inv.layer is not None and inv.hat in names]
 
 
+def _base_symbols(graph, exprs) -> list:
+    """The symbols of ``exprs`` that are not intermediates of ``graph`` (the point's
+    coordinates), sorted by name."""
+    base = set()
+    for e in exprs:
+        base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
+    return sorted(base, key=lambda s: s.name)
+
+
+def _real_point(rng, base, layers=(), side=0) -> dict:
+    """A random point with every symbol of ``base`` in [1/4, 5/4] (exact rationals) and, for
+    ``side`` 1 or 2, every projected estimate of ``layers`` inside its upper or lower boundary
+    layer (:func:`_into_layers`)."""
+    values = {s: sp.Rational(rng.randint(250, 1250), 1000) for s in base}
+    if side:
+        _into_layers(values, layers, side, rng)
+    return values
+
+
 def _into_layers(values, layers, side, rng):
     """Put every projected estimate of ``layers`` at a random point strictly inside its upper
     (``side`` 1) or lower (2) boundary layer."""
@@ -763,9 +777,8 @@ def _degree_bound(design, assigns, rates, target) -> int:
     graph = design.graph
     env = {}
     cache: dict = {}
-    base = set()
-    for e in [design.lyapunov, target] + [e for _, e in assigns] + list(rates.values()):
-        base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
+    base = _base_symbols(graph, [design.lyapunov, target] + [e for _, e in assigns]
+                         + list(rates.values()))
     for s in base:
         env[s] = ((1, 0), (0, 0))          # tangent placeholder, fixed below
     for s, e in assigns:
@@ -877,16 +890,11 @@ def _differs_at_a_point(design: Design, a, b, seed: int = 0):
     difference, and finding none decides nothing."""
     graph = design.graph
     assigns = graph.assignments([a, b])
-    base = set()
-    for e in [a, b] + [e for _, e in assigns]:
-        base |= {s for s in sp.sympify(e).free_symbols if not graph.is_intermediate(s)}
-    base = sorted(base, key=lambda s: s.name)
+    base = _base_symbols(graph, [a, b] + [e for _, e in assigns])
     layers = _projection_layers(design, base)
     rng = random.Random(seed)
     for side in (0, 1, 2):
-        values = {s: sp.Rational(rng.randint(250, 1250), 1000) for s in base}
-        if side:
-            _into_layers(values, layers, side, rng)
+        values = _real_point(rng, base, layers, side)
 
         def at(digits, values=values):
             with mpmath.workdps(digits + 10):
